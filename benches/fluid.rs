@@ -198,21 +198,6 @@ fn front(f: &CpuFluid) -> f64 {
     cdema::fluid::surge_front(f) / A
 }
 
-fn martin_moyce() -> Option<Vec<(f64, f64)>> {
-    let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/reference/martin_moyce1952_front.csv");
-    let text = std::fs::read_to_string(p).ok()?;
-    Some(
-        text.lines()
-            .filter(|l| !l.starts_with('#') && !l.starts_with('T'))
-            .filter_map(|l| {
-                let mut it = l.split(',');
-                Some((it.next()?.trim().parse().ok()?, it.next()?.trim().parse().ok()?))
-            })
-            .filter(|&(t, _)| t <= 3.0)
-            .collect(),
-    )
-}
-
 /// Largest relative front error over T ≤ 3 and over 2.3 ≤ T ≤ 3 from (T, Z_sim) samples at
 /// the reference times.
 fn front_errors(samples: &[(f64, f64)], reference: &[(f64, f64)]) -> (f64, f64) {
@@ -228,10 +213,8 @@ fn front_errors(samples: &[(f64, f64)], reference: &[(f64, f64)]) -> (f64, f64) 
 }
 
 fn dam_break_rows(resolutions: &[usize], ctx: Option<&GpuContext>) {
-    let Some(mm) = martin_moyce() else {
-        println!("(dam-break rows skipped: ../shared/reference/martin_moyce1952_front.csv not found)");
-        return;
-    };
+    let mm: Vec<(f64, f64)> =
+        cdema::reference::martin_moyce_front().into_iter().filter(|&(t, _)| t <= 3.0).collect();
     let tscale = (2.0 * 9.81 / A).sqrt();
     println!("Speed against error: dam break (Martin & Moyce 1952), to T = 3");
     println!("| cells per a | grid | backend | steps | wall s | max front error T ≤ 3 | 2.3 ≤ T ≤ 3 | volume change |");

@@ -4,27 +4,12 @@
 //! `limiter` = van_leer|minmod|none, `rho_air`, `walls` = no_slip|free_slip). Run with
 //! `CDEMA_DAM_STUDY="per_a=16;beta=5" cargo run --release --example dam_study`.
 
-use std::path::Path;
 
 use cdema::fluid::case::{Boundaries, BoxRegion, FluidSpec, Limiter};
 use cdema::fluid::grid::Side;
 use cdema::fluid::CpuFluid;
 
 const A: f64 = 0.05715;
-
-fn martin_moyce() -> Vec<(f64, f64)> {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/reference/martin_moyce1952_front.csv");
-    let text = std::fs::read_to_string(&p)
-        .or_else(|_| std::fs::read_to_string("/work/shared/reference/martin_moyce1952_front.csv"))
-        .expect("martin_moyce1952_front.csv");
-    text.lines()
-        .filter(|l| !l.starts_with('#') && !l.starts_with('T'))
-        .filter_map(|l| {
-            let mut it = l.split(',');
-            Some((it.next()?.trim().parse().ok()?, it.next()?.trim().parse().ok()?))
-        })
-        .collect()
-}
 
 fn side(s: &str) -> Side {
     match s {
@@ -127,7 +112,7 @@ fn interp(hist: &[(f64, [f64; 7])], tt: f64, d: usize) -> f64 {
 
 fn main() {
     let list = std::env::var("CDEMA_DAM_STUDY").unwrap_or_default();
-    let mm: Vec<(f64, f64)> = martin_moyce().into_iter().filter(|&(t, _)| t <= 3.0).collect();
+    let mm: Vec<(f64, f64)> = cdema::reference::martin_moyce_front().into_iter().filter(|&(t, _)| t <= 3.0).collect();
     let full = std::env::var("CDEMA_DAM_FULL").is_ok();
     for var in list.split(';') {
         let kv: Vec<(String, String)> = var

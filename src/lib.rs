@@ -145,6 +145,7 @@ pub mod error;
 pub mod fluid;
 pub mod gpu;
 pub mod output;
+pub mod reference;
 pub mod scene;
 pub mod sim;
 

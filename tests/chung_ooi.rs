@@ -1,5 +1,5 @@
 //! Chung & Ooi (2011), Granular Matter 13:643–656, DEM benchmark tests 1–4
-//! (`shared/reference/chung_ooi2011_dem_benchmarks.md`), on every available backend.
+//! (`cases/validation/reference/chung_ooi2011_dem_benchmarks.md`), on every available backend.
 //!
 //! Tolerances: 2% for Hertz δ_max, F_max, t_c (the published values are Hertz theory; our error
 //! at 200 steps per contact is < 0.2%, the rest is the table's 3-digit rounding); 1% for the

@@ -173,40 +173,10 @@ fn dam_break_spec(per_a: usize) -> FluidSpec {
     spec
 }
 
-fn martin_moyce() -> Vec<(f64, f64)> {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/reference/martin_moyce1952_front.csv");
-    let text = std::fs::read_to_string(&p)
-        .or_else(|_| std::fs::read_to_string("/work/shared/reference/martin_moyce1952_front.csv"))
-        .expect("martin_moyce1952_front.csv");
-    text.lines()
-        .filter(|l| !l.starts_with('#') && !l.starts_with('T'))
-        .filter_map(|l| {
-            let mut it = l.split(',');
-            Some((it.next()?.trim().parse().ok()?, it.next()?.trim().parse().ok()?))
-        })
-        .collect()
-}
-
 /// Water height Σφh in the wall column (i = 0), m: Martin & Moyce's residual column height.
 fn wall_height(f: &CpuFluid) -> f64 {
     (0..f.grid.n[2]).map(|k| f.phi.at(0, 0, k as isize)).sum::<f64>() * f.grid.h
 }
-
-/// Martin & Moyce (1952) residual column height for n² = 2: (τ = t sqrt(g/a), H = h/(2a)), the
-/// points up to τ = 2 (our run ends at τ = 3/√2). Secondary transcription (the same 1/4-inch mark
-/// spacing, H in steps of 1/18, as the front's 1/2-inch marks, Z in steps of 2/9); the front
-/// series it accompanies there equals `martin_moyce1952_front.csv`.
-const MARTIN_MOYCE_HEIGHT: [(f64, f64); 9] = [
-    (0.56, 0.94),
-    (0.77, 0.89),
-    (0.93, 0.83),
-    (1.08, 0.78),
-    (1.28, 0.72),
-    (1.46, 0.67),
-    (1.66, 0.61),
-    (1.84, 0.56),
-    (2.00, 0.50),
-];
 
 /// Dam break against Martin & Moyce (1952): surge front Z(T), residual column height H(τ),
 /// the Ritter bound on the front speed, and water volume to 1e-4.
@@ -259,7 +229,7 @@ fn dam_break_front_matches_martin_moyce_and_keeps_volume() {
         za + (zb - za) * (tt - ta) / (tb - ta)
     };
     let (mut worst, mut worst_early): (f64, f64) = (0.0, 0.0);
-    for (tt, z) in martin_moyce().into_iter().filter(|&(t, _)| t <= 3.0) {
+    for (tt, z) in cdema::reference::martin_moyce_front().into_iter().filter(|&(t, _)| t <= 3.0) {
         let zs = at(&hist, tt);
         let e = (zs - z) / z;
         println!("  T = {tt:.2}: Z sim {zs:.3}, Martin-Moyce {z:.2}, {:+.1} %", e * 100.0);
@@ -271,7 +241,7 @@ fn dam_break_front_matches_martin_moyce_and_keeps_volume() {
     }
     println!("max front error: T < 2.3 {:.1} %, 2.3 <= T <= 3 {:.1} %", worst_early * 100.0, worst * 100.0);
     let mut worst_h: f64 = 0.0;
-    for (tau, hm) in MARTIN_MOYCE_HEIGHT {
+    for (tau, hm) in cdema::reference::martin_moyce_height() {
         let hs = at(&heights, tau);
         let e = (hs - hm) / hm;
         println!("  tau = {tau:.2}: H sim {hs:.3}, Martin-Moyce {hm:.2}, {:+.1} %", e * 100.0);
@@ -290,21 +260,6 @@ fn dam_break_front_matches_martin_moyce_and_keeps_volume() {
     assert!(speed < 2.0, "front faster than Ritter's frictionless front: dZ/dT = {speed}");
     assert!(worst < 0.05, "front error for T in [2.3, 3]: {worst}");
     assert!(worst_early < 0.18, "front error for T < 2.3: {worst_early}");
-}
-
-/// Ghia, Ghia & Shin (1982) Re = 100 centreline table: (section, coordinate, value).
-fn ghia() -> Vec<(String, f64, f64)> {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/reference/ghia1982_re100.csv");
-    let text = std::fs::read_to_string(&p)
-        .or_else(|_| std::fs::read_to_string("/work/shared/reference/ghia1982_re100.csv"))
-        .expect("ghia1982_re100.csv");
-    text.lines()
-        .filter(|l| !l.starts_with('#'))
-        .filter_map(|l| {
-            let mut it = l.split(',');
-            Some((it.next()?.to_string(), it.next()?.trim().parse().ok()?, it.next()?.trim().parse().ok()?))
-        })
-        .collect()
 }
 
 fn cavity_spec(n: usize) -> FluidSpec {
@@ -342,7 +297,7 @@ fn run_steady(f: &mut CpuFluid, rate: f64, t_max: f64) -> (u64, f64) {
 /// Largest |sim − Ghia| over both centreline tables.
 fn cavity_error(f: &CpuFluid) -> f64 {
     let mut worst: f64 = 0.0;
-    for (sec, s, v) in ghia() {
+    for cdema::reference::GhiaPoint { section: sec, coord: s, value: v } in cdema::reference::ghia_re100() {
         let sim = if sec == "u_vertical" { f.sample(0, [0.5, 0.0, s]) } else { f.sample(2, [s, 0.0, 0.5]) };
         let sim = if sec == "u_vertical" && s >= 1.0 { 1.0 } else { sim };
         worst = worst.max((sim - v).abs());
