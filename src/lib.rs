@@ -148,5 +148,6 @@ pub mod output;
 pub mod reference;
 pub mod scene;
 pub mod sim;
+pub mod validate;
 
 pub use error::{Error, Result};

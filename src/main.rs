@@ -1,4 +1,4 @@
-//! `cdema`: the command line. `run`, `check`, `compare` and `info`; see `cdema --help`.
+//! `cdema`: the command line. `run`, `check`, `compare`, `info` and `validate`; see `cdema --help`.
 //!
 //! Errors print `error: <message>` on stderr and exit with [`cdema::Error::exit_code`] (2: invalid case
 //! or adapter limits, 3: blow-up or capacity, 1: anything else); usage errors exit 2 (clap).
@@ -36,6 +36,9 @@ enum Cmd {
     Compare(CompareArgs),
     /// List the GPU adapters.
     Info,
+    /// Run the bundled validation cases against their references; one table, validation.md
+    /// and validation.json; exit 1 when a metric is outside its tolerance.
+    Validate(ValidateArgs),
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -90,6 +93,38 @@ struct CompareArgs {
     threads: Option<u64>,
 }
 
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum ValidateBackends {
+    Cpu,
+    Gpu,
+    Both,
+}
+
+#[derive(Args)]
+struct ValidateArgs {
+    /// The reduced forms only (coarser, shorter; under 2 min on 2 cores).
+    #[arg(long)]
+    quick: bool,
+    /// Backends to validate (gpu and both need an adapter; a software one counts).
+    #[arg(long, value_enum, default_value_t = ValidateBackends::Cpu)]
+    backend: ValidateBackends,
+    /// Directory of the validation cases.
+    #[arg(long, default_value = "cases/validation")]
+    cases: PathBuf,
+    /// Output directory for validation.md, validation.json and the runs' outputs.
+    #[arg(long, default_value = "out/validation")]
+    out: PathBuf,
+    /// CPU threads [default: all cores].
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    threads: Option<u64>,
+    /// Only benchmarks whose name contains this (repeatable).
+    #[arg(long)]
+    only: Vec<String>,
+    /// List the benchmarks and exit.
+    #[arg(long)]
+    list: bool,
+}
+
 fn positive_seconds(s: &str) -> std::result::Result<f64, String> {
     let t: f64 = s.parse().map_err(|_| format!("`{s}` is not a number of seconds"))?;
     if t.is_finite() && t > 0.0 {
@@ -106,6 +141,7 @@ fn main() -> ExitCode {
         Cmd::Check(a) => cmd_check(a),
         Cmd::Compare(a) => cmd_compare(a),
         Cmd::Info => cmd_info(),
+        Cmd::Validate(a) => cmd_validate(a),
     };
     match result {
         Ok(code) => code,
@@ -519,4 +555,59 @@ fn cmd_info() -> Result<ExitCode> {
         println!("{}", report.trim_end());
     }
     Ok(ExitCode::SUCCESS)
+}
+
+fn cmd_validate(a: ValidateArgs) -> Result<ExitCode> {
+    use cdema::validate;
+    if a.list {
+        for b in validate::benchmarks() {
+            let quick = if b.in_quick { "quick" } else { "full only" };
+            let gpu = if b.gpu { "cpu+gpu" } else { "cpu" };
+            println!("{:<28} {:<10} {:<8} {}  ({})", b.name, quick, gpu, b.title, b.case);
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
+    let backends = match a.backend {
+        ValidateBackends::Cpu => validate::Backends::Cpu,
+        ValidateBackends::Gpu => validate::Backends::Gpu,
+        ValidateBackends::Both => validate::Backends::Both,
+    };
+    let ctx = match backends {
+        validate::Backends::Cpu => None,
+        _ => Some(GpuContext::new()?),
+    };
+    let opts = validate::Options {
+        cases: a.cases.clone(),
+        out: a.out.clone(),
+        quick: a.quick,
+        threads: threads_or_all(a.threads),
+        gpu: ctx.as_ref(),
+        backends,
+        filter: a.only.clone(),
+    };
+    eprintln!(
+        "cdema validate{}: cases in {}, backends {:?}{}",
+        if a.quick { " --quick" } else { "" },
+        a.cases.display(),
+        a.backend,
+        ctx.as_ref().map_or(String::new(), |c| format!(" (gpu: {})", c.adapter_info()))
+    );
+    let report = validate::run(&opts, |rows| {
+        if let Some(r) = rows.first() {
+            let failed = rows.iter().filter(|r| !r.pass).count();
+            let verdict = if failed == 0 { "pass".to_string() } else { format!("{failed} FAILED") };
+            eprintln!("  {} on {}: {} metrics, {verdict}, {:.2} s", r.benchmark, r.backend, rows.len(), r.wall_s);
+        }
+    })?;
+    report.write(&a.out)?;
+    print!("{}", report.table());
+    println!(
+        "validate: {} rows, {} failed, wall time {:.1} s; {} and {}",
+        report.rows.len(),
+        report.failures(),
+        report.wall_s,
+        a.out.join("validation.md").display(),
+        a.out.join("validation.json").display()
+    );
+    Ok(if report.failures() == 0 { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }

@@ -1,0 +1,8 @@
+//! Water validation benchmarks (see the module docs of [`crate::validate`]).
+
+use super::Benchmark;
+
+/// The water benchmarks, in table order.
+pub fn benchmarks() -> Vec<Benchmark> {
+    Vec::new()
+}
