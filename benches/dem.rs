@@ -10,6 +10,11 @@
 //! 4. Bonded-sphere-steps per second: a 100k-sphere concrete slab (r_c = 5 mm, 100 × 100 × 10,
 //!    softened E) with 2000 gravel spheres raining onto it, CPU and GPU.
 //!
+//! 5. The peer: LAMMPS (GRANULAR package) on the same beds with the same laws, run in the same
+//!    bench when `lmp` is on PATH (1 rank, and 2 ranks through `mpirun` on a machine with two
+//!    or more cores), printed beside the CPU path with the ratio; without `lmp` the bench says
+//!    so. Inputs: `benches/lammps/` (README there).
+//!
 //! `CDEMA_BENCH_SCALE` (default 1) multiplies the step counts, e.g. 0.02 for a CI smoke run.
 //! `CDEMA_BENCH_GPU=0` skips the GPU rows.
 
@@ -93,19 +98,90 @@ fn tiled(base: &Scene, nx: usize, ny: usize) -> Scene {
     sc
 }
 
+/// A LAMMPS `atom_style sphere` data file of the scene's spheres (id type diameter density x y
+/// z), at rest like the scene, in the scene's box.
+fn lammps_data(sc: &Scene) -> String {
+    use std::fmt::Write as _;
+    let mut s = format!(
+        "LAMMPS data file written by cdema's DEM bench from {}\n\n{} atoms\n1 atom types\n\n",
+        sc.name,
+        sc.spheres.len()
+    );
+    for (a, (lo, hi)) in ["x", "y", "z"].iter().zip(sc.domain_min.iter().zip(&sc.domain_max)) {
+        let _ = writeln!(s, "{lo} {hi} {a}lo {a}hi");
+    }
+    s.push_str("\nAtoms # sphere\n\n");
+    for (i, (sp, b)) in sc.spheres.iter().zip(&sc.bodies).enumerate() {
+        let density = b.mass / (std::f64::consts::PI / 6.0 * (2.0 * sp.radius).powi(3));
+        let p = b.position;
+        let _ = writeln!(s, "{} 1 {} {density} {} {} {} 0 0 0", i + 1, 2.0 * sp.radius, p[0], p[1], p[2]);
+    }
+    s
+}
+
+/// Sphere-steps per second of LAMMPS on `input` (a file of `benches/lammps/`) with the bed of
+/// `base` as its data file, on `ranks` MPI ranks; `Err` says why it did not run.
+fn lammps_rate(base: &Scene, input: &str, steps: u64, ranks: usize) -> Result<f64, String> {
+    let dir = std::env::temp_dir().join(format!("cdema_bench_lammps_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
+    std::fs::write(dir.join("bed10k.data"), lammps_data(base)).map_err(|e| e.to_string())?;
+    let src = std::path::Path::new("benches/lammps").join(input);
+    std::fs::copy(&src, dir.join(input)).map_err(|e| format!("{}: {e}", src.display()))?;
+    let mut cmd = if ranks > 1 {
+        let mut c = std::process::Command::new("mpirun");
+        c.args(["--allow-run-as-root", "--oversubscribe", "-np", &ranks.to_string(), "lmp"]);
+        c
+    } else {
+        std::process::Command::new("lmp")
+    };
+    let out = cmd
+        .args(["-in", input, "-var", "nsteps", &steps.to_string(), "-log", "none"])
+        .current_dir(&dir)
+        .output()
+        .map_err(|e| e.to_string())?;
+    let _ = std::fs::remove_dir_all(&dir);
+    let text = String::from_utf8_lossy(&out.stdout);
+    // "Loop time of 12.5 on 1 procs for 5000 steps with 10000 atoms"
+    let line = text.lines().find(|l| l.starts_with("Loop time of")).ok_or_else(|| {
+        format!("no \"Loop time\" line (exit {:?}): {}", out.status.code(), String::from_utf8_lossy(&out.stderr))
+    })?;
+    let w: Vec<&str> = line.split_whitespace().collect();
+    let num = |i: usize| w.get(i).and_then(|x| x.parse::<f64>().ok()).ok_or_else(|| format!("unreadable: {line}"));
+    let (t, s, n) = (num(3)?, num(8)?, num(11)?);
+    Ok(n * s / t)
+}
+
+fn on_path(exe: &str) -> bool {
+    std::env::var_os("PATH")
+        .is_some_and(|p| std::env::split_paths(&p).any(|d| d.join(exe).is_file()))
+}
+
 fn throughput() {
     let bed = cdema::case::load(std::path::Path::new("cases/bed10k.json")).expect("bed10k case");
     let threads = std::thread::available_parallelism().map(|x| x.get()).unwrap_or(1);
     println!("## Sphere-steps per second (settled bed, dt = {:e})", bed.time.dt);
     println!("| case | spheres | steps | backend | sphere-steps/s |");
     println!("|---|---|---|---|---|");
-    for (sc, base_steps) in [(bed.clone(), bed.steps), (tiled(&bed, 5, 2), 500)] {
+    let mut peer_rows = Vec::new();
+    for (sc, base_steps, input) in
+        [(bed.clone(), bed.steps, "in.bench_bed"), (tiled(&bed, 5, 2), 500, "in.bench_bed100k")]
+    {
         let n = sc.spheres.len();
         let steps = ((base_steps as f64 * scale()) as u64).max(10);
         let mut rows = Vec::new();
         for t in [1, threads] {
             let mut b = CpuBackend::new(&sc, t).expect("cpu");
-            rows.push((format!("cpu, {t} thread(s)"), rate(&mut b, n, steps)));
+            let r = rate(&mut b, n, steps);
+            rows.push((format!("cpu, {t} thread(s)"), r));
+            if on_path("lmp") && (t == 1 || on_path("mpirun")) {
+                match lammps_rate(&bed, input, steps, t) {
+                    Ok(l) => {
+                        rows.push((format!("LAMMPS, {t} MPI rank(s)"), l));
+                        peer_rows.push((sc.name.clone(), t, l, r));
+                    }
+                    Err(e) => println!("  (LAMMPS {t} rank(s) did not run: {e})"),
+                }
+            }
             if threads == 1 {
                 break;
             }
@@ -116,6 +192,17 @@ fn throughput() {
         for (k, r) in rows {
             println!("| {} | {n} | {steps} | {k} | {r:.3e} |", sc.name);
         }
+    }
+    println!();
+    println!("## The CPU path beside LAMMPS (same beds, laws and steps; this run, this machine)");
+    if peer_rows.is_empty() {
+        println!("(LAMMPS rows not run: `lmp` is not on PATH; `apt-get install -y lammps` installs it)");
+        return;
+    }
+    println!("| bed | threads / ranks | LAMMPS sphere-steps/s | cdema CPU sphere-steps/s | cdema / LAMMPS |");
+    println!("|---|---|---|---|---|");
+    for (name, t, l, r) in peer_rows {
+        println!("| {name} | {t} | {l:.3e} | {r:.3e} | {:.2} |", r / l);
     }
 }
 
