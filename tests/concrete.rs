@@ -338,3 +338,294 @@ fn ishibashi_abraded_volume_matches_dissipated_power() {
         w.abraded_volume_m3
     );
 }
+
+/// Strength of bond `b` in the snapshot, N: f_b = A ((1 − γ_a) + (1 − γ_b)) σ⁽⁰⁾ / 2 with the
+/// backend's own f32 γ_f (`fracture_ratio`), a foundation bond taking γ_b = γ_a.
+fn bond_strength(cp: &ConcreteParams, s: &Snapshot, b: &Bond) -> f64 {
+    let ga = fracture_ratio(cp, &s.wear[b.ids[0] as usize]) as f64;
+    let gb = if b.ids[1] == NO_PARTNER { ga } else { fracture_ratio(cp, &s.wear[b.ids[1] as usize]) as f64 };
+    cp.area as f64 * 0.5 * ((1.0 - ga) + (1.0 - gb)) * cp.sigma0 as f64
+}
+
+/// A heavy sphere B hanging from an anchored sphere A (bond A–B vertical, A's foundation bond
+/// above), σ⁽⁰⁾ lowered so that the intact bond holds 3 m_B g; four gravel spheres hit B
+/// sideways, one every 4 ms, each raising γ_f,B by ≈ 0.25 (β = 7500). Bonds have no damping,
+/// so the load on A–B swings between 0 and ≈ 2 m_B g (B was released from the unstretched
+/// bond): the bond must break in tension once f_b = A σ⁽⁰⁾ (2 − γ_B)/2 drops below the load.
+/// `abrasion` false sets C_w = 0 (the control). Returns (scene, index of A–B in the bond list,
+/// B's sphere, steps to run).
+fn hanging_pair(abrasion: bool) -> (Scene, usize, usize, u64) {
+    let r = 0.005;
+    let e_mod = 1e8;
+    let mut sc = Scene::empty("hanging", [-0.1, -0.05, 0.0], [0.05, 0.05, 0.15]);
+    sc.gravity = [0.0, 0.0, -9.81];
+    let mc = sc.add_material(
+        Material { name: "concrete".into(), density: 2400.0, youngs_modulus: e_mod, poisson: 0.2 },
+        law(1e5, 0.5, 0.5),
+    );
+    let mg = sc.add_material(
+        Material { name: "gravel".into(), density: 2650.0, youngs_modulus: 0.0, poisson: 0.0 },
+        law(1e5, 0.5, 0.5),
+    );
+    sc.set_pair(mg, mc, law(1e5, 0.3, 0.0));
+    // The stream's spheres pass through each other (bounced ones meet incoming ones).
+    sc.set_pair(mg, mg, PairParams { model: MODEL_LINEAR, ..Default::default() });
+    sc.blowup.max_overlap_ratio = 10.0;
+    let z_a = 0.1;
+    let z_b = z_a - 2.0 * r;
+    sc.add_sphere([0.0, 0.0, z_a], r, mc, [0.0; 3], [0.0; 3]);
+    let b = sc.add_sphere([0.0, 0.0, z_b], r, mc, [0.0; 3], [0.0; 3]);
+    sc.bodies[b].mass *= 100.0;
+    sc.bodies[b].inertia = sc.bodies[b].inertia.map(|i| 100.0 * i);
+    let m_b = sc.bodies[b].mass;
+    let mut c = concrete(mc, r, e_mod, vec![BondInit { a: 0, b: Some(1) }, BondInit { a: 0, b: None }]);
+    c.tensile_strength = 3.0 * m_b * 9.81 / (4.0 * r * r);
+    c.cw = if abrasion { 1.11e-7 } else { 0.0 };
+    sc.concrete = Some(c);
+    sc.beta = 7500.0;
+    // Gravel: 4 mm, 1 m/s along +x, dropped from the height that gravity brings to B's centre
+    // at the moment of impact.
+    let (rg, v) = (0.004, 1.0);
+    for k in 0..4 {
+        let t_hit = 0.001 + 0.004 * k as f64;
+        let x = -(r + rg) - v * t_hit;
+        sc.add_sphere([x, 0.0, z_b + 0.5 * 9.81 * t_hit * t_hit], rg, mg, [v, 0.0, 0.0], [0.0; 3]);
+    }
+    let kn = e_mod * 2.0 * r;
+    let mass = 2400.0 * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+    sc.time.dt = std::f64::consts::PI * (0.5 * mass / kn).sqrt() / 20.0;
+    sc.neighbor.skin = 0.1 * r;
+    let steps = (0.02 / sc.time.dt) as u64;
+    let sb = sc.bodies[b].first_sphere;
+    (sc, 0, sb, steps)
+}
+
+/// Issue 12 §6 (a): a bond below its intact strength breaks because γ_f of an end grew during
+/// the run, at the step where the weakened f_b (computed from the snapshot's γ_f) first falls
+/// below the bond's tension, on every backend; without abrasion (C_w = 0) it never breaks.
+#[test]
+fn bond_breaks_when_abrasion_lowers_its_strength_below_the_load() {
+    let (sc, k, sb, steps) = hanging_pair(true);
+    let mut found = Vec::new();
+    for mut be in common::backends(&sc) {
+        let cp = concrete_params(&sc);
+        let mut brk = None;
+        for step in 1..=steps {
+            be.advance(1).unwrap();
+            let s = be.snapshot().unwrap();
+            let bd = &s.bonds[k];
+            let tension = cp.kn as f64 * bd.xi[3] as f64;
+            let fb = bond_strength(&cp, &s, bd);
+            let g = fracture_ratio(&cp, &s.wear[sb]) as f64;
+            // f32 strength check vs its f64 re-evaluation: 1e-6 relative.
+            if bd.ids[2] == BOND_INTACT {
+                assert!(tension <= fb * (1.0 + 1e-6), "{}: step {step}: tension {tension} N over f_b {fb} N yet intact", be.kind());
+                continue;
+            }
+            assert_eq!(bd.ids[3], BREAK_TENSION, "{}", be.kind());
+            assert_eq!(bd.broken[3] as u64, step, "{}: break step recorded", be.kind());
+            assert!(tension >= fb * (1.0 - 1e-6), "{}: broke at {tension} N below f_b {fb} N", be.kind());
+            let fb0 = cp.area as f64 * cp.sigma0 as f64;
+            assert!(tension < 0.9 * fb0, "{}: the intact bond ({fb0} N) would have held {tension} N", be.kind());
+            assert!(g > 0.5 && g < 1.0, "{}: γ_f,B = {g} at the break", be.kind());
+            assert_eq!(s.bonds[1].ids[2], BOND_INTACT, "the foundation bond holds");
+            eprintln!(
+                "{}: bond broke at step {step} (t = {:.4e} s): tension {tension:.4} N, f_b {fb:.4} N (intact {fb0:.4} N), γ_f,B {g:.4}",
+                be.kind(),
+                step as f64 * sc.time.dt
+            );
+            brk = Some((step, g));
+            break;
+        }
+        found.push(brk.unwrap_or_else(|| panic!("{}: the abraded bond never broke", be.kind())));
+    }
+    if let [(s0, g0), (s1, g1)] = found[..] {
+        // Same algorithm, f32 accounts summed in another order by the GPU: the break step
+        // agrees to one step and γ_f to 1e-3.
+        assert!(s0.abs_diff(s1) <= 1 && (g0 - g1).abs() < 1e-3, "CPU {s0} / {g0} vs GPU {s1} / {g1}");
+    }
+    // Control: the same impacts without abrasion leave the bond intact.
+    let (sc, k, _, steps) = hanging_pair(false);
+    let mut be = CpuBackend::new(&sc, 1).unwrap();
+    be.advance(steps).unwrap();
+    assert_eq!(be.snapshot().unwrap().bonds[k].ids[2], BOND_INTACT, "C_w = 0: the bond must hold");
+}
+
+/// The concrete constants in device layout (the same for every backend: built from the scene).
+fn concrete_params(sc: &Scene) -> ConcreteParams {
+    CpuBackend::new(sc, 1).unwrap().concrete_params()
+}
+
+/// Issue 12 §6 (b): a sphere whose γ_f reaches 1 loses all of its bonds at that step
+/// (MODEL.md §2) and falls out. A ceiling of three anchored spheres with a row of three bonded
+/// below it; a gravel sphere hits the middle one of the lower row from below, with β so large
+/// that the one impact takes γ_f past 1 (σ⁽⁰⁾ is the real 2.7 MPa: the ≈ 10 N impact cannot
+/// break a 270 N bond by load). At the first step where the backend's γ_f of that sphere reads
+/// 1, its three bonds break (mode "abraded", that step) and no other; gravity then pulls it
+/// down, held by nothing but its unbonded neighbours' contacts, and `wear::state` counts it
+/// plucked.
+#[test]
+fn fully_abraded_sphere_loses_its_bonds_and_falls_out() {
+    let r = 0.005;
+    let e_mod = 1e8;
+    let mut sc = Scene::empty("ceiling", [-0.05, -0.05, 0.0], [0.05, 0.05, 0.15]);
+    sc.gravity = [0.0, 0.0, -9.81];
+    let mc = sc.add_material(
+        Material { name: "concrete".into(), density: 2400.0, youngs_modulus: e_mod, poisson: 0.2 },
+        law(1e5, 0.5, 0.5),
+    );
+    let mg = sc.add_material(
+        Material { name: "gravel".into(), density: 2650.0, youngs_modulus: 0.0, poisson: 0.0 },
+        law(1e5, 0.5, 0.5),
+    );
+    sc.set_pair(mg, mc, law(1e5, 0.3, 0.5));
+    let (z_top, z_low) = (0.1, 0.1 - 2.0 * r);
+    for z in [z_top, z_low] {
+        for i in 0..3 {
+            sc.add_sphere([2.0 * r * (i as f64 - 1.0), 0.0, z], r, mc, [0.0; 3], [0.0; 3]);
+        }
+    }
+    // Spheres 0–2 the ceiling (anchored), 3–5 the lower row; target: sphere 4.
+    let mut bonds = Vec::new();
+    for a in 0..6 {
+        if a % 3 < 2 {
+            bonds.push(BondInit { a, b: Some(a + 1) });
+        }
+        if a < 3 {
+            bonds.push(BondInit { a, b: Some(a + 3) });
+            bonds.push(BondInit { a, b: None });
+        }
+    }
+    bonds.sort_by_key(|b| (b.a, b.b.unwrap_or(usize::MAX)));
+    sc.concrete = Some(concrete(mc, r, e_mod, bonds));
+    let target = 4;
+    let rg = 0.004;
+    sc.add_sphere([0.0, 0.0, z_low - r - rg - 0.0005], rg, mg, [0.0, 0.0, 1.5], [0.0; 3]);
+    sc.beta = 50_000.0;
+    let kn = e_mod * 2.0 * r;
+    let mass = 2400.0 * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+    sc.time.dt = std::f64::consts::PI * (0.5 * mass / kn).sqrt() / 20.0;
+    sc.neighbor.skin = 0.1 * r;
+    let cp = concrete_params(&sc);
+    let of_target = |b: &Bond| b.ids[0] as usize == target || b.ids[1] as usize == target;
+    let mut results = Vec::new();
+    for mut be in common::backends(&sc) {
+        let kind = be.kind();
+        // Step through the impact until γ_f of the target reads 1.
+        let mut hit = None;
+        for step in 1..=2000u64 {
+            be.advance(1).unwrap();
+            let s = be.snapshot().unwrap();
+            let g = fracture_ratio(&cp, &s.wear[target]);
+            for b in &s.bonds {
+                let want_intact = !(g >= 1.0 && of_target(b));
+                assert_eq!(b.ids[2] == BOND_INTACT, want_intact, "{kind}: step {step}, γ_f {g}, bond {:?}", b.ids);
+                if !want_intact {
+                    assert_eq!((b.ids[3], b.broken[3] as u64), (BREAK_ABRADED, step), "{kind}: mode and step");
+                }
+            }
+            assert!(s.wear.iter().enumerate().all(|(i, w)| i == target || fracture_ratio(&cp, w) < 1.0));
+            if g >= 1.0 {
+                hit = Some(step);
+                break;
+            }
+        }
+        let hit = hit.unwrap_or_else(|| panic!("{kind}: γ_f never reached 1"));
+        // Then it falls: 40 ms of free fall is 7.8 mm, more than 1.5 r below its place.
+        be.advance((0.04 / sc.time.dt) as u64).unwrap();
+        let s = be.snapshot().unwrap();
+        let z = s.spheres[target].position()[2];
+        let w = cdema::dem::wear::state(&sc, &s).unwrap();
+        let breaks = cdema::dem::wear::breaks(&sc, &s);
+        eprintln!("{kind}: γ_f reached 1 at step {hit}; 40 ms later the sphere is {:.3e} m below its place", z_low - z);
+        assert!(z < z_low - 1.5 * r, "{kind}: the abraded sphere stayed at z = {z}");
+        assert_eq!((w.spheres_plucked, w.bonds_broken), (1, 3), "{kind}");
+        assert!(w.plucked[target]);
+        assert_eq!(breaks.len(), 3);
+        assert!(breaks.iter().all(|e| e.mode == "abraded" && (e.time_s - hit as f64 * sc.time.dt).abs() < 1e-12));
+        // The anchored ceiling stays (its springs' static and impact deflections are µm); the
+        // other two of the lower row keep their bonds (bonds_broken = 3 above) and swing
+        // where the falling sphere pushed them.
+        for i in 0..3 {
+            let (p, p0) = (s.spheres[i].position(), sc.bodies[i].position);
+            assert!((0..3).all(|k| (p[k] - p0[k]).abs() < 1e-5), "{kind}: ceiling sphere {i} moved");
+        }
+        results.push((hit, z));
+    }
+    if let [(h0, z0), (h1, z1)] = results[..] {
+        // Same algorithm; the GPU's f32 sums may cross γ_f = 1 one step apart, and the fall
+        // (contacts with the neighbours) is then compared to 0.5 mm.
+        assert!(h0.abs_diff(h1) <= 1 && (z0 - z1).abs() < 5e-4, "CPU {h0} / {z0} vs GPU {h1} / {z1}");
+    }
+}
+
+/// Issue 12 §6 (c): `concrete_contacts_feed`. Two bonded concrete spheres fly apart fast
+/// enough to break their bond, bounce off two walls (wall contacts never feed Σ ΔE_nm) and
+/// collide head-on. Over the collision, from free flight before to free flight after (no
+/// force acts then, so the kinetic energy is exact), the spheres' Σ ΔE_nm must grow by the
+/// kinetic energy the collision lost when the flag is on, and stay exactly 0 when it is off.
+#[test]
+fn concrete_contacts_feed_books_concrete_collisions_after_the_bond_broke() {
+    let r: f64 = 0.005;
+    let e_mod = 1e7;
+    let kn = e_mod * 2.0 * r;
+    let mass = 2400.0 * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+    for feed in [true, false] {
+        let mut sc = Scene::empty("feed", [-0.02, -0.01, -0.01], [0.02, 0.01, 0.01]);
+        let m = sc.add_material(
+            Material { name: "concrete".into(), density: 2400.0, youngs_modulus: e_mod, poisson: 0.2 },
+            law(1e5, 0.5, 0.0),
+        );
+        let sigma0 = 2.0 * (kn * 0.5 * mass).sqrt() * 0.2 / (4.0 * r * r); // v_break = 0.2 m/s
+        sc.add_sphere([-r, 0.0, 0.0], r, m, [-0.3, 0.0, 0.0], [0.0; 3]);
+        sc.add_sphere([r, 0.0, 0.0], r, m, [0.3, 0.0, 0.0], [0.0; 3]);
+        for x in [-1.0f64, 1.0] {
+            sc.add_wall(cdema::scene::WallShape::Plane { point: [x * 0.013, 0.0, 0.0], normal: [-x, 0.0, 0.0] }, m);
+        }
+        let mut c = concrete(m, r, e_mod, vec![BondInit { a: 0, b: Some(1) }]);
+        c.tensile_strength = sigma0;
+        c.concrete_contacts_feed = feed;
+        sc.concrete = Some(c);
+        sc.beta = 1.0;
+        sc.time.dt = std::f64::consts::PI * (0.5 * mass / kn).sqrt() / 20.0;
+        sc.neighbor.skin = 0.1 * r;
+        let mut got = Vec::new();
+        for mut be in common::backends(&sc) {
+            let kind = be.kind();
+            // Samples every 10 steps (free flights last hundreds): (KE, Σ ΔE_nm, sphere
+            // contacts, wall contacts, bond intact).
+            let mut samples = Vec::new();
+            for _ in 0..600 {
+                be.advance(10).unwrap();
+                let s = be.snapshot().unwrap();
+                let e = totals(&sc, &s);
+                let acc: f64 = s.wear.iter().map(|w| kahan_value(w.abrasion)).sum();
+                let sph: u32 = s.energy.iter().map(|x| x.contacts & 0xffff).sum();
+                let wall: u32 = s.energy.iter().map(|x| x.contacts >> 16).sum();
+                samples.push((e.kinetic, acc, sph, wall, s.bonds[0].ids[2] == BOND_INTACT));
+            }
+            let first_touch = samples.iter().position(|x| x.2 > 0).unwrap_or_else(|| panic!("{kind}: no collision"));
+            assert!(!samples[first_touch].4, "{kind}: the bond broke before the collision");
+            assert!(samples[..first_touch].iter().any(|x| x.3 > 0), "{kind}: they bounced off the walls first");
+            let before = samples[..first_touch].iter().rposition(|x| x.2 == 0 && x.3 == 0).unwrap();
+            let after = first_touch + samples[first_touch..].iter().position(|x| x.2 == 0 && x.3 == 0).unwrap();
+            assert!(samples[before..after].iter().all(|x| x.3 == 0), "{kind}: a wall touched during the collision");
+            let lost = samples[before].0 - samples[after].0;
+            let booked = samples[after].1 - samples[before].1;
+            eprintln!("{kind}, feed {feed}: collision lost {lost:.6e} J of kinetic energy, Σ ΔE_nm grew {booked:.6e} J");
+            assert!(lost > 0.1 * samples[before].0, "{kind}: the collision must dissipate (e = 0.5)");
+            if feed {
+                // The trapezoid energy term of a contact sums, over a whole collision, to the
+                // energy it dissipated to O(Δt²) (20 steps per contact time): 1e-3.
+                assert!((booked - lost).abs() <= 1e-3 * lost, "{kind}: booked {booked:e} vs lost {lost:e}");
+            } else {
+                assert_eq!(samples.last().unwrap().1, 0.0, "{kind}: feed off books nothing");
+            }
+            got.push((lost, booked));
+        }
+        if let [(l0, b0), (l1, b1)] = got[..] {
+            // GPU vs CPU, f32 contact sums: 1e-4 of the energy lost.
+            assert!((l0 - l1).abs() <= 1e-4 * l0 && (b0 - b1).abs() <= 1e-4 * l0, "CPU {l0} / {b0} vs GPU {l1} / {b1}");
+        }
+    }
+}

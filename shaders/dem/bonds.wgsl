@@ -6,8 +6,9 @@
 //!   and the rest separation d0 (a foundation bond: an isotropic spring to the anchor, no
 //!   shear spring), the shear spring rotated into the tangent plane and advanced, the tensile
 //!   (and optional Mohr-Coulomb) check against f_b = A ((1 - g_a) + (1 - g_b)) s0 / 2 with
-//!   g = min(1, gamma_factor sum dE_nm); a bond that breaks records mode, place and step and
-//!   flags a rebuild (its pair becomes an ordinary contact). Energy: the trapezoid term.
+//!   g = min(1, gamma_factor sum dE_nm), and first: an end at g = 1 breaks the bond whatever
+//!   its load (BREAK_ABRADED, MODEL.md §2); a bond that breaks records mode, place and step
+//!   and flags a rebuild (its pair becomes an ordinary contact). Energy: the trapezoid term.
 //! * `gather` (one thread per sphere; r `bond_inc`, `bond_out`; rw `sphere_ft`, `energy`,
 //!   `wear`): adds its incident bonds in bond order: +F or -F, its torque, the bond work (1/2,
 //!   all of a foundation bond's) into `wear.bond`, the elastic energy likewise.
@@ -113,7 +114,9 @@ fn forces(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups
     let fb = concrete.area * 0.5 * ((1.0 - ga) + (1.0 - gb)) * concrete.sigma0;
     let shear_limit = concrete.cohesion * concrete.area + concrete.shear_mu * max(-fn_tension, 0.0);
     var mode = BREAK_NONE;
-    if (fn_tension > fb) {
+    if (ga >= 1.0 || gb >= 1.0) {
+        mode = BREAK_ABRADED;
+    } else if (fn_tension > fb) {
         mode = BREAK_TENSION;
     } else if (concrete.shear_on != 0u && length(fs) > shear_limit) {
         mode = BREAK_SHEAR;

@@ -309,6 +309,30 @@ pub fn build(
                 ));
             }
         }
+        // The depth map's lattice columns (src/output/abrasion.rs) must not overlap: regions
+        // above one another share their columns (x–y offsets a multiple of 2 r_c).
+        for (oi, (olo, ohi)) in boxes.iter().enumerate() {
+            let over_xy = (0..2).all(|a| reg.min[a].max(olo[a]) < hi[a].min(ohi[a]) - 1e-6 * r);
+            let off = |a: usize| {
+                let q = (reg.min[a] - olo[a]) / d;
+                (q - q.round()).abs() * d
+            };
+            if over_xy && (off(0) > 1e-6 * r || off(1) > 1e-6 * r) {
+                return Err(err(
+                    &format!("{p}.min"),
+                    format!(
+                        "its lattice lies above or below that of concrete.regions[{oi}] with an x–y \
+                         offset of ({:e}, {:e}) m, not a multiple of 2 r_c = {d} m, so their lattice \
+                         columns overlap and the abrasion-depth map cannot assign them (expected \
+                         min[0] − {} and min[1] − {} to be multiples of {d} m)",
+                        reg.min[0] - olo[0],
+                        reg.min[1] - olo[1],
+                        olo[0],
+                        olo[1]
+                    ),
+                ));
+            }
+        }
         boxes.push((reg.min, hi));
     }
 

@@ -890,7 +890,10 @@ pub fn fracture_ratio(cp: &ConcreteParams, w: &Wear) -> f32 {
 /// tensile (and optional Mohr–Coulomb shear) strength check with the weakened strengths
 /// σ = (1 − γ_f) σ⁽⁰⁾, f_b = A (σ_a + σ_b)/2, and the trapezoid energy term like the
 /// contacts'. Arms: half the distance. A foundation bond is an isotropic spring k_n from the
-/// sphere to its initial position, breaking when k_n |d| > A σ_a. Returns whether it broke now.
+/// sphere to its initial position, breaking when k_n |d| > A σ_a. A bond with an end at
+/// γ_f = 1 breaks whatever its load (`BREAK_ABRADED`, checked first; MODEL.md §2): the f32
+/// γ_f of [`fracture_ratio`] reaching 1.0, the same arithmetic as the shader's. Returns whether
+/// it broke now.
 #[allow(clippy::too_many_arguments)]
 #[inline]
 fn bond_force(
@@ -967,7 +970,9 @@ fn bond_force(
     let gb = if foundation { ga } else { fracture_ratio(cp, &wear[bd.ids[1] as usize]) };
     let fb = cp.area * 0.5 * ((1.0 - ga) + (1.0 - gb)) * cp.sigma0;
     let shear_limit = cp.cohesion * cp.area + cp.shear_mu * (-fn_tension).max(0.0);
-    let mode = if fn_tension > fb {
+    let mode = if ga >= 1.0 || gb >= 1.0 {
+        BREAK_ABRADED
+    } else if fn_tension > fb {
         BREAK_TENSION
     } else if cp.shear_on != 0 && fs.length() > shear_limit {
         BREAK_SHEAR

@@ -200,6 +200,9 @@ pub const BOND_INTACT: u32 = 1;
 pub const BREAK_NONE: u32 = 0;
 pub const BREAK_TENSION: u32 = 1;
 pub const BREAK_SHEAR: u32 = 2;
+/// An end's fracture ratio reached γ_f = 1 (MODEL.md §2: every bond of a fully abraded sphere
+/// breaks; it holds by contact only).
+pub const BREAK_ABRADED: u32 = 3;
 
 /// Bonded-concrete constants (uniform, 48 bytes).
 #[repr(C)]

@@ -3,7 +3,7 @@
 //! volume Σ γ_f V + plucked volume.
 
 use crate::backend::Snapshot;
-use crate::dem::types::{kahan_value, BOND_INTACT, BREAK_SHEAR, NO_PARTNER};
+use crate::dem::types::{kahan_value, BOND_INTACT, BREAK_ABRADED, BREAK_SHEAR, NO_PARTNER};
 use crate::scene::Scene;
 
 /// Wear of the concrete at one snapshot.
@@ -26,7 +26,7 @@ pub struct WearState {
 pub struct BreakEvent {
     pub time_s: f64,
     pub position: [f64; 3],
-    /// "tension" or "shear".
+    /// "tension", "shear" or "abraded" (an end reached γ_f = 1).
     pub mode: &'static str,
     /// true for a foundation bond.
     pub foundation: bool,
@@ -74,7 +74,11 @@ pub fn breaks(scene: &Scene, snap: &Snapshot) -> Vec<BreakEvent> {
         .map(|b| BreakEvent {
             time_s: b.broken[3] as f64 * scene.time.dt,
             position: [b.broken[0] as f64, b.broken[1] as f64, b.broken[2] as f64],
-            mode: if b.ids[3] == BREAK_SHEAR { "shear" } else { "tension" },
+            mode: match b.ids[3] {
+                BREAK_SHEAR => "shear",
+                BREAK_ABRADED => "abraded",
+                _ => "tension",
+            },
             foundation: b.ids[1] == NO_PARTNER,
         })
         .collect()

@@ -1,25 +1,35 @@
 //! Abrasion outputs (MODEL.md §2): the abrasion-depth map of the concrete bed, its CSV and SVG
 //! contour image, and the abraded volume.
 //!
-//! **Depth.** On the grid over `Concrete::map_min ..= map_max` with cell `map_cell` (cell (i, j)
-//! has its centre at (x0 + (i + ½)·cell, y0 + (j + ½)·cell); the last row/column may reach past
-//! `map_max` when the extent is not a whole number of cells), a concrete sphere of centre c and
-//! radius r *covers* the point (x, y) when ρ = |(x, y) − (c_x, c_y)| < r; its top there is
-//! c_z + √(r² − ρ²), its bottom c_z − √(r² − ρ²).
+//! **Depth (MODEL.md §2, choice).** The map looks down the z axis (the bed faces +z). A
+//! *lattice column* is the set of concrete spheres that share a lattice (x, y) position (their
+//! initial centres agree within 10⁻⁶ r_c); its footprint is the square of side 2 r_c about that
+//! position, the face of the cube its spheres occupy. The depth of a column is the abraded
+//! volume of its spheres, Σ γ_f V with a plucked sphere (all bonds broken) counting its whole
+//! V = 4/3 π r_c³, over the footprint area (2 r_c)². For a worn top sphere alone that is
+//! (π/3) γ_f r_c, continuous in γ_f: at γ_f = 1 every bond of the sphere breaks (MODEL.md §2),
+//! so it is plucked and counts V = γ_f V.
 //!
-//! * initial surface = highest top over the concrete spheres in the initial snapshot (radius
-//!   r_c, the scene's radius);
-//! * current surface = highest top over the concrete spheres that are not plucked, at their
-//!   positions in the current snapshot, with radius (1 − γ_f) r_c (γ_f clamped to [0, 1]);
-//! * depth = initial − current. A point no sphere covered initially has depth 0. **Choice:** a
-//!   point that was covered but that no remaining sphere covers now (the whole column plucked or
-//!   worn through) has current surface = the initial *bottom* of the concrete there (lowest
-//!   bottom over the initially covering spheres), i.e. its depth is the full initial thickness
-//!   of the concrete at that point (2 r_c at a sphere centre of a single layer).
+//! A map cell reads the mean depth over the part of it the footprints cover, each column
+//! weighted by the area it shares with the cell ([`DepthMap::area`]); so Σ depth · area over the
+//! cells (= ∫ depth dA) is the abraded volume of the spheres whose footprint lies on the grid,
+//! exactly up to rounding, whatever the cell size or the grid's offset. Columns of a case never
+//! overlap (`src/case/concrete.rs` refuses regions whose lattices overlap in x–y without sharing
+//! their columns); `depth_map` assumes it.
 //!
-//! `max` is the largest depth of any cell; `mean` is the mean over the initially covered cells
-//! (0 when there are none). Depth may be negative where remaining spheres were pushed upwards.
+//! **Radius measure (the paper's, literally).** [`DepthMap::radius_depth`]: per column, the
+//! initial top (highest initial centre + r_c) minus the current top, read on the column's axis:
+//! the highest current centre + (1 − γ_f) r_c over its spheres that are not plucked, or, with
+//! all of them plucked, the column's initial bottom (lowest initial centre − r_c). It gives γ_f
+//! r_c for a worn top sphere and jumps when a sphere is plucked; cells average it like the depth.
+//!
+//! Grid: cell (i, j) covers [x0 + i·cell, x0 + (i + 1)·cell] × [y0 + j·cell, …] over
+//! `Concrete::map_min ..= map_max` (the last row/column may reach past `map_max` when the
+//! extent is not a whole number of cells). `max` is the largest cell depth; `mean` the
+//! area-weighted mean over the covered area (abraded volume / covered area; 0 when nothing is
+//! covered).
 
+use std::collections::HashMap;
 use std::f64::consts::PI;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -28,7 +38,7 @@ use crate::backend::Snapshot;
 use crate::error::{Error, Result};
 use crate::scene::Scene;
 
-/// An abrasion-depth map, m. `depth[j * nx + i]` belongs to the cell with centre
+/// An abrasion-depth map. Cell (i, j) is entry `j * nx + i` and has its centre at
 /// (x0 + (i + ½) cell, y0 + (j + ½) cell).
 #[derive(Clone, Debug, PartialEq)]
 pub struct DepthMap {
@@ -39,11 +49,15 @@ pub struct DepthMap {
     /// Lower corner of the grid (not a cell centre), m.
     pub x0: f64,
     pub y0: f64,
-    /// m, row-major in y (x fastest).
+    /// Abraded volume per unit area (MODEL.md §2), m, row-major in y (x fastest).
     pub depth: Vec<f64>,
+    /// The paper's radius measure (initial minus current top on the column axes), m.
+    pub radius_depth: Vec<f64>,
+    /// Area of the cell the column footprints cover, m² (cell² inside the bed).
+    pub area: Vec<f64>,
     /// m, largest depth (0 for an empty map).
     pub max: f64,
-    /// m, mean depth over the initially covered cells.
+    /// m, area-weighted mean depth over the covered area.
     pub mean: f64,
 }
 
@@ -57,37 +71,100 @@ fn concrete_spheres(scene: &Scene) -> Vec<usize> {
     }
 }
 
-/// Apply `f(cell index, ρ²)` to every cell centre within distance r of (cx, cy).
+/// One lattice column: its axis and what the depth measures need of its spheres.
+#[derive(Clone, Debug)]
+struct Column {
+    /// Axis (x, y), m: the initial centre of its first sphere.
+    xy: [f64; 2],
+    /// Σ abraded volume of its spheres, m³.
+    volume: f64,
+    /// Highest initial top and lowest initial bottom, m.
+    top0: f64,
+    bottom0: f64,
+    /// Highest current top of its spheres that are not plucked (−∞: none), m.
+    top1: f64,
+}
+
+/// Group the concrete spheres into lattice columns by their initial (x, y), within `tol`.
+/// `r`: the lattice radius r_c (cells of the lookup are 2 r_c wide).
+fn columns(
+    scene: &Scene,
+    initial: &Snapshot,
+    now: &Snapshot,
+    gamma: &[f64],
+    plucked: &[bool],
+    r: f64,
+) -> Vec<Column> {
+    let d = 2.0 * r;
+    let tol = 1e-6 * r;
+    let key = |x: f64, y: f64| [(x / d).floor() as i64, (y / d).floor() as i64];
+    let mut lookup: HashMap<[i64; 2], Vec<usize>> = HashMap::new();
+    let mut cols: Vec<Column> = Vec::new();
+    let v = 4.0 / 3.0 * PI * r.powi(3);
+    for k in concrete_spheres(scene) {
+        let p0 = initial.spheres[k].position();
+        let kk = key(p0[0], p0[1]);
+        let mut found = None;
+        'search: for dy in -1..=1 {
+            for dx in -1..=1 {
+                for &c in lookup.get(&[kk[0] + dx, kk[1] + dy]).into_iter().flatten() {
+                    let q = cols[c].xy;
+                    if (q[0] - p0[0]).abs() < tol && (q[1] - p0[1]).abs() < tol {
+                        found = Some(c);
+                        break 'search;
+                    }
+                }
+            }
+        }
+        let c = found.unwrap_or_else(|| {
+            lookup.entry(kk).or_default().push(cols.len());
+            cols.push(Column {
+                xy: [p0[0], p0[1]],
+                volume: 0.0,
+                top0: f64::NEG_INFINITY,
+                bottom0: f64::INFINITY,
+                top1: f64::NEG_INFINITY,
+            });
+            cols.len() - 1
+        });
+        let col = &mut cols[c];
+        let g = gamma[k].clamp(0.0, 1.0);
+        col.volume += if plucked[k] { v } else { g * v };
+        col.top0 = col.top0.max(p0[2] + r);
+        col.bottom0 = col.bottom0.min(p0[2] - r);
+        if !plucked[k] {
+            col.top1 = col.top1.max(now.spheres[k].position()[2] + (1.0 - g) * r);
+        }
+    }
+    cols
+}
+
+/// Apply `f(cell index, overlap area)` to every cell the square [c − h, c + h]² shares a
+/// positive area with.
 #[allow(clippy::too_many_arguments)]
-fn raster(
+fn footprint(
     nx: usize,
     ny: usize,
     x0: f64,
     y0: f64,
     cell: f64,
-    c: [f64; 3],
-    r: f64,
+    c: [f64; 2],
+    h: f64,
     mut f: impl FnMut(usize, f64),
 ) {
-    if !(r > 0.0) {
-        return;
-    }
-    let lo = |v: f64, o: f64| ((v - r - o) / cell - 0.5).floor().max(0.0) as usize;
-    let hi = |v: f64, o: f64, n: usize| {
-        (((v + r - o) / cell - 0.5).ceil().max(0.0) as usize).min(n.saturating_sub(1))
+    let range = |lo: f64, hi: f64, o: f64, n: usize| {
+        let a = ((lo - o) / cell).floor().max(0.0) as usize;
+        let b = (((hi - o) / cell).ceil().max(0.0) as usize).min(n);
+        a..b
     };
-    let (i0, i1) = (lo(c[0], x0), hi(c[0], x0, nx));
-    let (j0, j1) = (lo(c[1], y0), hi(c[1], y0, ny));
-    if nx == 0 || ny == 0 || i0 > i1 || j0 > j1 {
-        return;
-    }
-    for j in j0..=j1 {
-        let y = y0 + (j as f64 + 0.5) * cell;
-        for i in i0..=i1 {
-            let x = x0 + (i as f64 + 0.5) * cell;
-            let rho2 = (x - c[0]).powi(2) + (y - c[1]).powi(2);
-            if rho2 < r * r {
-                f(j * nx + i, rho2);
+    let overlap = |lo: f64, hi: f64, a: f64, b: f64| (hi.min(b) - lo.max(a)).max(0.0);
+    let (xl, xh, yl, yh) = (c[0] - h, c[0] + h, c[1] - h, c[1] + h);
+    for j in range(yl, yh, y0, ny) {
+        let oy = overlap(yl, yh, y0 + j as f64 * cell, y0 + (j + 1) as f64 * cell);
+        for i in range(xl, xh, x0, nx) {
+            let a = overlap(xl, xh, x0 + i as f64 * cell, x0 + (i + 1) as f64 * cell) * oy;
+            if a > 0.0 {
+                f(j * nx + i, a);
             }
         }
     }
@@ -95,7 +172,7 @@ fn raster(
 
 /// The abrasion-depth map between the `initial` and the `now` snapshot. `gamma`: γ_f per scene
 /// sphere (0 for non-concrete ones); `plucked`: per scene sphere, true for concrete spheres that
-/// no longer count (lost all bonds and left the bed). Both have one entry per sphere.
+/// no longer count (all bonds broken). Both have one entry per sphere.
 pub fn depth_map(
     scene: &Scene,
     initial: &Snapshot,
@@ -122,6 +199,8 @@ pub fn depth_map(
             x0: 0.0,
             y0: 0.0,
             depth: Vec::new(),
+            radius_depth: Vec::new(),
+            area: Vec::new(),
             max: 0.0,
             mean: 0.0,
         };
@@ -134,47 +213,36 @@ pub fn depth_map(
     );
     let (x0, y0) = (c.map_min[0], c.map_min[1]);
     let cells = nx * ny;
-    let mut top0 = vec![f64::NEG_INFINITY; cells];
-    let mut bot0 = vec![f64::INFINITY; cells];
-    let mut top1 = vec![f64::NEG_INFINITY; cells];
-    let idx = concrete_spheres(scene);
-    for &k in &idx {
-        let r = scene.spheres[k].radius;
-        let p = initial.spheres[k].position();
-        raster(nx, ny, x0, y0, cell, p, r, |q, rho2| {
-            let h = (r * r - rho2).sqrt();
-            top0[q] = top0[q].max(p[2] + h);
-            bot0[q] = bot0[q].min(p[2] - h);
-        });
-        if plucked[k] {
-            continue;
-        }
-        let rr = (1.0 - gamma[k].clamp(0.0, 1.0)) * r;
-        let p = now.spheres[k].position();
-        raster(nx, ny, x0, y0, cell, p, rr, |q, rho2| {
-            top1[q] = top1[q].max(p[2] + (rr * rr - rho2).sqrt());
-        });
-    }
-    let mut depth = vec![0.0; cells];
-    let (mut sum, mut covered, mut max) = (0.0, 0usize, 0.0f64);
-    for q in 0..cells {
-        if top0[q] == f64::NEG_INFINITY {
-            continue;
-        }
-        let cur = if top1[q] == f64::NEG_INFINITY {
-            bot0[q]
+    let r = c.radius;
+    let face = (2.0 * r) * (2.0 * r);
+    // ∫ over each cell of the depth and of the radius measure, m³, and the covered area, m².
+    let mut vol = vec![0.0; cells];
+    let mut rad = vec![0.0; cells];
+    let mut area = vec![0.0; cells];
+    for col in columns(scene, initial, now, gamma, plucked, r) {
+        let top1 = if col.top1 == f64::NEG_INFINITY {
+            col.bottom0
         } else {
-            top1[q]
+            col.top1
         };
-        depth[q] = top0[q] - cur;
-        sum += depth[q];
-        covered += 1;
+        let (depth, radius_depth) = (col.volume / face, col.top0 - top1);
+        footprint(nx, ny, x0, y0, cell, col.xy, r, |q, a| {
+            vol[q] += depth * a;
+            rad[q] += radius_depth * a;
+            area[q] += a;
+        });
     }
-    for &d in &depth {
-        max = max.max(d);
-    }
-    let mean = if covered > 0 {
-        sum / covered as f64
+    let per_area = |v: &[f64]| -> Vec<f64> {
+        v.iter()
+            .zip(&area)
+            .map(|(&x, &a)| if a > 0.0 { x / a } else { 0.0 })
+            .collect()
+    };
+    let (depth, radius_depth) = (per_area(&vol), per_area(&rad));
+    let max = depth.iter().copied().fold(0.0, f64::max);
+    let covered: f64 = area.iter().sum();
+    let mean = if covered > 0.0 {
+        vol.iter().sum::<f64>() / covered
     } else {
         0.0
     };
@@ -185,6 +253,8 @@ pub fn depth_map(
         x0,
         y0,
         depth,
+        radius_depth,
+        area,
         max,
         mean,
     }
@@ -219,14 +289,25 @@ impl DepthMap {
         self.depth[j * self.nx + i]
     }
 
-    /// CSV with header `x_m,y_m,depth_m`, one row per cell centre (x fastest), values in the
-    /// shortest form that reads back to the same f64.
+    /// ∫ depth dA over the map, m³ (Σ depth · covered area): the abraded volume.
+    pub fn integral(&self) -> f64 {
+        self.depth.iter().zip(&self.area).map(|(d, a)| d * a).sum()
+    }
+
+    /// CSV with header `x_m,y_m,depth_m,radius_depth_m,area_m2`, one row per cell centre (x
+    /// fastest): the depth, the paper's radius measure and the covered area of the cell, values
+    /// in the shortest form that reads back to the same f64.
     pub fn to_csv(&self) -> String {
-        let mut s = String::from("x_m,y_m,depth_m\n");
+        let mut s = String::from("x_m,y_m,depth_m,radius_depth_m,area_m2\n");
         for j in 0..self.ny {
             for i in 0..self.nx {
                 let (x, y) = self.center(i, j);
-                let _ = writeln!(s, "{x},{y},{}", self.at(i, j));
+                let q = j * self.nx + i;
+                let _ = writeln!(
+                    s,
+                    "{x},{y},{},{},{}",
+                    self.depth[q], self.radius_depth[q], self.area[q]
+                );
             }
         }
         s
