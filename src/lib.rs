@@ -4,7 +4,8 @@
 //! algorithms. This crate is the foundation: case files, CLI, CPU and GPU backends and the
 //! sphere DEM with per-sphere contact-energy accounts; gravel clumps (rigid bodies of member
 //! spheres, grading curves, sediment feed, outflow and passage counting); bonded concrete with
-//! energy-driven fracture ratios and abrasion-depth maps. The water solver runs water-only
+//! energy-driven fracture ratios and abrasion-depth maps (abraded volume per lattice-column
+//! area, `output::abrasion`). The water solver runs water-only
 //! cases on both backends; it is not yet coupled to the DEM (see README "Roadmap").
 //!
 //! ## Parts
@@ -87,7 +88,9 @@
 //!    Concrete only (a scene without bonds records no bond pass): `bonds.forces` (bonds; r
 //!    `spheres`, `sphere_old`, `wear`, `home`, rw `bonds`, w `bond_out`): normal and shear
 //!    springs, γ_f = min(1, β C_w Σ ΔE_nm / V) of both ends weakens f_b = A (σ_a + σ_b)/2 with
-//!    σ = (1 − γ_f) σ⁽⁰⁾; a bond over it breaks for good (mode, place, step; flags a rebuild)
+//!    σ = (1 − γ_f) σ⁽⁰⁾; a bond over it breaks for good (mode, place, step; flags a rebuild),
+//!    and every bond of a sphere at γ_f = 1 breaks whatever its load (mode `BREAK_ABRADED`:
+//!    the sphere is then held by contacts only and counts as plucked)
 //!    → `bonds.gather` (spheres; r `bond_inc`, `bond_out`, rw `sphere_ft`, `energy`, `wear`).
 //! 7. `integrate.gather_kick` (bodies; r `sphere_ft`, `spheres`, w `body_ft`, rw `bodies`,
 //!    `status`): F = Σ members, T = Σ (τ_s + (x_s − X) × F_s); v += (F/m + g)·Δt/2,

@@ -1,7 +1,9 @@
 //! Bonded concrete and abrasion (issue "Concrete and abrasion"), CPU path: bond strength
 //! f_b = A (σ_a + σ_b)/2 with σ = (1 − γ_f) σ⁽⁰⁾ (MODEL.md §2), a bonded block holding under
 //! gravity, a gravel sphere hitting a block (the concrete books half of what the contacts
-//! dissipated; the energy balance closes with the bonds), and the γ_f identity.
+//! dissipated; the energy balance closes with the bonds), and the γ_f identity. On every
+//! backend (issue 12 §6): a bond broken because γ_f grew during the run, a sphere at γ_f = 1
+//! losing its bonds and falling out, and `concrete_contacts_feed`.
 
 mod common;
 
@@ -274,7 +276,7 @@ fn impact_on_concrete_gpu_matches_cpu_and_is_deterministic() {
 /// known speed and angle. The abraded volume Σ γ_f V equals β C_w × the energy the impacts
 /// dissipated on the concrete side (measured independently on the gravel side: every contact
 /// of a gravel sphere is with concrete, and each side books half), and the abrasion-depth map
-/// integrates to that volume up to the sphere-cap surface model.
+/// integrates to that volume.
 #[test]
 fn ishibashi_abraded_volume_matches_dissipated_power() {
     let r = 0.005;
@@ -329,11 +331,12 @@ fn ishibashi_abraded_volume_matches_dissipated_power() {
     assert!((w.abraded_volume_m3 - want).abs() <= 1e-4 * want, "{:e} vs {want:e}", w.abraded_volume_m3);
     // Per unit time, both sides over the same interval: the rate relation is the same identity.
     let map = cdema::output::abrasion::depth_map(&sc, &s0, &s, &w.gamma, &w.plucked);
-    let integral: f64 = map.depth.iter().sum::<f64>() * map.cell * map.cell;
-    eprintln!("depth map ∫ depth dA = {integral:e} m³ ({:.3} of the abraded volume)", integral / w.abraded_volume_m3);
+    let integral = map.integral();
+    eprintln!("depth map ∫ depth dA = {integral:e} m³ ({:.3e} of the abraded volume)", integral / w.abraded_volume_m3);
     assert!(
-        // Measured 0.974: the map evaluates sphere caps on a 1 cm grid.
-        (integral / w.abraded_volume_m3 - 1.0).abs() < 0.1,
+        // MODEL.md §2: the depth is the abraded volume per column area, so ∫ depth dA is that
+        // volume up to rounding (1e-6, the issue's bound).
+        (integral / w.abraded_volume_m3 - 1.0).abs() < 1e-6,
         "depth map integral {integral:e} vs abraded volume {:e}",
         w.abraded_volume_m3
     );
@@ -612,12 +615,16 @@ fn concrete_contacts_feed_books_concrete_collisions_after_the_bond_broke() {
             assert!(samples[before..after].iter().all(|x| x.3 == 0), "{kind}: a wall touched during the collision");
             let lost = samples[before].0 - samples[after].0;
             let booked = samples[after].1 - samples[before].1;
-            eprintln!("{kind}, feed {feed}: collision lost {lost:.6e} J of kinetic energy, Σ ΔE_nm grew {booked:.6e} J");
+            eprintln!(
+                "{kind}, feed {feed}: collision lost {lost:.6e} J of kinetic energy, Σ ΔE_nm grew {booked:.6e} J ({:.1e} of it)",
+                (booked - lost) / lost
+            );
             assert!(lost > 0.1 * samples[before].0, "{kind}: the collision must dissipate (e = 0.5)");
             if feed {
                 // The trapezoid energy term of a contact sums, over a whole collision, to the
-                // energy it dissipated to O(Δt²) (20 steps per contact time): 1e-3.
-                assert!((booked - lost).abs() <= 1e-3 * lost, "{kind}: booked {booked:e} vs lost {lost:e}");
+                // energy it dissipated (the spring's work cancels once apart); what is left is
+                // f32 rounding of the compensated accounts: measured 2e-8, bound 1e-6.
+                assert!((booked - lost).abs() <= 1e-6 * lost, "{kind}: booked {booked:e} vs lost {lost:e}");
             } else {
                 assert_eq!(samples.last().unwrap().1, 0.0, "{kind}: feed off books nothing");
             }

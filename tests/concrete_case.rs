@@ -529,6 +529,11 @@ fn layer(cell: f64) -> Scene {
     s
 }
 
+/// Volume of a concrete sphere of radius r, m³.
+fn vol(r: f64) -> f64 {
+    4.0 / 3.0 * PI * r.powi(3)
+}
+
 #[test]
 fn depth_of_one_worn_and_one_plucked_sphere() {
     let s = layer(0.01);
@@ -543,41 +548,43 @@ fn depth_of_one_worn_and_one_plucked_sphere() {
     assert_eq!((m.nx, m.ny), (10, 10));
     assert_eq!(m.cell, 0.01);
     assert_eq!((m.x0, m.y0), (0.0, 0.0));
+    // MODEL.md §2: Σ γ_f V over the column's face (2 r_c)² = (π/3) γ_f r_c; cells = columns.
+    let worn_depth = PI / 3.0 * 0.5 * R;
     for j in 0..10 {
         for i in 0..10 {
-            let want = if (i, j) == (3, 4) { 0.5 * R } else { 0.0 };
-            assert!(
-                (m.at(i, j) - want).abs() < 1e-9,
-                "cell ({i}, {j}): {} vs {want}",
-                m.at(i, j)
-            );
+            let want = if (i, j) == (3, 4) { worn_depth } else { 0.0 };
+            let q = j * 10 + i;
+            assert!((m.depth[q] - want).abs() < 1e-12, "cell ({i}, {j}): {} vs {want}", m.depth[q]);
+            assert!((m.area[q] - 1e-4).abs() < 1e-16, "cell ({i}, {j}) covered {}", m.area[q]);
+            let want_r = if (i, j) == (3, 4) { 0.5 * R } else { 0.0 };
+            assert!((m.radius_depth[q] - want_r).abs() < 1e-9, "radius measure ({i}, {j})");
         }
     }
-    assert!((m.max - 0.5 * R).abs() < 1e-9);
-    assert!((m.mean - 0.5 * R / 100.0).abs() < 1e-11);
+    assert!((m.max - worn_depth).abs() < 1e-12);
+    assert!((m.mean - worn_depth / 100.0).abs() < 1e-14);
 
     plucked[gone] = true;
     let m = abrasion::depth_map(&s, &snap, &snap, &gamma, &plucked);
-    // Nothing below a plucked sphere of a single layer: depth = its top − its initial bottom.
-    assert!((m.at(6, 2) - 2.0 * R).abs() < 1e-9, "{}", m.at(6, 2));
-    assert!((m.at(3, 4) - 0.5 * R).abs() < 1e-9);
-    assert!((m.max - 2.0 * R).abs() < 1e-9);
-    assert!((m.mean - 2.5 * R / 100.0).abs() < 1e-11);
-    let others: f64 = (0..100)
-        .filter(|&q| q != worn && q != gone)
-        .map(|q| m.depth[q].abs())
-        .sum();
-    assert!(others < 1e-12);
+    // A plucked sphere counts its whole volume: V / (2 r_c)² = (π/3) r_c.
+    assert!((m.at(6, 2) - PI / 3.0 * R).abs() < 1e-12, "{}", m.at(6, 2));
+    assert!((m.at(3, 4) - worn_depth).abs() < 1e-12);
+    assert!((m.max - PI / 3.0 * R).abs() < 1e-12);
+    assert!((m.mean - 1.5 * PI / 3.0 * R / 100.0).abs() < 1e-14);
+    // Radius measure of a plucked sphere of a single layer: down to its initial bottom.
+    assert!((m.radius_depth[2 * 10 + 6] - 2.0 * R).abs() < 1e-9);
+    let others: f64 = (0..100).filter(|&q| q != worn && q != gone).map(|q| m.depth[q].abs()).sum();
+    assert!(others < 1e-15);
 
-    let v = 4.0 / 3.0 * PI * R.powi(3);
+    let v = vol(R);
     let av = abrasion::abraded_volume(&s, &gamma, &plucked);
     assert!((av - 1.5 * v).abs() < 1e-18, "{av}");
+    assert!((m.integral() - av).abs() < 1e-12 * av, "∫ depth dA {} vs {av}", m.integral());
     gamma[gone] = 0.3; // a plucked sphere counts once, whole
     assert!((abrasion::abraded_volume(&s, &gamma, &plucked) - 1.5 * v).abs() < 1e-18);
 }
 
 #[test]
-fn depth_off_centre_on_a_fine_grid() {
+fn depth_of_one_sphere_on_a_fine_grid_fills_its_column() {
     let s = layer(0.0025);
     let snap = snapshot(&s);
     let n = s.spheres.len();
@@ -588,35 +595,133 @@ fn depth_off_centre_on_a_fine_grid() {
     let c = s.bodies[k].position;
     let m = abrasion::depth_map(&s, &snap, &snap, &gamma, &plucked);
     assert_eq!((m.nx, m.ny), (40, 40));
-    let (mut covered, mut sum) = (0, 0.0);
     for j in 0..40 {
         for i in 0..40 {
             let (x, y) = m.center(i, j);
-            // Covered initially by any sphere of the layer?
-            let near = (0..n).any(|q| {
-                let p = s.bodies[q].position;
-                (x - p[0]).powi(2) + (y - p[1]).powi(2) < R * R
-            });
-            let rho2 = (x - c[0]).powi(2) + (y - c[1]).powi(2);
-            let want = if rho2 < (0.5 * R).powi(2) {
-                (R * R - rho2).sqrt() - (0.25 * R * R - rho2).sqrt()
-            } else if rho2 < R * R {
-                2.0 * (R * R - rho2).sqrt() // worn through: down to the concrete's bottom
-            } else {
-                0.0
-            };
-            assert!(
-                (m.at(i, j) - want).abs() < 1e-9,
-                "cell ({i}, {j}): {} vs {want}",
-                m.at(i, j)
-            );
-            if near {
-                covered += 1;
-                sum += want;
+            // The column's face is the 2 r_c square about its axis: 4 × 4 cells of 2.5 mm.
+            let inside = (x - c[0]).abs() < R && (y - c[1]).abs() < R;
+            let want = if inside { PI / 3.0 * 0.5 * R } else { 0.0 };
+            assert!((m.at(i, j) - want).abs() < 1e-12, "cell ({i}, {j}): {} vs {want}", m.at(i, j));
+        }
+    }
+    assert!((m.mean - PI / 3.0 * 0.5 * R / 100.0).abs() < 1e-14);
+}
+
+/// A two-layer slab 0.1 × 0.08 m of radius r (anchored on z−), map cell `cell`.
+fn slab(r: f64, cell: f64) -> Scene {
+    let mut v = base();
+    v["concrete"]["radius"] = json!(r);
+    v["concrete"]["regions"] = json!([{ "min": [0, 0, 0], "max": [0.1, 0.08, 4.0 * r], "anchor_faces": ["z-"] }]);
+    v["concrete"]["map_cell"] = json!(cell);
+    ok(&v)
+}
+
+/// Issue 12 §5: uniform γ_f on the top layer reads (π/3) γ_f r_c in every fully covered cell
+/// (and the radius measure γ_f r_c) for r_c ∈ {2.5, 5, 10} mm, map cells of 5–20 mm and grids
+/// shifted by fractions of a cell; and ∫ depth dA is the abraded volume, also for a random
+/// pattern with plucked spheres.
+#[test]
+fn uniform_top_layer_wear_reads_pi_over_3_gamma_r_on_any_grid() {
+    let g = 0.5;
+    let mut seed = 7u64;
+    let mut rnd = || {
+        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    for r in [0.0025, 0.005, 0.01] {
+        for cell in [0.005, 0.0075, 0.01, 0.015, 0.02] {
+            for off in [0.0, 0.37, 0.5] {
+                let mut s = slab(r, cell);
+                let c = s.concrete.as_mut().unwrap();
+                c.map_min = [c.map_min[0] - off * cell, c.map_min[1] - 0.61 * off * cell];
+                let snap = snapshot(&s);
+                let n = s.spheres.len();
+                let top: Vec<bool> = s.bodies.iter().map(|b| b.position[2] > 2.0 * r).collect();
+                let gamma: Vec<f64> = top.iter().map(|&t| if t { g } else { 0.0 }).collect();
+                let plucked = vec![false; n];
+                let m = abrasion::depth_map(&s, &snap, &snap, &gamma, &plucked);
+                let want = PI / 3.0 * g * r;
+                let full: Vec<usize> = (0..m.depth.len()).filter(|&q| m.area[q] >= cell * cell * (1.0 - 1e-9)).collect();
+                assert!(!full.is_empty());
+                let worst = full.iter().map(|&q| (m.depth[q] / want - 1.0).abs()).fold(0.0, f64::max);
+                let worst_r = full.iter().map(|&q| (m.radius_depth[q] / (g * r) - 1.0).abs()).fold(0.0, f64::max);
+                let av = abrasion::abraded_volume(&s, &gamma, &plucked);
+                let ierr = (m.integral() / av - 1.0).abs();
+                // Random γ_f everywhere and a few plucked spheres: the same identity.
+                let gamma2: Vec<f64> = (0..n).map(|_| rnd()).collect();
+                let plucked2: Vec<bool> = (0..n).map(|_| rnd() < 0.05).collect();
+                let m2 = abrasion::depth_map(&s, &snap, &snap, &gamma2, &plucked2);
+                let av2 = abrasion::abraded_volume(&s, &gamma2, &plucked2);
+                let ierr2 = (m2.integral() / av2 - 1.0).abs();
+                eprintln!(
+                    "r_c {:4.1} mm, cell {:4.1} mm, offset {off:.2} cell: {} full cells, depth/((π/3) γ r_c) − 1 ≤ {worst:.1e}, \
+                     radius/(γ r_c) − 1 ≤ {worst_r:.1e}, ∫depth dA / V − 1 = {ierr:.1e} (uniform), {ierr2:.1e} (random)",
+                    r * 1e3,
+                    cell * 1e3,
+                    full.len()
+                );
+                // The issue asks 1 %; the measure is exact up to rounding (measured ≤ 1e-14).
+                assert!(worst < 1e-2 && worst_r < 1e-2, "r {r} cell {cell} offset {off}: {worst:e}, {worst_r:e}");
+                assert!(ierr < 1e-6 && ierr2 < 1e-6, "∫ depth dA off by {ierr:e} / {ierr2:e}");
+                assert!((m.mean - av / (0.1 * 0.08)).abs() < 1e-9 * m.mean, "mean = V / covered area");
             }
         }
     }
-    assert!((m.mean - sum / covered as f64).abs() < 1e-12);
+}
+
+/// Issue 12 §5: the depth is continuous as γ_f passes 1, where (MODEL.md §2) the sphere loses
+/// its bonds and counts as plucked; the paper's radius measure jumps there by r_c (a second
+/// layer shows up).
+#[test]
+fn depth_is_continuous_as_gamma_passes_one() {
+    let s = slab(R, 0.01);
+    let snap = snapshot(&s);
+    let n = s.spheres.len();
+    let k = s.bodies.iter().position(|b| b.position[2] > 2.0 * R).unwrap() + 3 * 10 + 4;
+    let (cx, cy) = (s.bodies[k].position[0], s.bodies[k].position[1]);
+    let cell_of = |m: &DepthMap| ((cy / m.cell) as usize) * m.nx + (cx / m.cell) as usize;
+    let at = |g: f64, pl: bool| {
+        let mut gamma = vec![0.0; n];
+        let mut plucked = vec![false; n];
+        gamma[k] = g;
+        plucked[k] = pl;
+        let m = abrasion::depth_map(&s, &snap, &snap, &gamma, &plucked);
+        let q = cell_of(&m);
+        (m.depth[q], m.radius_depth[q])
+    };
+    let eps = 1e-9;
+    let (below, below_r) = at(1.0 - eps, false);
+    let (gone, gone_r) = at(1.0, true);
+    eprintln!("γ_f = 1 − 1e-9: depth {below:e} m, radius {below_r:e} m; plucked: depth {gone:e} m, radius {gone_r:e} m");
+    assert!((gone - PI / 3.0 * R).abs() < 1e-15);
+    assert!((gone - below).abs() <= 1.01 * eps * PI / 3.0 * R, "jump {:e}", gone - below);
+    assert!((at(1.0, false).0 - gone).abs() < 1e-15, "γ_f = 1 before and after the bonds broke");
+    // The paper's radius measure: r_c just below 1, 2 r_c (the lower sphere's top) once plucked.
+    assert!((below_r - R).abs() < 1e-8 && (gone_r - 2.0 * R).abs() < 1e-8);
+}
+
+#[test]
+fn stacked_regions_share_columns_or_are_refused() {
+    let mut v = base();
+    // Upper region shifted by a whole lattice step: one set of columns.
+    v["concrete"]["regions"] = json!([
+        { "min": [0, 0, 0], "max": [0.05, 0.04, 0.01], "anchor_faces": ["z-"] },
+        { "min": [0.01, 0, 0.01], "max": [0.04, 0.04, 0.02] }
+    ]);
+    let s = ok(&v);
+    let n = s.spheres.len();
+    let snap = snapshot(&s);
+    let gamma = vec![0.25; n];
+    let m = abrasion::depth_map(&s, &snap, &snap, &gamma, &vec![false; n]);
+    // Cell (2, 1) has two spheres in its column, cell (0, 1) one.
+    assert!((m.at(2, 1) - 2.0 * PI / 3.0 * 0.25 * R).abs() < 1e-12, "{}", m.at(2, 1));
+    assert!((m.at(0, 1) - PI / 3.0 * 0.25 * R).abs() < 1e-12);
+    let av = abrasion::abraded_volume(&s, &gamma, &vec![false; n]);
+    assert!((m.integral() / av - 1.0).abs() < 1e-12);
+    // Shifted by half a step: the columns would overlap.
+    let v = with(v, "/concrete/regions/1/min", json!([0.015, 0, 0.01]));
+    let msg = err_at(&v, "concrete.regions[1].min");
+    assert!(msg.contains("not a multiple of 2 r_c") && msg.contains("concrete.regions[0]"), "{msg}");
 }
 
 /// Minimal XML well-formedness: declaration, balanced tags, quoted attributes, no bare `<`/`&`.
@@ -755,12 +860,12 @@ fn csv_round_trips() {
     let text = std::fs::read_to_string(&p).unwrap();
     std::fs::remove_dir_all(&dir).ok();
     let mut lines = text.lines();
-    assert_eq!(lines.next(), Some("x_m,y_m,depth_m"));
-    let rows: Vec<[f64; 3]> = lines
+    assert_eq!(lines.next(), Some("x_m,y_m,depth_m,radius_depth_m,area_m2"));
+    let rows: Vec<[f64; 5]> = lines
         .map(|l| {
             let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
-            assert_eq!(v.len(), 3, "{l}");
-            [v[0], v[1], v[2]]
+            assert_eq!(v.len(), 5, "{l}");
+            [v[0], v[1], v[2], v[3], v[4]]
         })
         .collect();
     assert_eq!(rows.len(), m.nx * m.ny);
@@ -769,6 +874,7 @@ fn csv_round_trips() {
             let r = rows[j * m.nx + i];
             assert_eq!((r[0], r[1]), m.center(i, j));
             assert_eq!(r[2], m.at(i, j));
+            assert_eq!((r[3], r[4]), (m.radius_depth[j * m.nx + i], m.area[j * m.nx + i]));
         }
     }
     assert_eq!(rows.iter().map(|r| r[2]).fold(0.0, f64::max), m.max);

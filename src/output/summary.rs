@@ -102,7 +102,9 @@ pub struct Summary {
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
 pub struct AbrasionSummary {
     pub volume_m3: f64,
-    /// Largest and mean depth of the map (the mean over cells the concrete covered), m.
+    /// Largest cell depth of the map and the area-weighted mean depth over the area the
+    /// concrete covers (= abraded volume / that area), m; depth = abraded volume per lattice
+    /// column area (MODEL.md §2, `output::abrasion`).
     pub max_depth_m: f64,
     pub mean_depth_m: f64,
     pub energy_j: f64,
