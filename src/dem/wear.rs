@@ -11,7 +11,8 @@ use crate::scene::Scene;
 pub struct WearState {
     /// γ_f per sphere (0 for spheres that are not concrete).
     pub gamma: Vec<f64>,
-    /// Concrete spheres whose bonds are all broken.
+    /// Concrete spheres whose bonds are all broken (by load, or all at once when the sphere's
+    /// γ_f reached 1: MODEL.md §2); they count their whole volume.
     pub plucked: Vec<bool>,
     pub bonds_broken: u64,
     pub spheres_plucked: u64,
