@@ -100,6 +100,8 @@ fn positive_seconds(s: &str) -> std::result::Result<f64, String> {
 }
 
 fn main() -> ExitCode {
+    // Before any thread exists: it may set NODEVICE_SELECT (see the function).
+    gpu::quiet_headless_probe();
     let cli = Cli::parse();
     let result = match cli.cmd {
         Cmd::Run(a) => cmd_run(a),

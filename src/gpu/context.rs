@@ -1,8 +1,15 @@
-//! Adapter and device creation. The instance comes from the environment (`WGPU_BACKEND`,
-//! ...), `WGPU_ADAPTER_NAME` (a case-insensitive substring) picks an adapter without panicking,
-//! and the device is requested with the adapter's own limits (not WebGPU's defaults) so large
-//! cases fit. Only TIMESTAMP_QUERY is requested, and only where present: the kernels need no
-//! f64, no float atomics and no subgroups.
+//! Adapter and device creation. Without `WGPU_BACKEND` the adapter comes from Vulkan, Metal or
+//! DX12 ([`wgpu::Backends::PRIMARY`]); GL (EGL/WGL) is probed only when none of them has an
+//! adapter. `WGPU_BACKEND` (a comma list: `vulkan`, `gl`, ...) names the backends instead.
+//! `WGPU_ADAPTER_NAME` (a case-insensitive substring) picks an adapter without panicking, and
+//! the device is requested with the adapter's own limits (not WebGPU's defaults) so large cases
+//! fit. Only TIMESTAMP_QUERY is requested, and only where present: the kernels need no f64, no
+//! float atomics and no subgroups.
+//!
+//! Headless machines: Mesa's implicit Vulkan layer `VK_LAYER_MESA_device_select` connects to a
+//! Wayland display to rank devices, and libwayland prints `error: XDG_RUNTIME_DIR is invalid or
+//! not set in the environment.` on stderr when there is none. [`quiet_headless_probe`] (called
+//! by the CLI at start-up) turns that layer off where no Wayland display can be reached.
 
 use crate::error::{Error, Result};
 use crate::scene::Scene;
@@ -31,39 +38,93 @@ fn describe(info: &wgpu::AdapterInfo) -> String {
     format!("{} ({:?}, {})", info.name, info.backend, device_type(info.device_type))
 }
 
-fn instance() -> wgpu::Instance {
-    wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env())
+/// An instance on `backends` (flags and backend options from the environment).
+fn instance_on(backends: wgpu::Backends) -> wgpu::Instance {
+    let mut d = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+    d.backends = backends;
+    wgpu::Instance::new(d)
 }
 
-fn pick_adapter(instance: &wgpu::Instance) -> Result<wgpu::Adapter> {
+/// The backend sets to try in order: `WGPU_BACKEND`'s alone when it is set, else Vulkan / Metal /
+/// DX12 and then GL.
+fn backend_tiers() -> Vec<wgpu::Backends> {
+    match wgpu::Backends::from_env() {
+        Some(b) => vec![b],
+        None => vec![wgpu::Backends::PRIMARY, wgpu::Backends::SECONDARY],
+    }
+}
+
+/// The first tier with an adapter: its instance and adapters (the last tier's, empty, if none).
+fn enumerate() -> (wgpu::Instance, Vec<wgpu::Adapter>, bool) {
+    let tiers = backend_tiers();
+    let last = tiers.len() - 1;
+    for (k, b) in tiers.into_iter().enumerate() {
+        let instance = instance_on(b);
+        let adapters = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()));
+        if !adapters.is_empty() || k == last {
+            return (instance, adapters, k < last);
+        }
+    }
+    unreachable!("backend_tiers is never empty")
+}
+
+fn pick_adapter() -> Result<(wgpu::Instance, wgpu::Adapter)> {
     if let Ok(want) = std::env::var("WGPU_ADAPTER_NAME") {
         let want_l = want.to_lowercase();
-        let adapters = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()));
-        let names: Vec<String> = adapters.iter().map(|a| describe(&a.get_info())).collect();
-        return adapters
-            .into_iter()
-            .find(|a| a.get_info().name.to_lowercase().contains(&want_l))
-            .ok_or_else(|| {
-                Error::Gpu(format!(
-                    "WGPU_ADAPTER_NAME={want:?} matches no adapter; found: {}",
-                    if names.is_empty() { "none".to_string() } else { names.join("; ") }
-                ))
-            });
+        let mut names = Vec::new();
+        for b in backend_tiers() {
+            let instance = instance_on(b);
+            let adapters = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()));
+            names.extend(adapters.iter().map(|a| describe(&a.get_info())));
+            if let Some(a) = adapters.into_iter().find(|a| a.get_info().name.to_lowercase().contains(&want_l)) {
+                return Ok((instance, a));
+            }
+        }
+        return Err(Error::Gpu(format!(
+            "WGPU_ADAPTER_NAME={want:?} matches no adapter; found: {}",
+            if names.is_empty() { "none".to_string() } else { names.join("; ") }
+        )));
     }
     let opts = wgpu::RequestAdapterOptions {
-        power_preference: wgpu::PowerPreference::from_env()
-            .unwrap_or(wgpu::PowerPreference::HighPerformance),
+        power_preference: wgpu::PowerPreference::from_env().unwrap_or(wgpu::PowerPreference::HighPerformance),
         ..Default::default()
     };
-    pollster::block_on(instance.request_adapter(&opts))
-        .map_err(|e| Error::Gpu(format!("no GPU adapter: {e}")))
+    let mut last_err = String::from("no backend tried");
+    for b in backend_tiers() {
+        let instance = instance_on(b);
+        match pollster::block_on(instance.request_adapter(&opts)) {
+            Ok(a) => return Ok((instance, a)),
+            Err(e) => last_err = e.to_string(),
+        }
+    }
+    Err(Error::Gpu(format!("no GPU adapter: {last_err}")))
+}
+
+/// Turn Mesa's `VK_LAYER_MESA_device_select` off (`NODEVICE_SELECT=1`) when no Wayland display
+/// can be reached: neither `XDG_RUNTIME_DIR` nor `WAYLAND_SOCKET` is set and `WAYLAND_DISPLAY`
+/// is not an absolute path. The layer's Wayland probe would then fail anyway, after libwayland
+/// printed `error: XDG_RUNTIME_DIR is invalid or not set in the environment.` (twice: once per
+/// Vulkan instance); without the layer the loader lists the devices in its own order and
+/// [`GpuContext::new`] still picks by power preference. Left alone when the user set
+/// `NODEVICE_SELECT`, `MESA_VK_DEVICE_SELECT` or `DRI_PRIME` (choices the layer implements).
+///
+/// It sets a process environment variable: call it at start-up, before other threads exist
+/// (the CLI calls it first thing in `main`).
+pub fn quiet_headless_probe() {
+    let set = |k: &str| std::env::var_os(k).is_some_and(|v| !v.is_empty());
+    let wayland_reachable = set("XDG_RUNTIME_DIR")
+        || set("WAYLAND_SOCKET")
+        || std::env::var_os("WAYLAND_DISPLAY").is_some_and(|d| std::path::Path::new(&d).is_absolute());
+    let user_choice = set("NODEVICE_SELECT") || set("MESA_VK_DEVICE_SELECT") || set("DRI_PRIME");
+    if cfg!(target_os = "linux") && !wayland_reachable && !user_choice {
+        std::env::set_var("NODEVICE_SELECT", "1");
+    }
 }
 
 impl GpuContext {
     /// Adapter from the environment, device with the adapter's limits.
     pub fn new() -> Result<GpuContext> {
-        let instance = instance();
-        let adapter = pick_adapter(&instance)?;
+        let (instance, adapter) = pick_adapter()?;
         let timestamps = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY)
             && std::env::var("CDEMA_GPU_TIMESTAMPS").map(|v| v != "0").unwrap_or(true);
         let features =
@@ -99,11 +160,10 @@ impl GpuContext {
     }
 }
 
-/// Every adapter the environment's instance sees, with backend, type, key limits and features
-/// (for `cdema info`).
+/// Every adapter of the first backend tier that has one (see the module docs), with backend,
+/// type, key limits and features (for `cdema info`).
 pub fn adapters_report() -> String {
-    let instance = instance();
-    let adapters = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()));
+    let (_instance, adapters, gl_skipped) = enumerate();
     if adapters.is_empty() {
         return "no GPU adapters found (the CPU path still works)\n".to_string();
     }
@@ -133,6 +193,9 @@ pub fn adapters_report() -> String {
             yes(wgpu::Features::SHADER_FLOAT32_ATOMIC),
             yes(wgpu::Features::SUBGROUP),
         ));
+    }
+    if gl_skipped {
+        s.push_str("GL adapters: not probed (a Vulkan/Metal/DX12 adapter exists; WGPU_BACKEND=gl lists them)\n");
     }
     s
 }

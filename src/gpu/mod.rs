@@ -7,4 +7,4 @@ pub mod scan;
 pub mod shaders;
 pub mod util;
 
-pub use context::{adapters_report, check_limits, GpuContext};
+pub use context::{adapters_report, check_limits, quiet_headless_probe, GpuContext};
