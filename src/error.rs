@@ -10,6 +10,9 @@ pub enum Error {
     Case { file: PathBuf, path: String, msg: String },
     /// The case does not fit the adapter (buffer over a limit). CLI exit 2.
     Limits { what: String, need: u64, limit: u64, fix: String },
+    /// The case's memory estimate is over the machine's available memory (see
+    /// [`crate::memory`]). CLI exit 2 (`cdema run --force` runs anyway).
+    Memory { what: String, need: u64, available: u64, total: Option<u64>, source: String },
     /// GPU setup or device failure (adapter, shader compile with its name, device lost).
     Gpu(String),
     /// The simulation blew up: which step, which sphere, what was seen. CLI exit 3.
@@ -32,7 +35,7 @@ impl Error {
     /// Exit code the CLI uses for this error.
     pub fn exit_code(&self) -> i32 {
         match self {
-            Error::Case { .. } | Error::Limits { .. } => 2,
+            Error::Case { .. } | Error::Limits { .. } | Error::Memory { .. } => 2,
             Error::BlowUp { .. } | Error::Capacity { .. } => 3,
             _ => 1,
         }
@@ -47,6 +50,22 @@ impl fmt::Display for Error {
                 f,
                 "{what} needs {need} bytes but the adapter allows {limit} bytes; {fix}"
             ),
+            Error::Memory { what, need, available, total, source } => {
+                let hb = crate::memory::human_bytes;
+                write!(
+                    f,
+                    "{what} needs about {} ({need} bytes) but the machine has {} ({available} bytes) available",
+                    hb(*need),
+                    hb(*available)
+                )?;
+                if let Some(t) = total {
+                    write!(f, " of {} installed", hb(*t))?;
+                }
+                write!(
+                    f,
+                    " ({source}); use a coarser grid or a smaller case, free memory, or pass --force to run anyway"
+                )
+            }
             Error::Gpu(m) => write!(f, "GPU: {m}"),
             Error::BlowUp { step, sphere, what } => match sphere {
                 Some(s) => write!(f, "blow-up at step {step}, sphere {s}: {what}"),

@@ -16,6 +16,7 @@
 //! | [`gpu`] | adapter/device creation, pipelines (built once), GPU buffers, the GPU backend |
 //! | [`backend`] | the `Backend` trait and `Snapshot` |
 //! | [`sim`] | the driver: advance, output cadence, energy checks, blow-up stop |
+//! | [`memory`] | host memory (`/proc/meminfo`, `CDEMA_MEMORY_LIMIT_BYTES`) against a case's estimate: `check` warns, `run` refuses (exit 2) unless `--force` |
 //! | [`output`] | series.csv, summary.json, VTK `.vtp` frames + `.pvd` collection |
 //! | [`fluid`] | the free-surface water solver: CPU reference step and the same step on the GPU ([`fluid::gpu_step::GpuFluid`]); its passes in order and the buffers each reads and writes are in the [`fluid`] and [`fluid::gpu_step`] module docs; water-only cases run through `cdema run/check/compare` (a scene without water runs no fluid pass, a scene with only water no DEM pass) |
 //!
@@ -144,6 +145,7 @@ pub mod dem;
 pub mod error;
 pub mod fluid;
 pub mod gpu;
+pub mod memory;
 pub mod output;
 pub mod reference;
 pub mod scene;

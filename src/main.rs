@@ -12,6 +12,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use cdema::backend::Backend;
 use cdema::dem::cpu::CpuBackend;
 use cdema::dem::setup::buffer_sizes;
+use cdema::memory::{self, human_bytes};
 use cdema::scene::Scene;
 use cdema::sim::{self, RunOptions};
 use cdema::{case, Result};
@@ -67,6 +68,10 @@ struct RunArgs {
     /// Write no VTK frames.
     #[arg(long)]
     no_frames: bool,
+    /// Run even when the memory estimate is over the machine's available memory (the run
+    /// would otherwise stop with exit 2 before allocating).
+    #[arg(long)]
+    force: bool,
 }
 
 #[derive(Args)]
@@ -155,6 +160,66 @@ fn steps_until(scene: &Scene, t: f64) -> u64 {
     (n - n.abs() * 1e-12).ceil().max(0.0) as u64
 }
 
+/// Host-memory estimate of running `scene` (bytes, what it covers). Water: the grid fields and
+/// multigrid hierarchy ([`cdema::fluid::cpu::host_bytes`]; the GPU path keeps the same host
+/// mirror) plus a frame being written. DEM: the state buffers and the GPU path's extras (the CPU
+/// path holds the same arrays). `software_gpu`: a software adapter (lavapipe) keeps its device
+/// buffers in host memory too, so they are added.
+fn memory_need(scene: &Scene, software_gpu: bool) -> (u64, &'static str) {
+    match &scene.fluid {
+        Some(f) => {
+            let mut need = cdema::fluid::cpu::host_bytes(f) + cdema::fluid::cpu::frame_bytes(f);
+            if software_gpu {
+                need += cdema::fluid::gpu_step::buffer_sizes(f).iter().map(|(_, b)| b).sum::<u64>();
+            }
+            (need, "the water grid (fields, multigrid, frame output)")
+        }
+        None => {
+            let mut sizes = buffer_sizes(scene);
+            sizes.extend(cdema::dem::gpu::extra_buffer_sizes(scene));
+            let total: u64 = sizes.iter().map(|(_, b)| b).sum();
+            (if software_gpu { 2 * total } else { total }, "the DEM state buffers")
+        }
+    }
+}
+
+/// `run`'s memory gate, before anything big is allocated: over the available memory is an
+/// error (exit 2) naming both numbers, unless `force`; an unknown machine memory is a notice.
+fn memory_gate(scene: &Scene, ctx: Option<&GpuContext>, force: bool) -> Result<()> {
+    let (need, what) = memory_need(scene, ctx.is_some_and(|c| c.is_software()));
+    let Some(have) = memory::host_memory()? else {
+        eprintln!("note: memory check skipped: {}", memory::unavailable_reason());
+        return Ok(());
+    };
+    match memory::check(&format!("{}: {what}", scene.source.display()), need, Some(&have)) {
+        Err(_) if force => {
+            eprintln!(
+                "warning: --force: {what} needs about {}, more than the memory the machine has: {have}; running anyway",
+                human_bytes(need)
+            );
+            Ok(())
+        }
+        r => r,
+    }
+}
+
+/// `check`'s memory lines: the estimate against the machine's memory (a warning when over).
+fn report_memory(scene: &Scene) -> Result<()> {
+    let (need, what) = memory_need(scene, false);
+    match memory::host_memory()? {
+        None => println!("memory check: skipped: {}", memory::unavailable_reason()),
+        Some(have) => match memory::check(what, need, Some(&have)) {
+            Ok(()) => println!("memory check: ok (needs about {}; {have})", human_bytes(need)),
+            Err(_) => println!(
+                "warning: memory: {what} needs about {} ({need} bytes), more than the memory the machine has: {have}; \
+                 `cdema run` refuses this case (exit 2) unless --force",
+                human_bytes(need)
+            ),
+        },
+    }
+    Ok(())
+}
+
 /// Can the GPU run this water case? Errors name the case file, the field and the fix.
 fn water_gpu_ok(scene: &Scene, spec: &cdema::fluid::FluidSpec, ctx: &GpuContext) -> Result<()> {
     cdema::fluid::gpu_step::check_limits(spec, &ctx.device.limits()).map_err(|e| match e {
@@ -237,12 +302,13 @@ fn compare_water(a: &CompareArgs, scene: &Scene, spec: &cdema::fluid::FluidSpec)
 
 /// A water-only case: the fluid solver alone (no DEM pass).
 fn run_water(a: &RunArgs, scene: &Scene, spec: &cdema::fluid::FluidSpec) -> Result<ExitCode> {
-    let out_dir = a.out.clone().unwrap_or_else(|| sim::default_out_dir(scene));
-    std::fs::create_dir_all(&out_dir).map_err(|e| cdema::Error::io(&out_dir, e))?;
     let ctx = gpu_for(a.backend)?;
     if let Some(c) = &ctx {
         water_gpu_ok(scene, spec, c)?;
     }
+    memory_gate(scene, ctx.as_ref(), a.force)?;
+    let out_dir = a.out.clone().unwrap_or_else(|| sim::default_out_dir(scene));
+    std::fs::create_dir_all(&out_dir).map_err(|e| cdema::Error::io(&out_dir, e))?;
     let backend = match &ctx {
         Some(c) => cdema::fluid::FluidBackend::Gpu(c),
         None => cdema::fluid::FluidBackend::Cpu { threads: threads_or_all(a.threads) },
@@ -315,6 +381,7 @@ fn cmd_run(a: RunArgs) -> Result<ExitCode> {
     if let Some(ctx) = &ctx {
         gpu::check_limits(&scene, &ctx.adapter.limits())?;
     }
+    memory_gate(&scene, ctx.as_ref(), a.force)?;
     let mut backend: Box<dyn Backend + '_> = match &ctx {
         Some(ctx) => Box::new(GpuBackend::new(ctx, &scene)?),
         None => Box::new(CpuBackend::new(&scene, threads_or_all(a.threads))?),
@@ -365,22 +432,6 @@ fn cmd_run(a: RunArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// `1.50 MiB`.
-fn human_bytes(b: u64) -> String {
-    const UNITS: [&str; 5] = ["B", "KiB", "MiB", "GiB", "TiB"];
-    let mut v = b as f64;
-    let mut u = 0;
-    while v >= 1024.0 && u + 1 < UNITS.len() {
-        v /= 1024.0;
-        u += 1;
-    }
-    if u == 0 {
-        format!("{b} B")
-    } else {
-        format!("{v:.2} {}", UNITS[u])
-    }
-}
-
 /// The `gpu limits:` line of `check`: `fits` says whether the case fits an adapter (Ok: a
 /// detail to print). With `--backend gpu` a missing adapter or a case over the limits is an
 /// error; with `auto` it is reported.
@@ -418,8 +469,12 @@ fn cmd_check(a: CheckArgs) -> Result<ExitCode> {
             "fluid: on, {}×{}×{} cells of {:.4e} m, water {} kg/m³ / air {} kg/m³, until t = {:.4e} s, CFL ≤ {}",
             f.cells[0], f.cells[1], f.cells[2], f.cell_size, f.water.density, f.air.density, f.time.end, f.time.cfl
         );
-        let cells = (f.cells[0] * f.cells[1] * f.cells[2]) as u64;
-        println!("memory: about {} for the grid fields (CPU)", human_bytes(cells * 8 * 16));
+        println!(
+            "memory: about {} for the grid fields and multigrid, {} more while a frame is written (CPU; the GPU path keeps the same host mirror)",
+            human_bytes(cdema::fluid::cpu::host_bytes(f)),
+            human_bytes(cdema::fluid::cpu::frame_bytes(f))
+        );
+        report_memory(&scene)?;
         match f.time.dt {
             Some(dt) => println!(
                 "time step: fixed dt = {dt:.4e} s (start-time limit {:.4e} s; the run stops if the Courant number passes {})",
@@ -474,6 +529,7 @@ fn cmd_check(a: CheckArgs) -> Result<ExitCode> {
         big_name,
         human_bytes(big)
     );
+    report_memory(&scene)?;
     report_gpu_limits(a.backend, |ctx| gpu::check_limits(&scene, &ctx.adapter.limits()).map(|()| String::new()))?;
     Ok(ExitCode::SUCCESS)
 }

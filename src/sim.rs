@@ -198,7 +198,8 @@ fn drive(scene: &Scene, backend: &mut dyn Backend, opts: &RunOptions, p: &mut Pr
             p.series_rows += 1;
         }
         if let (Some(fd), Some(dir)) = (&frames_dir, &opts.out_dir) {
-            if frame_every > 0 && done.is_multiple_of(frame_every) {
+            // Every `frame_every` steps and the last state (whatever its step).
+            if frame_every > 0 && (done.is_multiple_of(frame_every) || done == n) {
                 let name = vtk::frame_name(p.frames.len());
                 vtk::write_frame_with(&fd.join(&name), &snap, t, worn.as_ref().map(|w| w.gamma.as_slice()))?;
                 p.frames.push((t, format!("{FRAMES_DIR}/{name}")));

@@ -330,3 +330,131 @@ fn compare_tiny_case_passes() {
     assert_eq!(s["steps"], 200);
     assert!(out_dir.join("frames.pvd").exists() && out_dir.join("series.csv").exists());
 }
+
+/// `cdema` with extra environment (`set`) and variables removed (`unset`).
+fn cdema_env(args: &[&str], set: &[(&str, &str)], unset: &[&str]) -> Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_cdema"));
+    c.args(args);
+    for (k, v) in set {
+        c.env(k, v);
+    }
+    for k in unset {
+        c.env_remove(k);
+    }
+    c.output().expect("cdema starts")
+}
+
+/// (timestep, file) of every `<DataSet>` of a `.pvd` collection.
+fn pvd_entries(pvd: &str) -> Vec<(f64, String)> {
+    pvd.lines()
+        .filter(|l| l.contains("<DataSet "))
+        .map(|l| {
+            let attr = |k: &str| {
+                let s = &l[l.find(&format!("{k}=\"")).unwrap() + k.len() + 2..];
+                s[..s.find('"').unwrap()].to_string()
+            };
+            (attr("timestep").parse().unwrap(), attr("file"))
+        })
+        .collect()
+}
+
+/// The last state is a frame whatever `frame_every` is: with `frame_every` over the step count
+/// the frames are step 0 and the last step (before, only step 0 was written), and with a step
+/// count that is not a multiple, the frames are 0, 50, 100 and the last step 130. Times in the
+/// collection are step × dt (the summary's dt; same formula as the driver, so exact to print
+/// precision).
+#[test]
+fn last_state_is_always_a_frame() {
+    let d = scratch("last_frame");
+    let case = write_case(&d, "tiny.json", &TINY.replace("\"frame_every\": 50", "\"frame_every\": 1000"));
+    let out = d.join("out");
+    let o = cdema(&["run", case.to_str().unwrap(), "--backend", "cpu", "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let dt = s["dt_s"].as_f64().unwrap();
+    let e = pvd_entries(&std::fs::read_to_string(out.join("frames.pvd")).unwrap());
+    let files: Vec<&str> = e.iter().map(|(_, f)| f.as_str()).collect();
+    assert_eq!(files, ["frames/frame_00000.vtp", "frames/frame_00001.vtp"], "{e:?}");
+    assert_eq!(e[0].0, 0.0);
+    // {:e} prints the shortest round-trip form: the same f64 as 200 × dt.
+    assert_eq!(e[1].0, 200.0 * dt, "{e:?}");
+    assert!(out.join("frames/frame_00001.vtp").exists());
+    assert_eq!(s["counts"]["frames"], 2, "{s:#}");
+
+    let out2 = d.join("out2");
+    let case2 = write_case(&d, "tiny50.json", TINY);
+    let o = cdema(&["run", case2.to_str().unwrap(), "--backend", "cpu", "--out", out2.to_str().unwrap(), "--steps", "130"]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    let e = pvd_entries(&std::fs::read_to_string(out2.join("frames.pvd")).unwrap());
+    let times: Vec<f64> = e.iter().map(|(t, _)| *t).collect();
+    assert_eq!(times, [0.0, 50.0 * dt, 100.0 * dt, 130.0 * dt], "{e:?}");
+}
+
+/// Memory: a case over the available memory (lowered with CDEMA_MEMORY_LIMIT_BYTES) makes
+/// `check` warn (exit 0) and `run` refuse with exit 2 before writing anything, both numbers in
+/// the message; `--force` runs it. Under a generous limit `run` needs no `--force`.
+#[test]
+fn run_refuses_a_case_over_the_memory_unless_forced() {
+    let d = scratch("memory_gate");
+    let case = write_case(&d, "tiny.json", TINY);
+    let case = case.to_str().unwrap();
+    let low = [("CDEMA_MEMORY_LIMIT_BYTES", "1000")];
+    let c = cdema_env(&["check", case, "--backend", "cpu"], &low, &[]);
+    assert_eq!(c.status.code(), Some(0), "{}", text(&c.stderr));
+    let out = text(&c.stdout);
+    assert!(out.contains("warning: memory:") && out.contains("1000 B available"), "{out}");
+    assert!(out.contains("refuses this case (exit 2) unless --force"), "{out}");
+
+    let dir = d.join("out");
+    let o = cdema_env(&["run", case, "--backend", "cpu", "--out", dir.to_str().unwrap()], &low, &[]);
+    no_panic(&o);
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("the DEM state buffers needs about"), "{err}");
+    assert!(err.contains("(1000 bytes) available"), "{err}");
+    assert!(err.contains("--force"), "{err}");
+    assert!(!dir.exists(), "a refused run writes nothing");
+
+    let o = cdema_env(&["run", case, "--backend", "cpu", "--out", dir.to_str().unwrap(), "--force"], &low, &[]);
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    assert!(err.contains("warning: --force"), "{err}");
+    assert!(dir.join("summary.json").exists());
+
+    let high = [("CDEMA_MEMORY_LIMIT_BYTES", "1000000000")];
+    let c = cdema_env(&["check", case, "--backend", "cpu"], &high, &[]);
+    assert!(text(&c.stdout).contains("memory check: ok"), "{}", text(&c.stdout));
+    let dir2 = d.join("out2");
+    let o = cdema_env(&["run", case, "--backend", "cpu", "--out", dir2.to_str().unwrap()], &high, &[]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+
+    let bad = [("CDEMA_MEMORY_LIMIT_BYTES", "24G")];
+    let o = cdema_env(&["check", case, "--backend", "cpu"], &bad, &[]);
+    assert_ne!(o.status.code(), Some(0));
+    assert!(text(&o.stderr).contains("CDEMA_MEMORY_LIMIT_BYTES=\"24G\""), "{}", text(&o.stderr));
+}
+
+/// A headless shell (no XDG_RUNTIME_DIR, no Wayland): `info`, `check` and `run` (auto backend,
+/// so the adapter is probed) print no `XDG_RUNTIME_DIR is invalid` line. Mesa's device-select
+/// Vulkan layer printed it twice per command before `quiet_headless_probe`.
+#[test]
+fn headless_commands_print_no_xdg_runtime_dir_error() {
+    let d = scratch("headless");
+    let case = write_case(&d, "tiny.json", TINY);
+    let case = case.to_str().unwrap();
+    let water = concat!(env!("CARGO_MANIFEST_DIR"), "/cases/dam_break.json");
+    let out = d.join("out");
+    let unset = ["XDG_RUNTIME_DIR", "WAYLAND_DISPLAY", "WAYLAND_SOCKET", "NODEVICE_SELECT", "MESA_VK_DEVICE_SELECT"];
+    for args in [
+        vec!["info"],
+        vec!["check", case],
+        vec!["check", water],
+        vec!["run", case, "--steps", "10", "--out", out.to_str().unwrap()],
+    ] {
+        let o = cdema_env(&args, &[], &unset);
+        let err = text(&o.stderr);
+        assert_eq!(o.status.code(), Some(0), "{args:?}: {err}");
+        assert!(!err.contains("XDG_RUNTIME_DIR"), "{args:?} printed:\n{err}");
+    }
+}

@@ -184,3 +184,114 @@ fn unstable_fixed_dt_stops_the_water_run_on_both_backends() {
         assert_eq!(s["status"], "failed");
     }
 }
+
+/// `cdema` with extra environment.
+fn cdema_env(args: &[&str], set: &[(&str, &str)]) -> std::process::Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_cdema"));
+    c.args(args);
+    for (k, v) in set {
+        c.env(k, v);
+    }
+    c.output().expect("run cdema")
+}
+
+/// The dam break as a JSON value, to vary.
+fn dam_break_json() -> serde_json::Value {
+    let case = concat!(env!("CARGO_MANIFEST_DIR"), "/cases/dam_break.json");
+    serde_json::from_str(&std::fs::read_to_string(case).unwrap()).unwrap()
+}
+
+/// The case: 1024 × 512 × 480 cells. On a 24 GiB machine (the limit set to 24 GiB, so
+/// the test does not depend on this machine) `check` warns with both numbers and exits 0, and
+/// `run` refuses with exit 2 before allocating or writing anything. The estimate is over
+/// 24 GiB whatever the exact per-cell count (at least the 16 f64 per cell the old line printed,
+/// 30 GiB), so the refusal cannot depend on the estimate's details.
+#[test]
+fn water_grid_over_the_memory_is_refused() {
+    let d = scratch("cli_water_memory");
+    let mut j = dam_break_json();
+    j["fluid"]["cells"] = serde_json::json!([1024, 512, 480]);
+    j["fluid"]["boundaries"]["y_min"] = serde_json::json!({"kind": "no_slip"});
+    j["fluid"]["boundaries"]["y_max"] = serde_json::json!({"kind": "no_slip"});
+    let case = d.join("big.json");
+    std::fs::write(&case, j.to_string()).unwrap();
+    let case = case.to_str().unwrap();
+    let gib24 = (24u64 << 30).to_string();
+    let env = [("CDEMA_MEMORY_LIMIT_BYTES", gib24.as_str())];
+    let c = cdema_env(&["check", case, "--backend", "cpu"], &env);
+    let out = String::from_utf8_lossy(&c.stdout);
+    assert_eq!(c.status.code(), Some(0), "{out}{}", String::from_utf8_lossy(&c.stderr));
+    assert!(out.contains("warning: memory: the water grid"), "{out}");
+    assert!(out.contains("24.00 GiB available"), "{out}");
+    let dir = d.join("out");
+    let o = cdema_env(&["run", case, "--backend", "cpu", "--out", dir.to_str().unwrap()], &env);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains(&format!("({gib24} bytes) available")), "{err}");
+    let need: u64 = err.split("GiB (").nth(1).and_then(|s| s.split(' ').next()).and_then(|s| s.parse().ok()).unwrap();
+    assert!(need > 30 << 30, "estimate {need} bytes below the 16 f64 per cell of the grid fields alone: {err}");
+    assert!(!dir.exists(), "a refused run writes nothing");
+}
+
+/// The same refusal from the machine's own memory (/proc/meminfo, no override): the largest
+/// grid a case may have (2^28 cells) needs about 90 GiB. Linux only (elsewhere the check is
+/// skipped with a notice); skipped out loud on a machine with that much memory available
+/// (the run would start).
+#[cfg(target_os = "linux")]
+#[test]
+fn water_grid_over_the_machines_memory_is_refused() {
+    let d = scratch("cli_water_memory_machine");
+    let mut j = dam_break_json();
+    j["fluid"]["cells"] = serde_json::json!([1024, 512, 512]);
+    j["fluid"]["boundaries"]["y_min"] = serde_json::json!({"kind": "no_slip"});
+    j["fluid"]["boundaries"]["y_max"] = serde_json::json!({"kind": "no_slip"});
+    let meminfo = std::fs::read_to_string("/proc/meminfo").unwrap();
+    let (_, available) = cdema::memory::parse_meminfo(&meminfo).unwrap();
+    if available > 80 << 30 {
+        eprintln!("SKIPPED: {available} bytes available, the 2^28-cell grid may fit");
+        return;
+    }
+    let case = d.join("huge.json");
+    std::fs::write(&case, j.to_string()).unwrap();
+    let dir = d.join("out");
+    let mut c = Command::new(env!("CARGO_BIN_EXE_cdema"));
+    c.args(["run", case.to_str().unwrap(), "--backend", "cpu", "--out", dir.to_str().unwrap()]);
+    let o = c.env_remove("CDEMA_MEMORY_LIMIT_BYTES").output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("installed (/proc/meminfo)"), "{err}");
+    assert!(!dir.exists());
+}
+
+/// `--force` passes the memory gate: the dam break under a 1000-byte limit runs to the end.
+/// Also the last state is a frame when `output.every` is longer than the run: frames at t = 0
+/// and at the end time, both in fluid.pvd, the last at the summary's final time.
+#[test]
+fn forced_run_and_the_last_water_frame() {
+    let d = scratch("cli_water_force");
+    let mut j = dam_break_json();
+    j["fluid"]["time"]["end"] = serde_json::json!(0.02);
+    j["fluid"]["output"]["every"] = serde_json::json!(1.0);
+    let case = d.join("short.json");
+    std::fs::write(&case, j.to_string()).unwrap();
+    let case = case.to_str().unwrap();
+    let env = [("CDEMA_MEMORY_LIMIT_BYTES", "1000")];
+    let dir = d.join("out");
+    let o = cdema_env(&["run", case, "--backend", "cpu", "--out", dir.to_str().unwrap()], &env);
+    assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = cdema_env(&["run", case, "--backend", "cpu", "--out", dir.to_str().unwrap(), "--force"], &env);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    assert!(err.contains("warning: --force"), "{err}");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let t_end = s["sim_time_s"].as_f64().unwrap();
+    assert!((t_end - 0.02).abs() < 1e-12, "{s:#}");
+    assert_eq!(s["frames"], 2, "{s:#}");
+    let pvd = std::fs::read_to_string(dir.join("fluid.pvd")).unwrap();
+    let sets: Vec<&str> = pvd.lines().filter(|l| l.contains("<DataSet ")).collect();
+    assert_eq!(sets.len(), 2, "{pvd}");
+    assert!(sets[0].contains("timestep=\"0e0\"") && sets[0].contains("fluid_00000.vti"), "{pvd}");
+    assert!(sets[1].contains(&format!("timestep=\"{t_end:e}\"")) && sets[1].contains("fluid_00001.vti"), "{pvd}");
+    assert!(dir.join("fluid_00001.vti").exists() && dir.join("surface_00001.csv").exists());
+}

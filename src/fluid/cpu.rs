@@ -103,6 +103,45 @@ fn recon(lim: Limiter, up: f64, a: f64, dn: f64) -> f64 {
     a + 0.5 * limit(lim, a - up, dn - a)
 }
 
+/// Bytes a [`CpuFluid`] of `spec` allocates (computed from the extents, nothing allocated):
+/// 12 padded face fields (`u`, `u0`, `u1`, `f`), 3 padded cell fields (`phi`, `rho`, `mu`),
+/// `p`, `p1`, the f32 solid fractions, the updated-face index lists (bounded by the face
+/// counts), every multigrid level (face weights, diagonal, x, b, r) and the 4 PCG vectors.
+/// The GPU path holds one as its host mirror. About 260 B per cell on a 3-D grid.
+pub fn host_bytes(spec: &FluidSpec) -> u64 {
+    let n = spec.cells;
+    let cells = |d: [usize; 3]| (d[0] * d[1] * d[2]) as u64;
+    let padded = |d: [usize; 3]| cells([d[0] + 2 * G, d[1] + 2 * G, d[2] + 2 * G]);
+    let faces = |d: [usize; 3], c: usize| {
+        let mut f = d;
+        f[c] += 1;
+        f
+    };
+    let f64s = |k: u64| k * 8;
+    let nc = cells(n);
+    let face_fields: u64 = (0..3).map(|c| padded(faces(n, c))).sum::<u64>() * 4;
+    let upd: u64 = (0..3).map(|c| cells(faces(n, c))).sum::<u64>() * std::mem::size_of::<usize>() as u64;
+    let sides = spec.boundaries.sides();
+    let periodic = [0, 1, 2].map(|a| sides[a][0] == Side::Periodic);
+    let levels: u64 = super::mg::level_extents(n, periodic)
+        .into_iter()
+        .map(|d| f64s((0..3).map(|c| cells(faces(d, c))).sum::<u64>() + 4 * cells(d)))
+        .sum();
+    f64s(face_fields + 3 * padded(n) + 2 * nc + 4 * nc) + 4 * nc + upd + levels
+}
+
+/// Bytes writing one frame adds for its duration: the cell velocities and φ copied out
+/// (4 f64 per cell), the `.vti` text (base64 of 6 f32 per cell, grown by doubling, so up to
+/// twice its length) and the raw bytes of its largest array (velocity, 3 f32 per cell).
+pub fn frame_bytes(spec: &FluidSpec) -> u64 {
+    let nc = (spec.cells[0] * spec.cells[1] * spec.cells[2]) as u64;
+    if spec.output.vti {
+        nc * (4 * 8 + 2 * (6 * 4 * 4 / 3) + 3 * 4)
+    } else {
+        0
+    }
+}
+
 impl CpuFluid {
     pub fn new(spec: &FluidSpec) -> Result<CpuFluid> {
         spec.validate(std::path::Path::new("<fluid spec>"))?;
