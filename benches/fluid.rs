@@ -8,12 +8,20 @@
 //! 2. Speed against error, CPU and GPU: Taylor–Green 2-D at 32², 64², 128² (velocity L2
 //!    error against the analytic decay, wall time), and the Martin & Moyce dam break at 8, 16
 //!    and 32 cells per column width a (largest front error for T ≤ 3 and for 2.3 ≤ T ≤ 3,
-//!    water volume change, wall time).
+//!    water volume change, wall time), with OpenFOAM's interFoam on the same set-up at the
+//!    same resolutions beside cdema when `interFoam` is on PATH (`benches/openfoam/`: the case
+//!    is built from the dictionaries there; a notice otherwise).
 //!
 //! `CDEMA_BENCH_SMALL=1` shrinks the 3-D grids to 32³ / 64³ and drops the finest resolution of
-//! the speed-against-error tables (smoke run); `CDEMA_BENCH_GPU=0` skips the GPU rows.
+//! the speed-against-error tables (smoke run); `CDEMA_BENCH_GPU=0` skips the GPU rows;
+//! `CDEMA_BENCH_KEEP=1` keeps the interFoam case folders. Arguments pick tables by name:
+//! `cargo bench --bench fluid -- dam` runs only the dam break (`full`, `taylor`, `dam`; none:
+//! all).
 
 use std::time::Instant;
+
+#[path = "openfoam/interfoam.rs"]
+mod interfoam;
 
 use cdema::fluid::case::{Boundaries, BoxRegion, FluidSpec, Phase};
 use cdema::fluid::gpu_step::GpuFluid;
@@ -217,6 +225,15 @@ fn dam_break_rows(resolutions: &[usize], ctx: Option<&GpuContext>) {
         cdema::reference::martin_moyce_front().into_iter().filter(|&(t, _)| t <= 3.0).collect();
     let tscale = (2.0 * 9.81 / A).sqrt();
     println!("Speed against error: dam break (Martin & Moyce 1952), to T = 3");
+    let foam = interfoam::find();
+    match &foam {
+        Some(p) => println!(
+            "interFoam ({}): serial, maxCo 0.5, MULES, σ = 0, open top (benches/openfoam/damBreak2d); \
+             wall s of the solver process alone",
+            p.display()
+        ),
+        None => println!("({})", interfoam::NOT_INSTALLED),
+    }
     println!("| cells per a | grid | backend | steps | wall s | max front error T ≤ 3 | 2.3 ≤ T ≤ 3 | volume change |");
     println!("|---|---|---|---|---|---|---|---|");
     for &per_a in resolutions {
@@ -268,15 +285,45 @@ fn dam_break_rows(resolutions: &[usize], ctx: Option<&GpuContext>) {
                 late * 100.0
             );
         }
+        if foam.is_some() {
+            match interfoam::run(per_a, A, spec.time.end) {
+                Ok(r) => {
+                    let zs: Vec<(f64, f64)> =
+                        mm.iter().map(|&(tt, _)| (tt, interfoam::front_at(&r.fronts, tt / tscale) / A)).collect();
+                    let (all, late) = front_errors(&zs, &mm);
+                    println!(
+                        "| {per_a} | {grid} | interFoam ({}) | {} | {:.2} | {:.1} % | {:.1} % | {:.1e} |",
+                        r.build,
+                        r.steps,
+                        r.wall_s,
+                        all * 100.0,
+                        late * 100.0,
+                        r.volume_change
+                    );
+                }
+                Err(e) => println!("| {per_a} | {grid} | interFoam | failed: {} |", e.replace('\n', " / ")),
+            }
+        }
     }
 }
 
 fn main() {
+    // Before any thread: keeps Mesa's device-select layer quiet on a headless machine.
+    cdema::gpu::quiet_headless_probe();
+    // Table names among the arguments (cargo adds flags such as `--bench`).
+    let picks: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with('-')).collect();
+    let want = |name: &str| picks.is_empty() || picks.iter().any(|p| name.starts_with(p.as_str()));
     let ctx = gpu();
-    let sizes: &[usize] = if small() { &[32, 64] } else { &[64, 128] };
-    full_step_rows(sizes, ctx.as_ref());
-    let tg: &[usize] = if small() { &[32, 64] } else { &[32, 64, 128] };
-    taylor_green_rows(tg, ctx.as_ref());
-    let per_a: &[usize] = if small() { &[8, 16] } else { &[8, 16, 32] };
-    dam_break_rows(per_a, ctx.as_ref());
+    if want("full") {
+        let sizes: &[usize] = if small() { &[32, 64] } else { &[64, 128] };
+        full_step_rows(sizes, ctx.as_ref());
+    }
+    if want("taylor") {
+        let tg: &[usize] = if small() { &[32, 64] } else { &[32, 64, 128] };
+        taylor_green_rows(tg, ctx.as_ref());
+    }
+    if want("dam") {
+        let per_a: &[usize] = if small() { &[8, 16] } else { &[8, 16, 32] };
+        dam_break_rows(per_a, ctx.as_ref());
+    }
 }

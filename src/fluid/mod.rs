@@ -124,23 +124,30 @@ pub fn surface_elevation(f: &CpuFluid) -> Vec<([f64; 2], f64)> {
     out
 }
 
-/// Write frame `index` of `f`; with `.vti` output also rewrite `fluid.pvd`, the time-series
-/// collection ParaView opens (entries `pvd`, extended here).
 /// Surge front of a dam break along +x, m from the domain's low x side: where φ first crosses ½
 /// going away from the x_min wall along the bottom cell row (j = 0, k = 0), interpolated
-/// linearly between cell centres; the domain length when no crossing exists.
+/// linearly between cell centres; the domain length when no crossing exists
+/// ([`front_of_row`] on that row).
 pub fn surge_front(f: &CpuFluid) -> f64 {
-    let n = f.grid.n[0];
-    let h = f.grid.h;
-    for i in 0..n.saturating_sub(1) {
-        let (a, b) = (f.phi.at(i as isize, 0, 0), f.phi.at(i as isize + 1, 0, 0));
+    let row: Vec<f64> = (0..f.grid.n[0]).map(|i| f.phi.at(i as isize, 0, 0)).collect();
+    front_of_row(&row, f.grid.h)
+}
+
+/// The front of [`surge_front`] from a row of water fractions at cell centres `(i + ½) h`
+/// (x fastest, from the wall): the first ½ crossing, linear between centres; `len × h` when
+/// none. Also used on other solvers' bottom rows (the interFoam rows of the fluid bench).
+pub fn front_of_row(row: &[f64], h: f64) -> f64 {
+    for (i, w) in row.windows(2).enumerate() {
+        let (a, b) = (w[0], w[1]);
         if a >= 0.5 && b < 0.5 {
             return (i as f64 + 0.5 + (a - 0.5) / (a - b)) * h;
         }
     }
-    n as f64 * h
+    row.len() as f64 * h
 }
 
+/// Write frame `index` of `f`; with `.vti` output also rewrite `fluid.pvd`, the time-series
+/// collection ParaView opens (entries `pvd`, extended here).
 fn write_frame(
     f: &CpuFluid,
     out_dir: &Path,
