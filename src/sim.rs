@@ -34,7 +34,7 @@ pub struct RunOptions {
     pub steps: u64,
     /// Show the progress line (only drawn when stderr is a terminal).
     pub progress: bool,
-    /// Write VTK frames at `scene.output.frame_every`.
+    /// Write VTK frames every `scene.output.frame_every` steps and at the last step.
     pub write_frames: bool,
 }
 

@@ -176,7 +176,8 @@ impl Default for AdvectionSpec {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FluidOutput {
-    /// Interval between frames, s. Default: none (first and last frame only).
+    /// Interval between frames, s. Default: none (first and last frame only). The state at the
+    /// end time is always written as the last frame, whatever the interval.
     #[serde(default)]
     pub every: Option<f64>,
     /// VTK image data frames `fluid_NNNNN.vti` (velocity, pressure, φ). Default true.
