@@ -4,8 +4,8 @@
 //! spring–dashpot restitution (test 3), the gross-sliding impulse relations (test 4).
 
 use super::{
-    backend, body_of, clipped_restitution, dashpot_restitution, dot, f64x3, load, norm, run_to_end, scale, shape_error,
-    single_sphere_bodies, sub, wall_impacts, Impact, Partner,
+    backend, body_of, clipped_restitution, dot, f64x3, load, norm, requested_restitution, run_to_end, scale,
+    shape_error, single_sphere_bodies, sub, wall_impacts, zeta_of, Impact, Partner,
 };
 use crate::dem::types::{DAMP_RESTITUTION, MODEL_HERTZ, MODEL_LINEAR};
 use crate::error::Result;
@@ -165,8 +165,8 @@ fn rebound(scene: &Scene, s: &crate::backend::Snapshot, imp: &Impact) -> f64 {
     dot(v, n) / -dot(imp.v0(scene), n)
 }
 
-/// Test 3: linear spring–dashpot on the floor. Reference: e(ζ) = exp(−ζπ/√(1−ζ²)) (= the
-/// requested e) without clipping, the closed form of [`clipped_restitution`] with it.
+/// Test 3: linear spring–dashpot on the floor. Reference: the requested e without clipping,
+/// the closed form of [`clipped_restitution`] for ζ(e) with it.
 /// Tolerance 1 %: the dashpot sees half-step velocities, an error first order in Δt: measured
 /// ≤ 0.25 % at 200 steps per contact (the case), ≤ 0.4 % at 100 (`--quick`).
 pub fn test3(ctx: &Ctx) -> Result<Vec<Metric>> {
@@ -180,8 +180,8 @@ pub fn test3(ctx: &Ctx) -> Result<Vec<Metric>> {
         if pp.model != MODEL_LINEAR || pp.damping != DAMP_RESTITUTION || pp.damp >= 1.0 {
             return Err(shape_error(&scene, "test 3 needs linear contacts with restitution damping (ζ < 1)"));
         }
-        let zeta = pp.damp as f64;
-        let want = if pp.clip != 0 { clipped_restitution(zeta) } else { dashpot_restitution(zeta) };
+        let e = requested_restitution(&scene, mat, scene.walls[0].material)?;
+        let want = if pp.clip != 0 && e < 1.0 { clipped_restitution(zeta_of(e)) } else { e };
         let rho =
             body_of(&scene, imp.a).mass / (4.0 / 3.0 * std::f64::consts::PI * scene.spheres[imp.a].radius.powi(3));
         out.push(Metric::new(

@@ -2,9 +2,7 @@
 //! with initial spin) and the Hertz contact's restitution damping (rebound ratio vs the
 //! requested e).
 
-use super::{
-    cross, dashpot_restitution, dot, f64x3, load, norm, run_to_end, scale, shape_error, sub, wall_impacts, Impact, V,
-};
+use super::{cross, dot, f64x3, load, norm, run_to_end, scale, shape_error, sub, wall_impacts, Impact, V};
 use crate::backend::Snapshot;
 use crate::dem::types::{DAMP_RESTITUTION, MODEL_HERTZ};
 use crate::error::Result;
@@ -107,7 +105,7 @@ pub fn spin(ctx: &Ctx) -> Result<Vec<Metric>> {
 }
 
 /// Hertz contacts with restitution damping, normal impacts on the floor at several speeds:
-/// the rebound ratio against the requested e (ζ = ζ(e) at load, so e = exp(−ζπ/√(1−ζ²))).
+/// the rebound ratio against the e the case requests (read from the case file).
 /// Tolerance 1 % (the issue's): the Hertz dashpot is meant to give the requested e at any
 /// speed; the time discretisation at ≥ 100 steps per contact is ≤ 0.1 %.
 pub fn hertz_damping(ctx: &Ctx) -> Result<Vec<Metric>> {
@@ -127,7 +125,7 @@ pub fn hertz_damping(ctx: &Ctx) -> Result<Vec<Metric>> {
         out.push(Metric::new(
             format!("{} at {v0} m/s rebound e [-]", scene.materials[mat].name),
             v1 / v0,
-            dashpot_restitution(pp.damp as f64),
+            super::requested_restitution(&scene, mat, scene.walls[0].material)?,
             Tolerance::Relative(0.01),
         ));
     }

@@ -24,8 +24,7 @@
 //! shortens it to about 1 % of the contact (measured: the oblique rows within 0.1 %).
 
 use super::{
-    body_of, clipped_restitution, cross, dashpot_restitution, dot, f64x3, load, norm, run_to_end, scale, shape_error,
-    sub, Impact, Partner,
+    body_of, clipped_restitution, cross, dot, f64x3, load, norm, run_to_end, scale, shape_error, sub, Impact, Partner,
 };
 use crate::dem::types::{kahan_value, DAMP_RESTITUTION, MODEL_LINEAR};
 use crate::error::Result;
@@ -41,8 +40,8 @@ fn energy_lost(scene: &Scene, imp: &Impact) -> Result<(f64, String)> {
     if pp.model != MODEL_LINEAR || pp.damping != DAMP_RESTITUTION || pp.damp >= 1.0 {
         return Err(shape_error(scene, "the gravel–concrete contact must be linear with restitution damping"));
     }
-    let zeta = pp.damp as f64;
-    let e = if pp.clip != 0 { clipped_restitution(zeta) } else { dashpot_restitution(zeta) };
+    let e_req = super::requested_restitution(scene, scene.spheres[imp.a].material, scene.spheres[target].material)?;
+    let e = if pp.clip != 0 && e_req < 1.0 { clipped_restitution(super::zeta_of(e_req)) } else { e_req };
     let mu = pp.friction as f64;
     let (n, v) = (imp.normal(scene), imp.v0(scene));
     let vn = -dot(v, n);

@@ -226,14 +226,35 @@ fn run_to_end(ctx: &Ctx, scene: &Scene, impacts: &[Impact]) -> Result<Snapshot> 
     Ok(s)
 }
 
-/// Restitution of the linear spring–dashpot with damping ratio ζ (MODEL.md §5):
-/// e = exp(−ζπ/√(1−ζ²)); 0 for ζ ≥ 1.
-fn dashpot_restitution(zeta: f64) -> f64 {
-    if zeta >= 1.0 {
-        0.0
-    } else {
-        (-zeta * std::f64::consts::PI / (1.0 - zeta * zeta).sqrt()).exp()
+/// The restitution e the case file asks for between materials `a` and `b`: the `contacts` entry
+/// of that pair, else `default_contact`, each defaulting to 0.5 (docs/CASE_FORMAT.md). Read from
+/// the JSON itself, so a reference built on it does not depend on how the loader turns e into
+/// damping parameters. A `gamma_n` law has no requested e: an error.
+fn requested_restitution(scene: &Scene, a: usize, b: usize) -> Result<f64> {
+    let path = &scene.source;
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| shape_error(scene, e))?;
+    let (na, nb) = (&scene.materials[a].name, &scene.materials[b].name);
+    let is_pair = |c: &&serde_json::Value| {
+        let m: Vec<&str> =
+            c["materials"].as_array().map_or(Vec::new(), |m| m.iter().filter_map(|x| x.as_str()).collect());
+        m.len() == 2 && ((m[0] == na && m[1] == nb) || (m[0] == nb && m[1] == na))
+    };
+    let law = v["contacts"].as_array().and_then(|cs| cs.iter().find(is_pair)).or(v.get("default_contact"));
+    let Some(law) = law else {
+        return Err(shape_error(scene, format!("no contact law for `{na}`–`{nb}`")));
+    };
+    if law.get("gamma_n").is_some() {
+        return Err(shape_error(scene, format!("`{na}`–`{nb}`: the benchmark needs a `restitution` law, not gamma_n")));
     }
+    Ok(law.get("restitution").and_then(|e| e.as_f64()).unwrap_or(0.5))
+}
+
+/// Damping ratio of the linear spring–dashpot with restitution e: ζ = −ln e / √(π² + ln² e)
+/// (MODEL.md §3), the inverse of e = exp(−ζπ/√(1−ζ²)) (MODEL.md §5).
+fn zeta_of(e: f64) -> f64 {
+    let l = e.ln();
+    -l / (std::f64::consts::PI.powi(2) + l * l).sqrt()
 }
 
 /// Rebound ratio of a linear spring–dashpot with the dashpot clipped (F_n ≥ 0): the contact
@@ -250,12 +271,21 @@ fn clipped_restitution(zeta: f64) -> f64 {
 mod tests {
     use super::*;
 
+    /// Restitution of the linear spring–dashpot with damping ratio ζ (MODEL.md §5):
+    /// e = exp(−ζπ/√(1−ζ²)); 0 for ζ ≥ 1.
+    fn dashpot_restitution(zeta: f64) -> f64 {
+        if zeta >= 1.0 {
+            0.0
+        } else {
+            (-zeta * std::f64::consts::PI / (1.0 - zeta * zeta).sqrt()).exp()
+        }
+    }
+
     #[test]
     fn restitution_closed_forms() {
         // ζ(e) = −ln e/√(π² + ln² e) inverts e(ζ).
         for e in [0.1f64, 0.5, 0.9] {
-            let l = e.ln();
-            let z = -l / (std::f64::consts::PI.powi(2) + l * l).sqrt();
+            let z = zeta_of(e);
             assert!((dashpot_restitution(z) - e).abs() < 1e-12);
             // Clipping only removes the dashpot's pull: the rebound is higher.
             assert!(clipped_restitution(z) > e);
