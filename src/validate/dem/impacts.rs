@@ -87,7 +87,7 @@ pub fn spin(ctx: &Ctx) -> Result<Vec<Metric>> {
             ));
         };
         let label =
-            format!("v₀ ({:.0}, {:.0}, {:.0}) ω₀ ({:.0}, {:.0}, {:.0})", v0[0], v0[1], v0[2], w0[0], w0[1], w0[2]);
+            format!("v₀ ({:.1}, {:.1}, {:.1}) ω₀ ({:.0}, {:.0}, {:.0})", v0[0], v0[1], v0[2], w0[0], w0[1], w0[2]);
         let (dv, dw) = (sub(v1, v0), sub(w1, w0));
         let axis = cross(n, g.u_hat);
         let dv_ref = dot(sub(g.v_t, v0), g.u_hat);
