@@ -660,12 +660,12 @@ fn cmd_validate(a: ValidateArgs) -> Result<ExitCode> {
     report.write(&a.out)?;
     print!("{}", report.table());
     println!(
-        "validate: {} rows, {} failed, wall time {:.1} s; {} and {}",
-        report.rows.len(),
-        report.failures(),
+        "wall time {:.1} s; {} and {}",
         report.wall_s,
         a.out.join("validation.md").display(),
         a.out.join("validation.json").display()
     );
+    // The closing line counts metrics, in the form test runners use.
+    println!("validate: {} passed, {} failed", report.rows.len() - report.failures(), report.failures());
     Ok(if report.failures() == 0 { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }
