@@ -8,6 +8,7 @@
 mod common;
 
 use cdema::backend::Backend;
+use cdema::dem::restitution::hertz_alpha;
 use cdema::dem::types::*;
 use cdema::scene::{Material, Scene, WallShape};
 use common::backends;
@@ -16,14 +17,15 @@ fn mat(name: &str, rho: f64, e: f64, nu: f64) -> Material {
     Material { name: name.into(), density: rho, youngs_modulus: e, poisson: nu }
 }
 
-fn hertz(e_star: f64, g_star: f64, zeta: f64, mu: f64) -> PairParams {
+/// Hertz law, clipped, Tsuji dashpot coefficient `alpha` (`dem::restitution`).
+fn hertz(e_star: f64, g_star: f64, alpha: f64, mu: f64) -> PairParams {
     PairParams {
         model: MODEL_HERTZ,
         damping: DAMP_RESTITUTION,
         clip: 1,
         kn: e_star as f32,
         kt: g_star as f32,
-        damp: zeta as f32,
+        damp: alpha as f32,
         friction: mu as f32,
         ..Default::default()
     }
@@ -204,7 +206,7 @@ fn test4_oblique_impact_gross_sliding() {
             let v = 3.9;
             let (vt, vn) = (v * th.sin(), v * th.cos());
             let mut sc = Scene::empty(name, [-0.05; 3], [0.05; 3]);
-            let m = sc.add_material(mat(name, rho, emod, nu), hertz(e_star, g_star, zeta_of(e), mu));
+            let m = sc.add_material(mat(name, rho, emod, nu), hertz(e_star, g_star, hertz_alpha(e, true), mu));
             sc.add_sphere([0.0, 0.0, r + 1e-7], r, m, [vt, 0.0, -vn], [0.0; 3]);
             sc.add_wall(WallShape::Plane { point: [0.0; 3], normal: [0.0, 0.0, 1.0] }, m);
             let mass = rho * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);

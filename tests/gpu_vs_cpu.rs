@@ -65,7 +65,8 @@ fn scene() -> Scene {
         clip: 1,
         kn: 5e6,
         kt: 2e6,
-        damp: zeta,
+        // Tsuji α = √5 ζ: the unclipped Hertz rebound of e = 0.5 (the pre-α damping of this scene).
+        damp: 5f32.sqrt() * zeta,
         tdamp: 0.0,
         friction: 0.3,
         ..Default::default()

@@ -19,7 +19,7 @@ struct PairParams {
     kn: f32,
     /// Linear: k_t, N/m. Hertz: G*, Pa.
     kt: f32,
-    /// DAMP_RESTITUTION: zeta. DAMP_GAMMA: gamma_n, 1/s.
+    /// DAMP_RESTITUTION: linear zeta, Hertz Tsuji alpha (`PairParams::damp`). DAMP_GAMMA: gamma_n, 1/s.
     damp: f32,
     /// Tangential damping c_t as a fraction of c_n.
     tdamp: f32,

@@ -108,9 +108,9 @@ fn contact_law(
     if (p.damping == DAMP_GAMMA) {
         cn = p.damp * m_eff;
     } else if (p.model == MODEL_HERTZ) {
-        let sn = 2.0 * p.kn * sqrt(r_eff * delta);
-        let five_sixths: f32 = 5.0 / 6.0;
-        cn = 2.0 * sqrt(five_sixths) * p.damp * sqrt(sn * m_eff);
+        // Tsuji dashpot c_n = alpha sqrt(m* k_H sqrt(delta)), k_H = (4/3) E* sqrt(R*), alpha = damp.
+        let kh = (4.0 / 3.0) * p.kn * sqrt(r_eff);
+        cn = p.damp * sqrt(m_eff * kh * sqrt(delta));
     } else {
         cn = 2.0 * p.damp * sqrt(m_eff * p.kn);
     }

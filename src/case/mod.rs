@@ -23,6 +23,7 @@ use std::path::Path;
 use crate::dem::types::{
     PairParams, DAMP_GAMMA, DAMP_RESTITUTION, MAX_MATERIALS, MAX_WALLS, MODEL_HERTZ, MODEL_LINEAR,
 };
+use crate::dem::restitution;
 use crate::error::{Error, Result};
 use crate::scene::{
     BlowupSpec, BodyInit, Concrete, FeedInfo, Material, NeighborSpec, OutputSpec, Scene, SphereInit,
@@ -1328,13 +1329,22 @@ impl<'a> Resolver<'a> {
         a: usize,
         b: usize,
     ) -> Result<(PairParams, LawEstimate)> {
+        let clip = c.clip_tensile.unwrap_or(true);
+        let hertz = c.model == ModelSpec::Hertz;
         let (damping, damp, gamma) = match (c.restitution, c.gamma_n) {
             (_, Some(g)) => (DAMP_GAMMA, g, true),
+            // Hertz: the Tsuji coefficient whose binary impact rebounds at e (`dem::restitution`).
+            (e, None) if hertz => (DAMP_RESTITUTION, restitution::hertz_alpha(e.unwrap_or(0.5), clip), false),
             (e, None) => (
                 DAMP_RESTITUTION,
                 timestep::zeta_from_restitution(e.unwrap_or(0.5)),
                 false,
             ),
+        };
+        let tau_c = if hertz && !gamma {
+            restitution::impact(damp, clip).duration.min(timestep::HERTZ_UNDAMPED_TAU)
+        } else {
+            timestep::HERTZ_UNDAMPED_TAU
         };
         let (model, kn, kt) = match c.model {
             ModelSpec::Linear => {
@@ -1380,7 +1390,7 @@ impl<'a> Resolver<'a> {
         let pp = PairParams {
             model,
             damping,
-            clip: u32::from(c.clip_tensile.unwrap_or(true)),
+            clip: u32::from(clip),
             _pad0: 0,
             kn: kn as f32,
             kt: kt as f32,
@@ -1397,6 +1407,7 @@ impl<'a> Resolver<'a> {
                 kt,
                 gamma,
                 damp,
+                tau_c,
             },
         ))
     }

@@ -203,7 +203,10 @@ pub struct ContactSpec {
     /// k_t / k_n, ≥ 0. Linear only. Default 2/7.
     pub k_t_ratio: Option<f64>,
     /// Coefficient of restitution e in (0, 1]. Exclusive with `gamma_n`. Default 0.5 when
-    /// neither is given.
+    /// neither is given. Linear: sets ζ = −ln e/√(π² + ln² e), the rebound of an unclipped
+    /// impact (with `clip_tensile` the rebound is higher: e = 0.2 rebounds at 0.325). Hertz:
+    /// the rebound ratio of a binary impact at any speed, for either `clip_tensile` setting
+    /// (`dem::restitution`).
     pub restitution: Option<f64>,
     /// 1/s, LAMMPS-style normal damping: c_n = γ_n m*. ≥ 0. Exclusive with `restitution`.
     pub gamma_n: Option<f64>,

@@ -8,8 +8,12 @@
 //! * linear: ω = √(k_n/m*), ζ the damping ratio (restitution mode: ζ as stored; γ mode:
 //!   ζ = γ_n m* / (2√(m* k_n))), t_c = π / (ω √(1 − ζ²)) (π/ω when ζ ≥ 1),
 //!   ω_max = max(ω, √(k_t/m*));
-//! * Hertz, at impact speed v: δ_max = (15 m* v² / (16 E* √R*))^(2/5),
-//!   t_c = 2.868 (m*² / (R* E*² v))^(1/5), ω_max = √(2 E* √(R* δ_max) / m*).
+//! * Hertz, at impact speed v: δ_max = (15 m* v² / (16 E* √R*))^(2/5) (undamped),
+//!   t_c = (τ_c/3.218) · 2.868 (m*² / (R* E*² v))^(1/5), ω_max = √(2 E* √(R* δ_max) / m*).
+//!   τ_c is the dimensionless duration of the force-carrying phase of the damped impact
+//!   (`dem::restitution::impact`, restitution mode, with the pair's clip setting), at most the
+//!   undamped 3.218: damping never lengthens the step, and a clipped, strongly damped contact
+//!   (e = 0.1: τ_c = 2.17) gets proportionally shorter steps. γ mode: τ_c = 3.218.
 //!
 //! * concrete bond (when the case has `concrete`): k_n = E A / (2 r_c), A = 4 r_c² (so
 //!   k_n = 2 E r_c), m* = m_sphere / 2, ω = √(k_n/m*); its half period π/ω counts as a contact
@@ -27,10 +31,18 @@ pub struct LawEstimate {
     pub hertz: bool,
     pub kn: f64,
     pub kt: f64,
-    /// true: `damp` is γ_n (1/s); false: `damp` is the damping ratio ζ.
+    /// true: `damp` is γ_n (1/s); false: `damp` is the damping ratio ζ (linear) or the Tsuji
+    /// coefficient α (Hertz).
     pub gamma: bool,
     pub damp: f64,
+    /// Hertz: dimensionless contact duration τ_c ≤ [`HERTZ_UNDAMPED_TAU`] used for t_c (see the
+    /// module docs); linear: unused.
+    pub tau_c: f64,
 }
+
+/// Dimensionless duration of the undamped Hertz impact, 2 (5/4)^{2/5} (2/5) B(2/5, 1/2);
+/// times (3/4)^{2/5} it is the 2.868 of [`hertz_contact_time`].
+pub const HERTZ_UNDAMPED_TAU: f64 = 3.218_065_459_719_8;
 
 /// Contact duration (s) and highest natural frequency (rad/s) of one pair.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -64,7 +76,7 @@ pub fn estimate(law: &LawEstimate, m_eff: f64, r_eff: f64, v: f64) -> PairEstima
     if law.hertz {
         let d = hertz_max_overlap(law.kn, r_eff, m_eff, v);
         PairEstimate {
-            contact_time: hertz_contact_time(law.kn, r_eff, m_eff, v),
+            contact_time: hertz_contact_time(law.kn, r_eff, m_eff, v) * (law.tau_c / HERTZ_UNDAMPED_TAU),
             omega_max: (2.0 * law.kn * (r_eff * d).sqrt() / m_eff).sqrt(),
         }
     } else {

@@ -72,8 +72,9 @@ pub fn contact(
     let mut cn = if p.damping == DAMP_GAMMA {
         p.damp * m_eff
     } else if p.model == MODEL_HERTZ {
-        let sn = 2.0 * p.kn * (r_eff * delta).sqrt();
-        2.0 * (5.0f32 / 6.0).sqrt() * p.damp * (sn * m_eff).sqrt()
+        // Tsuji dashpot c_n = α √(m* k_H √δ), k_H = (4/3) E* √R*, α = `damp` (`dem::restitution`).
+        let kh = (4.0 / 3.0) * p.kn * r_eff.sqrt();
+        p.damp * (m_eff * kh * delta.sqrt()).sqrt()
     } else {
         2.0 * p.damp * (m_eff * p.kn).sqrt()
     };

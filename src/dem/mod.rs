@@ -6,6 +6,7 @@
 //! | `types` | shared host ↔ shader layout (Pod structs, constants) |
 //! | `setup` | initial device-layout state and contact grid from a scene |
 //! | `law`, `walls` | contact laws and sphere–wall geometry (CPU reference) |
+//! | `restitution` | Hertz dashpot coefficient from restitution (dimensionless impact, f64) |
 //! | `cpu` | the CPU reference backend (std threads, deterministic for any thread count) |
 //! | `gpu` | the wgpu backend: one kernel struct per `shaders/dem/*.wgsl` file |
 //! | `energy` | energies of a snapshot, in f64 |
@@ -21,6 +22,7 @@ pub mod flow;
 pub mod gpu;
 pub mod grading;
 pub mod law;
+pub mod restitution;
 pub mod setup;
 pub mod types;
 pub mod walls;

@@ -28,7 +28,8 @@ pub const NO_PARTNER: u32 = u32::MAX;
 pub const MODEL_LINEAR: u32 = 0;
 pub const MODEL_HERTZ: u32 = 1;
 /// Normal-damping modes (`PairParams::damping`).
-/// ζ from restitution: linear c_n = 2ζ√(m* k_n); Hertz c_n = 2√(5/6) ζ √(S_n m*).
+/// From restitution: linear c_n = 2ζ√(m* k_n) (`damp` = ζ); Hertz c_n = α √(m* k_H √δ),
+/// k_H = (4/3)E*√R* (`damp` = α, the Tsuji dashpot: see `dem::restitution`).
 pub const DAMP_RESTITUTION: u32 = 0;
 /// LAMMPS-style coefficient: c_n = γ_n m*  (γ_n in 1/s).
 pub const DAMP_GAMMA: u32 = 1;
@@ -60,7 +61,8 @@ pub struct PairParams {
     pub kn: f32,
     /// Linear: tangential stiffness k_t, N/m. Hertz: effective shear modulus G*, Pa.
     pub kt: f32,
-    /// DAMP_RESTITUTION: ζ (dimensionless). DAMP_GAMMA: γ_n, 1/s.
+    /// DAMP_RESTITUTION, linear: damping ratio ζ; Hertz: Tsuji coefficient α (both
+    /// dimensionless; the case resolves them from `restitution`). DAMP_GAMMA: γ_n, 1/s.
     pub damp: f32,
     /// Tangential damping c_t as a fraction of c_n (0 = none; the shared bed uses 0.5).
     pub tdamp: f32,

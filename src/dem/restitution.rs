@@ -1,0 +1,224 @@
+//! Restitution of the Hertz contact with a Tsuji dashpot, in f64 on the host.
+//!
+//! The normal law of a Hertz pair in restitution mode is (Tsuji, Tanaka & Ishida 1992,
+//! Powder Technol. 71:239–250, eq. for the "non-linear dashpot")
+//!
+//!   m* δ̈ = −k_H δ^{3/2} − α √(m* k_H) δ^{1/4} δ̇,   k_H = (4/3) E* √R*,
+//!
+//! optionally with the total force clipped at ≥ 0 (`PairParams::clip`). Scaling δ = X x,
+//! t = T τ with X^{5/2} = m* v₀² / k_H and T = X / v₀ turns every binary impact at speed v₀
+//! into the same dimensionless problem
+//!
+//!   x'' = −x^{3/2} − α x^{1/4} x',   x(0) = 0, x'(0) = 1,
+//!
+//! so the coefficient of restitution e = −x'(end) depends on α (and the clip setting) only,
+//! not on the impact speed, the masses, the radii or the moduli. Tsuji et al. give the
+//! relation α(e) as a curve obtained by integrating this equation; here it is obtained the same
+//! way, exactly to the integration tolerance: [`impact`] integrates the problem with an
+//! adaptive Dormand–Prince 5(4) scheme and [`hertz_alpha`] inverts e(α) by bisection. (The
+//! often-quoted c_n = 2√(5/6) ζ √(S_n m*) with ζ of the linear spring, S_n = 2E*√(R*δ), is the
+//! same dashpot with α = √5 ζ; Thornton, Cummins & Cleary 2013, Powder Technol. 233:30–46,
+//! show its rebound misses e; with clipping it gives 0.251 for e = 0.1 and 0.902 for e = 0.9.)
+//!
+//! The contact ends when x returns to 0 (unclipped), or when the total force
+//! x^{3/2} + α x^{1/4} x' reaches 0 (clipped: from then on no force acts, x' stays constant and
+//! the overlap closes at that speed). With strong damping and no clipping the overlap never
+//! closes in finite time (the creep x' ≈ −x^{5/4}/α); such impacts count as e = 0.
+
+/// Outcome of the dimensionless impact.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Impact {
+    /// Rebound ratio e = −x'(end) (0 when the contact does not end within [`TAU_MAX`]).
+    pub restitution: f64,
+    /// Duration τ of the force-carrying phase (multiply by T = X / v₀ for seconds).
+    pub duration: f64,
+    /// Largest overlap x_max (multiply by X for metres).
+    pub max_overlap: f64,
+}
+
+/// Longest dimensionless contact that is integrated (the undamped one lasts 3.22).
+pub const TAU_MAX: f64 = 1.0e3;
+
+/// Local error tolerance of the integration (absolute, on x and x' of order 1).
+const TOL: f64 = 1.0e-12;
+
+/// Right-hand side (x', x'') of the dimensionless impact; `clip` zeroes a pulling force.
+fn rhs(alpha: f64, clip: bool, y: [f64; 2]) -> [f64; 2] {
+    let x = y[0].max(0.0);
+    let q = x.sqrt().sqrt();
+    let mut f = x * x.sqrt() + alpha * q * y[1];
+    if clip && f < 0.0 {
+        f = 0.0;
+    }
+    [y[1], -f]
+}
+
+/// Total repulsive force x^{3/2} + α x^{1/4} x' (unclipped) at state y.
+fn force(alpha: f64, y: [f64; 2]) -> f64 {
+    let x = y[0].max(0.0);
+    x * x.sqrt() + alpha * x.sqrt().sqrt() * y[1]
+}
+
+/// One Dormand–Prince 5(4) step of size h: (5th-order state, error estimate).
+fn dp_step(alpha: f64, clip: bool, y: [f64; 2], h: f64) -> ([f64; 2], f64) {
+    const C: [[f64; 6]; 6] = [
+        [1.0 / 5.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [3.0 / 40.0, 9.0 / 40.0, 0.0, 0.0, 0.0, 0.0],
+        [44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0, 0.0, 0.0, 0.0],
+        [19372.0 / 6561.0, -25360.0 / 2187.0, 64448.0 / 6561.0, -212.0 / 729.0, 0.0, 0.0],
+        [9017.0 / 3168.0, -355.0 / 33.0, 46732.0 / 5247.0, 49.0 / 176.0, -5103.0 / 18656.0, 0.0],
+        [35.0 / 384.0, 0.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0],
+    ];
+    const E: [f64; 7] = [
+        71.0 / 57600.0,
+        0.0,
+        -71.0 / 16695.0,
+        71.0 / 1920.0,
+        -17253.0 / 339200.0,
+        22.0 / 525.0,
+        -1.0 / 40.0,
+    ];
+    let mut k = [[0.0f64; 2]; 7];
+    k[0] = rhs(alpha, clip, y);
+    for s in 0..6 {
+        let mut z = y;
+        for (j, kj) in k.iter().enumerate().take(s + 1) {
+            z[0] += h * C[s][j] * kj[0];
+            z[1] += h * C[s][j] * kj[1];
+        }
+        k[s + 1] = rhs(alpha, clip, z);
+    }
+    // k[6] is the derivative at the 5th-order solution (first-same-as-last).
+    let mut y5 = y;
+    for (j, kj) in k.iter().enumerate().take(6) {
+        y5[0] += h * C[5][j] * kj[0];
+        y5[1] += h * C[5][j] * kj[1];
+    }
+    let mut err = [0.0f64; 2];
+    for (j, kj) in k.iter().enumerate() {
+        err[0] += h * E[j] * kj[0];
+        err[1] += h * E[j] * kj[1];
+    }
+    (y5, err[0].abs().max(err[1].abs()))
+}
+
+/// Integrate the dimensionless impact with damping coefficient `alpha` ≥ 0.
+///
+/// Steps are adaptive (local error ≤ 1e-12); a step that would cross the end of the contact
+/// (x < 0, or with `clip` a negative total force) is rejected and halved until it is shorter
+/// than 1e-13, so the end is located to that precision. Deterministic: a fixed sequence of f64
+/// operations.
+pub fn impact(alpha: f64, clip: bool) -> Impact {
+    let ended = |y: [f64; 2]| y[0] < 0.0 || (clip && y[1] < 0.0 && force(alpha, y) < 0.0);
+    let mut y = [0.0f64, 1.0];
+    let mut t = 0.0f64;
+    let mut h = 1.0e-6;
+    let mut x_max = 0.0f64;
+    while t < TAU_MAX {
+        let (y_new, err) = dp_step(alpha, clip, y, h);
+        if err > TOL {
+            h *= (0.9 * (TOL / err).powf(0.2)).max(0.1);
+            continue;
+        }
+        if ended(y_new) {
+            if h < 1.0e-13 {
+                return Impact { restitution: -y_new[1], duration: t + h, max_overlap: x_max };
+            }
+            h *= 0.5;
+            continue;
+        }
+        y = y_new;
+        t += h;
+        x_max = x_max.max(y[0]);
+        let grow = if err > 0.0 { 0.9 * (TOL / err).powf(0.2) } else { 5.0 };
+        h *= grow.clamp(0.2, 5.0);
+        h = h.min(0.05);
+    }
+    Impact { restitution: 0.0, duration: TAU_MAX, max_overlap: x_max }
+}
+
+/// Dashpot coefficient α ≥ 0 whose dimensionless impact rebounds at ratio `e` ∈ (0, 1]
+/// (clipped or not): bisection of the monotone e(α) of [`impact`] to |Δα| ≤ 1e-12 α.
+/// e = 1 gives α = 0.
+pub fn hertz_alpha(e: f64, clip: bool) -> f64 {
+    if e >= 1.0 {
+        return 0.0;
+    }
+    let mut lo = 0.0f64;
+    let mut hi = 0.5f64;
+    while impact(hi, clip).restitution > e {
+        lo = hi;
+        hi *= 2.0;
+        if hi > 1.0e6 {
+            return hi;
+        }
+    }
+    while hi - lo > 1.0e-12 * hi {
+        let mid = 0.5 * (lo + hi);
+        if impact(mid, clip).restitution > e {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Damping ratio of the linear spring–dashpot for restitution e: −ln e / √(π² + ln² e).
+    fn zeta_linear(e: f64) -> f64 {
+        let l = e.ln();
+        -l / (std::f64::consts::PI.powi(2) + l * l).sqrt()
+    }
+
+    #[test]
+    fn undamped_impact_is_elastic_hertz() {
+        // Energy ½x'² + (2/5)x^{5/2} = ½: x_max = (5/4)^{2/5}, duration
+        // 2 x_max ∫₀¹ du/√(1 − u^{5/2}) = 2 x_max (2/5) B(2/5, 1/2) = 2 x_max (2/5) Γ(2/5)√π/Γ(9/10).
+        let i = impact(0.0, true);
+        assert!((i.restitution - 1.0).abs() < 1e-9, "{i:?}");
+        let xm = 1.25f64.powf(0.4);
+        // x_max is sampled at step ends (steps ≤ 0.05 where x' ≈ 0, x'' ≈ −1.14): within 2e-3.
+        assert!(i.max_overlap <= xm && xm - i.max_overlap < 2e-3, "{i:?} vs {xm}");
+        let integral = 0.4 * 2.218_159_543_757_688 * std::f64::consts::PI.sqrt() / 1.068_628_702_119_319;
+        let tau = 2.0 * xm * integral;
+        assert!((i.duration - tau).abs() < 1e-9 * tau, "{} vs {tau}", i.duration);
+        // In seconds, τ X/v = (3/4)^{2/5} τ (m*²/(R* E*² v))^{1/5}: the 2.868 of Hertz theory.
+        assert!((0.75f64.powf(0.4) * tau - 2.868).abs() < 5e-4);
+    }
+
+    #[test]
+    fn unclipped_inversion_equals_the_closed_form() {
+        // Without clipping the Tsuji dashpot's e(α) is the linear relation with α = √5 ζ(e)
+        // (the 2√(5/6) ζ √(S_n m*) form; Antypov & Elliott 2011, EPL 94:50004): an independent
+        // check of the integration and the bisection, to 1e-8.
+        for e in [0.01, 0.1, 0.3, 0.5, 0.7, 0.9, 0.99] {
+            let a = hertz_alpha(e, false);
+            let want = 5f64.sqrt() * zeta_linear(e);
+            assert!((a - want).abs() < 1e-8 * want, "e {e}: α {a} vs √5 ζ = {want}");
+        }
+    }
+
+    #[test]
+    fn clipped_inversion_round_trips_and_needs_more_damping() {
+        for e in [0.1, 0.3, 0.5, 0.7, 0.9, 0.99] {
+            let a = hertz_alpha(e, true);
+            let got = impact(a, true).restitution;
+            assert!((got - e).abs() < 1e-9, "e {e}: α {a} gives {got}");
+            // Clipping removes the pulling part of the dashpot: less dissipation at the same α.
+            assert!(a > hertz_alpha(e, false), "e {e}");
+            assert!(impact(a, true).duration < impact(a, false).duration);
+        }
+    }
+
+    #[test]
+    fn overdamped_unclipped_impact_does_not_end() {
+        // Creep x' ≈ −x^{5/4}/α: x never returns to 0.
+        let i = impact(4.0, false);
+        assert_eq!(i.restitution, 0.0);
+        assert_eq!(i.duration, TAU_MAX);
+    }
+}
