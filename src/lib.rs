@@ -105,9 +105,14 @@
 //! (v_j + ω_j × a_j), δ̇ = v_n = v_r·n (> 0 approaching), v_t = v_r − v_n n.
 //! Separations use the split positions: x_j − x_i = (hi_j − hi_i) + (lo_j − lo_i).
 //! m* = m_i m_j/(m_i + m_j) (body masses; m* = m_i for walls), R* likewise.
-//! * Normal: linear F_s = k_n δ, U = k_n δ²/2; Hertz F_s = (4/3)E*√R* δ^{3/2},
-//!   U = (8/15)E*√R* δ^{5/2}. Dashpot F_d = c_n δ̇ with c_n from [`dem::types::PairParams`].
-//!   F_n = F_s + F_d, clipped at ≥ 0 when `clip` = 1. Force on i: −F_n n.
+//! * Normal: linear F_s = k_n δ, U = k_n δ²/2; Hertz F_s = k_H δ^{3/2}, k_H = (4/3)E*√R*,
+//!   U = (2/5) k_H δ^{5/2}. Dashpot F_d = c_n δ̇ with c_n from [`dem::types::PairParams`]:
+//!   γ mode c_n = γ_n m*; restitution mode, linear c_n = 2ζ√(m* k_n), Hertz the Tsuji dashpot
+//!   c_n = α √(m* k_H √δ) (Tsuji et al. 1992), α resolved by the case so that a binary impact
+//!   rebounds at `restitution` for the pair's clip setting, at any speed ([`dem::restitution`]).
+//!   F_n = F_s + F_d, clipped at ≥ 0 when `clip` = 1 (then a linear pair rebounds above its
+//!   nominal e: 0.2 → 0.325; see docs/CASE_FORMAT.md, "What `restitution` means"). Force on i:
+//!   −F_n n.
 //! * Tangential: ξ ← ξ − (ξ·n)n rescaled to its old length; ξ += v_t Δt; F_t = −k_t ξ − c_t v_t
 //!   (Hertz: k_t = 8G*√(R*δ)); when |F_t| > μ F_n⁺: F_t ← μ F_n⁺ F̂_t, ξ ← −(F_t + c_t v_t)/k_t.
 //! * Torque on i about its centre: a_i × F_i.

@@ -67,7 +67,11 @@ fn run_to_separation(
         if touched && g > 0.0 && opening > 0.0 {
             return s;
         }
-        assert!(done < max_steps, "{}: no separation after {done} steps (gap {g:e} m)", b.kind());
+        assert!(
+            done < max_steps,
+            "{}: no separation after {done} steps (gap {g:e} m)",
+            b.kind()
+        );
     }
 }
 
@@ -81,7 +85,10 @@ fn plane_rebound(e: f64, v: f64, clip: bool, spc: f64, gpu: bool) -> Vec<(String
     bs.into_iter()
         .map(|mut b| {
             let s = run_to_separation(b.as_mut(), (spc / 8.0) as u64, max_steps, |s| {
-                (s.spheres[0].pos_r[2] as f64 + s.spheres[0].pos_lo[2] as f64 - r, s.bodies[0].vel[2] as f64)
+                (
+                    s.spheres[0].pos_r[2] as f64 + s.spheres[0].pos_lo[2] as f64 - r,
+                    s.bodies[0].vel[2] as f64,
+                )
             });
             (b.kind().to_string(), s.bodies[0].vel[2] as f64 / v)
         })
@@ -97,7 +104,10 @@ fn pair_rebound(e: f64, v: f64, clip: bool, spc: f64, gpu: bool) -> Vec<(String,
         v,
         clip,
         spc,
-        &[([-r1 - 0.5 * g0, 0.0, 0.0], r1, [0.5 * v, 0.0, 0.0]), ([r2 + 0.5 * g0, 0.0, 0.0], r2, [-0.5 * v, 0.0, 0.0])],
+        &[
+            ([-r1 - 0.5 * g0, 0.0, 0.0], r1, [0.5 * v, 0.0, 0.0]),
+            ([r2 + 0.5 * g0, 0.0, 0.0], r2, [-0.5 * v, 0.0, 0.0]),
+        ],
         false,
     );
     let bs = if gpu { backends(&sc) } else { vec![cpu(&sc)] };
@@ -106,9 +116,15 @@ fn pair_rebound(e: f64, v: f64, clip: bool, spc: f64, gpu: bool) -> Vec<(String,
         .map(|mut b| {
             let s = run_to_separation(b.as_mut(), (spc / 8.0) as u64, max_steps, |s| {
                 let x = |k: usize| s.spheres[k].pos_r[0] as f64 + s.spheres[k].pos_lo[0] as f64;
-                (x(1) - x(0) - r1 - r2, s.bodies[1].vel[0] as f64 - s.bodies[0].vel[0] as f64)
+                (
+                    x(1) - x(0) - r1 - r2,
+                    s.bodies[1].vel[0] as f64 - s.bodies[0].vel[0] as f64,
+                )
             });
-            (b.kind().to_string(), (s.bodies[1].vel[0] as f64 - s.bodies[0].vel[0] as f64) / v)
+            (
+                b.kind().to_string(),
+                (s.bodies[1].vel[0] as f64 - s.bodies[0].vel[0] as f64) / v,
+            )
         })
         .collect()
 }
@@ -120,13 +136,22 @@ const SPC: f64 = 1000.0;
 
 fn check(what: &str, e: f64, v: f64, clip: bool, got: &[(String, f64)]) {
     for (kind, g) in got {
-        eprintln!("{what} {kind} e {e} v {v} clip {clip}: rebound {g:.5} ({:+.2e})", g / e - 1.0);
+        eprintln!(
+            "{what} {kind} e {e} v {v} clip {clip}: rebound {g:.5} ({:+.2e})",
+            g / e - 1.0
+        );
         // The issue's requirement: within 1 % of the requested e.
-        assert!((g / e - 1.0).abs() < 0.01, "{what} {kind} e {e} v {v} clip {clip}: rebound {g} (expected {e})");
+        assert!(
+            (g / e - 1.0).abs() < 0.01,
+            "{what} {kind} e {e} v {v} clip {clip}: rebound {g} (expected {e})"
+        );
     }
     if let [(_, c), (_, g)] = got {
         // Same f32 arithmetic on both: they differ by rounding (fused multiply-adds) only.
-        assert!((g - c).abs() < 1e-4, "{what} e {e} v {v} clip {clip}: GPU {g} vs CPU {c}");
+        assert!(
+            (g - c).abs() < 1e-4,
+            "{what} e {e} v {v} clip {clip}: GPU {g} vs CPU {c}"
+        );
     }
 }
 
@@ -180,7 +205,10 @@ fn convergence() {
         let (e400, e800, e1600) = (at(400.0), at(800.0), at(1600.0));
         eprintln!("clip {clip}: e(400) {e400:.6} e(800) {e800:.6} e(1600) {e1600:.6}");
         let ratio = (e400 - 0.1) / (e1600 - 0.1);
-        assert!((ratio - 4.0).abs() < 0.5, "clip {clip}: error ratio 400/1600 steps {ratio}");
+        assert!(
+            (ratio - 4.0).abs() < 0.5,
+            "clip {clip}: error ratio 400/1600 steps {ratio}"
+        );
         let rich = 2.0 * e1600 - e800;
         assert!((rich / 0.1 - 1.0).abs() < 3e-4, "clip {clip}: extrapolated {rich}");
     }
@@ -209,7 +237,10 @@ fn auto_step_follows_the_damped_contact_time() {
         let pair_tc = scale * hertz_contact_time(e_star, 0.5 * r, 0.5 * m, v);
         let sc = case(e, v, clip, SPC, &[([0.0, 0.0, r], r, [0.0, 0.0, -v])], true);
         let tc = sc.time.contact_time_min;
-        assert!((tc / pair_tc - 1.0).abs() < 1e-9, "clip {clip} e {e}: t_c,min {tc:e} vs {pair_tc:e}");
+        assert!(
+            (tc / pair_tc - 1.0).abs() < 1e-9,
+            "clip {clip} e {e}: t_c,min {tc:e} vs {pair_tc:e}"
+        );
         let mut b = cpu(&sc);
         let mut prev = b.snapshot().unwrap().bodies[0].vel[2];
         let mut steps = 0u32;
@@ -223,8 +254,26 @@ fn auto_step_follows_the_damped_contact_time() {
         eprintln!("clip {clip} e {e}: wall t_c estimate {wall_tc:e} s (scale {scale:.4}), measured {measured:e} s");
         // The damped duration itself (unclipped e = 0.1: 4.86/3.218 = 1.51 undamped durations,
         // where the estimate keeps the undamped one).
-        let full = impact(hertz_alpha(e, clip), clip).duration / HERTZ_UNDAMPED_TAU * hertz_contact_time(e_star, r, m, v);
+        let full =
+            impact(hertz_alpha(e, clip), clip).duration / HERTZ_UNDAMPED_TAU * hertz_contact_time(e_star, r, m, v);
         assert!(full >= wall_tc);
-        assert!((measured / full - 1.0).abs() < 0.01, "clip {clip} e {e}: measured {measured:e} vs {full:e}");
+        assert!(
+            (measured / full - 1.0).abs() < 0.01,
+            "clip {clip} e {e}: measured {measured:e} vs {full:e}"
+        );
     }
+}
+
+/// Below the resolved range the case names the field and the bound.
+#[test]
+fn tiny_hertz_restitution_is_a_clear_error() {
+    let json = r#"{ "name": "x", "domain": {"min": [-1, -1, -1], "max": [1, 1, 1]},
+      "materials": [{"name": "al", "density": 2700, "youngs_modulus": 7e10, "poisson": 0.33}],
+      "default_contact": {"model": "hertz", "restitution": 1e-4},
+      "spheres": [{"position": [0, 0, 0], "radius": 0.1, "material": "al"}] }"#;
+    let err = cdema::case::parse_str(json, std::path::Path::new("x.json")).unwrap_err().to_string();
+    assert!(err.contains("x.json") && err.contains("default_contact.restitution") && err.contains("0.001"), "{err}");
+    // The linear law takes any 0 < e ≤ 1.
+    let lin = json.replace(r#""model": "hertz","#, r#""k_n": 1e5,"#);
+    cdema::case::parse_str(&lin, std::path::Path::new("x.json")).unwrap_or_else(|e| panic!("{e}"));
 }

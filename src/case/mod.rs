@@ -1264,6 +1264,16 @@ impl<'a> Resolver<'a> {
                     format!("restitution {e} (expected 0 < e ≤ 1)"),
                 ));
             }
+            if c.model == ModelSpec::Hertz && e < restitution::HERTZ_MIN_RESTITUTION {
+                return Err(self.err(
+                    f("restitution"),
+                    format!(
+                        "restitution {e} for a hertz contact (expected {} ≤ e ≤ 1: a smaller e needs a dashpot \
+                         beyond the resolved range; use gamma_n for a stronger damping)",
+                        restitution::HERTZ_MIN_RESTITUTION
+                    ),
+                ));
+            }
         }
         if c.restitution.is_some() && c.gamma_n.is_some() {
             return Err(self.err(
@@ -1342,7 +1352,7 @@ impl<'a> Resolver<'a> {
             ),
         };
         let tau_c = if hertz && !gamma {
-            restitution::impact(damp, clip).duration.min(timestep::HERTZ_UNDAMPED_TAU)
+            restitution::impact_until(damp, clip, timestep::HERTZ_UNDAMPED_TAU).duration
         } else {
             timestep::HERTZ_UNDAMPED_TAU
         };

@@ -202,7 +202,7 @@ pub struct ContactSpec {
     pub k_t: Option<f64>,
     /// k_t / k_n, ≥ 0. Linear only. Default 2/7.
     pub k_t_ratio: Option<f64>,
-    /// Coefficient of restitution e in (0, 1]. Exclusive with `gamma_n`. Default 0.5 when
+    /// Coefficient of restitution e in (0, 1] (Hertz: [0.001, 1]). Exclusive with `gamma_n`. Default 0.5 when
     /// neither is given. Linear: sets ζ = −ln e/√(π² + ln² e), the rebound of an unclipped
     /// impact (with `clip_tensile` the rebound is higher: e = 0.2 rebounds at 0.325). Hertz:
     /// the rebound ratio of a binary impact at any speed, for either `clip_tensile` setting
