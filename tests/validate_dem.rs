@@ -10,11 +10,6 @@ use std::path::Path;
 use cdema::gpu::GpuContext;
 use cdema::validate::{self, Backends, Options};
 
-/// Benchmarks that fail until the Hertz damping fix lands (today e = 0.5 gives 0.550: the
-/// Hertz dashpot does not yet reproduce the requested restitution within 1 %). Their rows are
-/// printed but not asserted. COORDINATOR: empty this list once that fix is merged.
-const PENDING_HERTZ_FIX: &[&str] = &["hertz_damping"];
-
 fn run_dem(backends: Backends, gpu: Option<&GpuContext>, tag: &str) {
     let names: Vec<String> = validate::dem::benchmarks().iter().map(|b| b.name.to_string()).collect();
     let out = std::env::temp_dir().join(format!("cdema_validate_dem_{tag}_{}", std::process::id()));
@@ -37,7 +32,7 @@ fn run_dem(backends: Backends, gpu: Option<&GpuContext>, tag: &str) {
     let bad: Vec<String> = report
         .rows
         .iter()
-        .filter(|r| !r.pass && !PENDING_HERTZ_FIX.contains(&r.benchmark.as_str()))
+        .filter(|r| !r.pass)
         .map(|r| {
             format!(
                 "{} {} on {}: {} vs {} ({}) {:?}",
@@ -45,10 +40,6 @@ fn run_dem(backends: Backends, gpu: Option<&GpuContext>, tag: &str) {
             )
         })
         .collect();
-    let pending = report.rows.iter().filter(|r| !r.pass && PENDING_HERTZ_FIX.contains(&r.benchmark.as_str())).count();
-    if pending > 0 {
-        println!("NOTE: {pending} rows of {PENDING_HERTZ_FIX:?} fail, pending the Hertz damping fix");
-    }
     assert!(bad.is_empty(), "failed metrics:\n{}", bad.join("\n"));
     let _ = std::fs::remove_dir_all(&out);
 }
