@@ -562,8 +562,12 @@ fn cmd_validate(a: ValidateArgs) -> Result<ExitCode> {
     if a.list {
         for b in validate::benchmarks() {
             let quick = if b.in_quick { "quick" } else { "full only" };
-            let gpu = if b.gpu { "cpu+gpu" } else { "cpu" };
-            println!("{:<28} {:<10} {:<8} {}  ({})", b.name, quick, gpu, b.title, b.case);
+            let gpu = match (b.gpu, b.on_gpu(true)) {
+                (false, _) => "cpu",
+                (true, true) => "cpu+gpu",
+                (true, false) => "cpu+gpu (gpu full only)",
+            };
+            println!("{:<28} {:<10} {:<23} {}  ({})", b.name, quick, gpu, b.title, b.case);
         }
         return Ok(ExitCode::SUCCESS);
     }

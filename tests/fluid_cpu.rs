@@ -6,6 +6,7 @@ use std::path::Path;
 use cdema::fluid::case::{Boundaries, BoxRegion, FluidSpec, Phase};
 use cdema::fluid::grid::Side;
 use cdema::fluid::CpuFluid;
+use cdema::validate::fluid::metrics;
 
 mod common;
 
@@ -67,29 +68,11 @@ fn taylor_green(n: usize) -> f64 {
     single_phase(&mut spec, nu);
     spec.time.dt = Some(0.2 * h);
     let mut f = CpuFluid::new(&spec).unwrap();
-    f.set_velocity(|c, x| match c {
-        0 => x[0].sin() * x[2].cos(),
-        2 => -x[0].cos() * x[2].sin(),
-        _ => 0.0,
-    });
+    f.set_velocity(metrics::taylor_green_initial);
     while f.t < spec.time.end - 1e-12 {
         f.step().unwrap();
     }
-    let decay = (-2.0 * nu * f.t).exp();
-    let (mut e2, mut m) = (0.0, 0usize);
-    for c in [0usize, 2] {
-        for k in 0..n as isize {
-            for i in 0..n as isize {
-                let x = f.face_position(c, [i, 0, k]);
-                let exact = decay
-                    * if c == 0 { x[0].sin() * x[2].cos() } else { -x[0].cos() * x[2].sin() };
-                let d = f.u[c].at(i, 0, k) - exact;
-                e2 += d * d;
-                m += 1;
-            }
-        }
-    }
-    (e2 / m as f64).sqrt()
+    metrics::taylor_green_error(&f)
 }
 
 #[test]
@@ -103,7 +86,7 @@ fn taylor_green_l2_order_at_least_1_8() {
         let order = (errs[w] / errs[w + 1]).log2();
         println!("order {}->{}: {order:.2}", ns[w], ns[w + 1]);
     }
-    let order = (errs[0] / errs[2]).log2() / 2.0;
+    let order = metrics::order(errs[0], errs[2], 4.0);
     println!("order 32->128: {order:.2}");
     assert!(order >= 1.8, "errors {errs:?}, order {order}");
 }
@@ -136,18 +119,8 @@ fn hydrostatic_tank_ratio_1000_stays_at_rest() {
             maxit = maxit.max(s.solves[0].iterations.max(s.solves[1].iterations));
             steps += 1;
         }
-        let vmax = f.max_speed().iter().fold(0.0f64, |a, &b| a.max(b));
-        let n = spec.cells[0];
-        let h = spec.cell_size;
-        let g = 9.81;
-        let (rw, ra) = (spec.water.density, spec.air.density);
-        let mut worst: f64 = 0.0;
-        for i in 0..n {
-            let p_bottom = f.pressure(i, 0, 0) + rw * g * h / 2.0;
-            let p_top = f.pressure(i, 0, n - 1) - ra * g * h / 2.0;
-            let dp = p_bottom - p_top;
-            worst = worst.max(((dp - rw * g * depth) / (rw * g * depth)).abs());
-        }
+        let vmax = metrics::max_speed(&f);
+        let worst = metrics::hydrostatic_bottom_error(&f, depth);
         let dv = (f.water_volume() - v0).abs() / v0;
         println!(
             "tank depth {depth} m: {steps} steps, max |u| {vmax:.2e} m/s, bottom pressure error {:.3} %, \
@@ -173,11 +146,6 @@ fn dam_break_spec(per_a: usize) -> FluidSpec {
     spec
 }
 
-/// Water height Σφh in the wall column (i = 0), m: Martin & Moyce's residual column height.
-fn wall_height(f: &CpuFluid) -> f64 {
-    (0..f.grid.n[2]).map(|k| f.phi.at(0, 0, k as isize)).sum::<f64>() * f.grid.h
-}
-
 /// Dam break against Martin & Moyce (1952): surge front Z(T), residual column height H(τ),
 /// the Ritter bound on the front speed, and water volume to 1e-4.
 ///
@@ -199,11 +167,9 @@ fn dam_break_front_matches_martin_moyce_and_keeps_volume() {
     let per_a = std::env::var("CDEMA_DAM_PER_A").ok().and_then(|v| v.parse().ok()).unwrap_or(16);
     let spec = dam_break_spec(per_a);
     let a: f64 = 0.05715;
-    let tscale = (2.0 * 9.81 / a).sqrt();
     let mut f = CpuFluid::new(&spec).unwrap();
     let v0 = f.water_volume();
-    let mut hist = vec![(0.0, 1.0)];
-    let mut heights = vec![(0.0, 1.0)];
+    let mut rec = metrics::DamBreak::new(a, 9.81);
     let mut clamp: f64 = 0.0;
     let mut maxit = 0;
     let t0 = std::time::Instant::now();
@@ -211,8 +177,7 @@ fn dam_break_front_matches_martin_moyce_and_keeps_volume() {
         let s = f.step().unwrap();
         clamp = clamp.max(s.vof_clamp);
         maxit = maxit.max(s.solves[0].iterations.max(s.solves[1].iterations));
-        hist.push((f.t * tscale, cdema::fluid::surge_front(&f) / a));
-        heights.push((f.t * (9.81 / a).sqrt(), wall_height(&f) / (2.0 * a)));
+        rec.record(&f);
     }
     let dv = (f.water_volume() - v0).abs() / v0;
     println!(
@@ -222,38 +187,17 @@ fn dam_break_front_matches_martin_moyce_and_keeps_volume() {
         f.step,
         t0.elapsed().as_secs_f64()
     );
-    let at = |h: &[(f64, f64)], tt: f64| {
-        let k = h.iter().position(|&(t, _)| t >= tt).unwrap();
-        let (ta, za) = h[k - 1];
-        let (tb, zb) = h[k];
-        za + (zb - za) * (tt - ta) / (tb - ta)
-    };
-    let (mut worst, mut worst_early): (f64, f64) = (0.0, 0.0);
-    for (tt, z) in cdema::reference::martin_moyce_front().into_iter().filter(|&(t, _)| t <= 3.0) {
-        let zs = at(&hist, tt);
-        let e = (zs - z) / z;
-        println!("  T = {tt:.2}: Z sim {zs:.3}, Martin-Moyce {z:.2}, {:+.1} %", e * 100.0);
-        if tt >= 2.3 {
-            worst = worst.max(e.abs());
-        } else {
-            worst_early = worst_early.max(e.abs());
-        }
+    let e = rec.errors().expect("the run reaches T = 3");
+    for &(tt, zs, z, err) in &e.front {
+        println!("  T = {tt:.2}: Z sim {zs:.3}, Martin-Moyce {z:.2}, {:+.1} %", err * 100.0);
     }
+    let (worst, worst_early) = (e.front_late, e.front_early);
     println!("max front error: T < 2.3 {:.1} %, 2.3 <= T <= 3 {:.1} %", worst_early * 100.0, worst * 100.0);
-    let mut worst_h: f64 = 0.0;
-    for (tau, hm) in cdema::reference::martin_moyce_height() {
-        let hs = at(&heights, tau);
-        let e = (hs - hm) / hm;
-        println!("  tau = {tau:.2}: H sim {hs:.3}, Martin-Moyce {hm:.2}, {:+.1} %", e * 100.0);
-        worst_h = worst_h.max(e.abs());
+    for &(tau, hs, hm, err) in &e.height {
+        println!("  tau = {tau:.2}: H sim {hs:.3}, Martin-Moyce {hm:.2}, {:+.1} %", err * 100.0);
     }
-    // front speed over windows of ΔT = 0.25 against Ritter's 2 sqrt(g 2a) = 2 in (Z, T) units
-    let mut speed: f64 = 0.0;
-    let mut t = 0.25;
-    while t + 0.25 <= 3.0 {
-        speed = speed.max((at(&hist, t + 0.25) - at(&hist, t)) / 0.25);
-        t += 0.25;
-    }
+    // speed: the front's over windows of ΔT = 0.25, against Ritter's 2 sqrt(g 2a) = 2 in (Z, T) units
+    let (worst_h, speed) = (e.height_max, e.speed);
     println!("max column-height error {:.1} %, max front speed dZ/dT {speed:.2} (Ritter 2)", worst_h * 100.0);
     assert!(dv < 1e-4, "volume change {dv}");
     assert!(worst_h < 0.05, "column height error for tau <= 2: {worst_h}");
@@ -275,34 +219,18 @@ fn cavity_spec(n: usize) -> FluidSpec {
 /// Advance until max |Δu|/Δt < `rate` (1/s, U = L = 1) or `t_max`; returns (steps, rate).
 fn run_steady(f: &mut CpuFluid, rate: f64, t_max: f64) -> (u64, f64) {
     let mut r = f64::INFINITY;
-    let mut prev = f.u[0].data.clone();
-    let mut prevw = f.u[2].data.clone();
+    let mut monitor = metrics::SteadyRate::new(f);
     let s0 = f.step;
     while f.t < t_max && r > rate {
         let s = f.step().unwrap();
-        let mut m: f64 = 0.0;
-        for (a, b) in f.u[0].data.iter().zip(&prev) {
-            m = m.max((a - b).abs());
-        }
-        for (a, b) in f.u[2].data.iter().zip(&prevw) {
-            m = m.max((a - b).abs());
-        }
-        r = m / s.dt;
-        prev.copy_from_slice(&f.u[0].data);
-        prevw.copy_from_slice(&f.u[2].data);
+        r = monitor.update(f, s.dt);
     }
     (f.step - s0, r)
 }
 
 /// Largest |sim − Ghia| over both centreline tables.
 fn cavity_error(f: &CpuFluid) -> f64 {
-    let mut worst: f64 = 0.0;
-    for cdema::reference::GhiaPoint { section: sec, coord: s, value: v } in cdema::reference::ghia_re100() {
-        let sim = if sec == "u_vertical" { f.sample(0, [0.5, 0.0, s]) } else { f.sample(2, [s, 0.0, 0.5]) };
-        let sim = if sec == "u_vertical" && s >= 1.0 { 1.0 } else { sim };
-        worst = worst.max((sim - v).abs());
-    }
-    worst
+    metrics::ghia_error(f).expect("the cavity has a moving lid")
 }
 
 /// Lid-driven cavity Re = 100 (U = 1, L = 1, ν = 0.01) against Ghia et al. (1982) within 0.02 on

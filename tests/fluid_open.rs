@@ -6,6 +6,7 @@
 use cdema::fluid::case::{Boundaries, BoxRegion, FluidSpec, Phase};
 use cdema::fluid::grid::Side;
 use cdema::fluid::CpuFluid;
+use cdema::validate::fluid::metrics;
 
 /// Single-phase fluid (water = air, so no VOF runs) of density `rho` and kinematic viscosity
 /// `nu`, no gravity, filling the grid.
@@ -17,15 +18,6 @@ fn single_phase(spec: &mut FluidSpec, rho: f64, nu: f64) {
     let n = spec.cells;
     let h = spec.cell_size;
     spec.water_boxes = vec![BoxRegion { min: [0.0; 3], max: [n[0] as f64 * h, n[1] as f64 * h, n[2] as f64 * h] }];
-}
-
-/// Least-squares slope of `y` over `x`.
-fn slope(x: &[f64], y: &[f64]) -> f64 {
-    let n = x.len() as f64;
-    let (mx, my) = (x.iter().sum::<f64>() / n, y.iter().sum::<f64>() / n);
-    let sxy: f64 = x.iter().zip(y).map(|(a, b)| (a - mx) * (b - my)).sum();
-    let sxx: f64 = x.iter().map(|a| (a - mx) * (a - mx)).sum();
-    sxy / sxx
 }
 
 /// Plane Poiseuille channel: uniform inflow U at x_min (depth H, the channel height, so every face is wet), outflow
@@ -69,10 +61,6 @@ fn poiseuille_channel_inflow_outflow_matches_analytic_profile_and_pressure_drop(
     spec.initial_velocity = [u_in, 0.0, 0.0];
     let mut f = CpuFluid::new(&spec).unwrap();
 
-    // fluxes per unit width (the 1-cell y extent is h wide): Σ_k u_face h
-    let flux = |f: &CpuFluid, i: isize| (0..nz as isize).map(|k| f.u[0].at(i, 0, k) * h).sum::<f64>();
-    let q_in_expected: f64 =
-        (0..nz).filter(|&k| (k as f64 + 0.5) * h < 2.0 * big_h).map(|_| u_in * h).sum::<f64>();
     let mut early_err = None;
     let mut maxit = 0;
     let mut rate = f64::INFINITY;
@@ -87,44 +75,18 @@ fn poiseuille_channel_inflow_outflow_matches_analytic_profile_and_pressure_drop(
         }
         dt_full = dt_full.max(s.dt);
         if early_err.is_none() && f.t >= 0.1 {
-            let (qi, qo) = (flux(&f, 0), flux(&f, nx as isize));
-            early_err = Some(((qo - qi) / qi, (qi - q_in_expected) / q_in_expected));
+            let p = metrics::poiseuille(&f).unwrap();
+            early_err = Some((p.mass, p.inflow));
         }
     }
-    let (q_in, q_out) = (flux(&f, 0), flux(&f, nx as isize));
-    let mass_err = (q_out - q_in) / q_in;
-    let inflow_err = (q_in - q_in_expected) / q_in_expected;
+    // fluxes per unit width (the 1-cell y extent is h wide): Σ_k u_face h; profile at
+    // x = L − H/2; pressure gradient over 2H ≤ x ≤ L − H/2 (metrics::poiseuille)
+    let p = metrics::poiseuille(&f).unwrap();
+    let (mass_err, inflow_err) = (p.mass, p.inflow);
     let (early_mass, early_inflow) = early_err.unwrap();
-
-    // profile near the outlet
     let i_prof = (nx - nz / 2) as isize;
-    let umax = 1.5 * u_in;
-    let a_disc = u_in / (big_h * big_h / 6.0 + h * h / 3.0);
-    let (mut prof_err, mut disc_err): (f64, f64) = (0.0, 0.0);
-    let mut centre = 0.0;
-    for k in 0..nz as isize {
-        let z = (k as f64 + 0.5) * h / big_h;
-        let exact = 6.0 * u_in * z * (1.0 - z);
-        let zm = z * big_h;
-        let disc = a_disc * (zm * (big_h - zm) + h * h / 4.0);
-        let sim = f.u[0].at(i_prof, 0, k);
-        prof_err = prof_err.max((sim - exact).abs() / umax);
-        disc_err = disc_err.max((sim - disc).abs() / umax);
-        if k == nz as isize / 2 {
-            centre = sim;
-        }
-    }
-    // pressure gradient over the developed part
-    let (mut xs, mut ps) = (Vec::new(), Vec::new());
-    for i in 0..nx {
-        let x = (i as f64 + 0.5) * h;
-        if x >= 2.0 * big_h && x <= (ratio as f64 - 0.5) * big_h {
-            xs.push(x);
-            ps.push((0..nz).map(|k| f.pressure(i, 0, k)).sum::<f64>() / nz as f64);
-        }
-    }
-    let dpdx = slope(&xs, &ps);
-    let dpdx_exact = -12.0 * rho * nu * u_in / (big_h * big_h);
+    let centre = f.u[0].at(i_prof, 0, nz as isize / 2);
+    let (prof_err, disc_err, dpdx, dpdx_exact) = (p.profile, p.discrete, p.dpdx, p.dpdx_exact);
     let dp_err = (dpdx - dpdx_exact) / dpdx_exact;
     println!(
         "Poiseuille {nx}x{nz}, Re {:.0}: {} steps to t = {:.2} s in {:.2} s (max PCG iterations {maxit}, final rate {rate:.1e})",
@@ -328,10 +290,10 @@ fn draining_tank_level_follows_torricelli() {
     ];
     spec.water_boxes = vec![BoxRegion { min: [0.0, 0.0, h], max: [w, h, d0] }];
     let mut f = CpuFluid::new(&spec).unwrap();
-    let level = |f: &CpuFluid| {
-        let v: f64 = (0..nx).flat_map(|i| (1..nz).map(move |k| (i, k))).map(|(i, k)| f.phi.at(i as isize, 0, k as isize)).sum();
-        h + v * h * h / w
-    };
+    // level above the exit plane: plate top h + (water above the plate)/W; slot b = 4h
+    let tank = metrics::DrainTank::of(&f).unwrap();
+    assert!((tank.plate_top - h).abs() < 1e-12 && (tank.slot - slot as f64 * h).abs() < 1e-12 && tank.width == w);
+    let level = |f: &CpuFluid| tank.level(f);
     let h0 = level(&f);
     let (mut ts, mut rs) = (Vec::new(), Vec::new());
     let mut clamp: f64 = 0.0;
@@ -347,10 +309,9 @@ fn draining_tank_level_follows_torricelli() {
             break;
         }
     }
-    let k = slope(&ts, &rs);
-    let (mt, mr) = (ts.iter().sum::<f64>() / ts.len() as f64, rs.iter().sum::<f64>() / rs.len() as f64);
-    let rms = (ts.iter().zip(&rs).map(|(t, r)| (r - (mr + k * (t - mt))).powi(2)).sum::<f64>() / ts.len() as f64).sqrt();
-    let cd = -2.0 * w * k / (slot as f64 * h * (2.0 * 9.81f64).sqrt());
+    let fit = metrics::line_fit(&ts, &rs);
+    let (k, rms) = (fit.slope, fit.rms);
+    let cd = tank.discharge_coefficient(k, 9.81);
     println!(
         "draining tank {nx}x{nz}: {} steps to t = {:.3} s in {:.2} s, H0 {h0:.4} m -> {:.4} m, {} samples, max clamp {clamp:.1e}",
         f.step,

@@ -81,7 +81,8 @@ pub fn parse_str(text: &str, path: &Path) -> Result<Scene> {
     .resolve(case)
 }
 
-/// A case with a top-level `fluid` section is a water-only case: `name`, `units` and `fluid`
+/// A case with a top-level `fluid` section is a water-only case: `name`, `units`, an optional
+/// `description` (free text, e.g. what a validation case's run function does with it) and `fluid`
 /// ([`crate::fluid::FluidSpec`], documented in docs/FLUID.md) and nothing else, since the
 /// coupling of water with gravel and concrete is not implemented yet. Returns `None` for DEM
 /// cases.
@@ -93,13 +94,16 @@ fn water_only(text: &str, path: &Path) -> Result<Option<Scene>> {
     let Some(obj) = v.as_object() else { return Ok(None) };
     let Some(fluid) = obj.get("fluid") else { return Ok(None) };
     for k in obj.keys() {
-        if !["name", "units", "fluid"].contains(&k.as_str()) {
+        if !["name", "units", "description", "fluid"].contains(&k.as_str()) {
             return Err(Error::case(
                 path,
                 k.as_str(),
-                "a case with `fluid` is water-only for now (the water–gravel–concrete coupling is                  not implemented yet): expected only `name`, `units` and `fluid`",
+                "a case with `fluid` is water-only for now (the water–gravel–concrete coupling is                  not implemented yet): expected only `name`, `units`, `description` and `fluid`",
             ));
         }
+    }
+    if obj.get("description").is_some_and(|d| !d.is_string()) {
+        return Err(Error::case(path, "description", "must be a string (free text)"));
     }
     let spec = crate::fluid::FluidSpec::from_json(path, &fluid.to_string())?;
     let name = obj.get("name").and_then(|n| n.as_str()).map(String::from).unwrap_or_else(|| {

@@ -9,7 +9,8 @@
 //!
 //! `--quick` runs each benchmark's reduced form (coarser grid, shorter run: the tolerance a
 //! metric uses there is its own and says so in the metric's name) and leaves out those marked
-//! [`Benchmark::in_quick`] = false; on two cores it finishes in under two minutes.
+//! [`Benchmark::in_quick`] = false; on two cores it finishes in under two minutes. On the GPU,
+//! `--quick` leaves out the benchmarks of [`GPU_FULL_ONLY`] too.
 //!
 //! | module | benchmarks |
 //! |---|---|
@@ -141,6 +142,17 @@ pub struct Benchmark {
     pub run: fn(&Ctx) -> Result<Vec<Metric>>,
 }
 
+/// Benchmarks that run on the GPU in the full run only: their GPU form does not fit `--quick`'s
+/// time on a software adapter (lavapipe), e.g. a steady state reached over thousands of steps.
+pub const GPU_FULL_ONLY: &[&str] = &["cavity_re100", "hydrostatic_tank"];
+
+impl Benchmark {
+    /// Does this benchmark run on the GPU in this form (`quick`)?
+    pub fn on_gpu(&self, quick: bool) -> bool {
+        self.gpu && !(quick && GPU_FULL_ONLY.contains(&self.name))
+    }
+}
+
 /// Every benchmark, DEM first.
 pub fn benchmarks() -> Vec<Benchmark> {
     let mut v = dem::benchmarks();
@@ -200,7 +212,7 @@ pub fn run(opts: &Options, mut progress: impl FnMut(&[Row])) -> Result<Report> {
         if opts.backends != Backends::Gpu {
             targets.push(Target::Cpu { threads: opts.threads });
         }
-        if opts.backends != Backends::Cpu && b.gpu {
+        if opts.backends != Backends::Cpu && b.on_gpu(opts.quick) {
             match opts.gpu {
                 Some(ctx) => targets.push(Target::Gpu(ctx)),
                 None => return Err(Error::Gpu("validate: the GPU backend was asked for but no adapter was given".into())),
