@@ -338,7 +338,20 @@ fn run_water(a: &RunArgs, scene: &Scene, spec: &cdema::fluid::FluidSpec) -> Resu
 fn cmd_run(a: RunArgs) -> Result<ExitCode> {
     let scene = case::load(&a.case)?;
     if let Some(spec) = &scene.fluid {
-        return run_water(&a, &scene, spec);
+        // the water step's Δt is adaptive: `--until` sets the end time; a step count has no
+        // end time to map to
+        if a.steps.is_some() {
+            return Err(cdema::Error::case(
+                &a.case,
+                "--steps",
+                "a water-only case runs to a time (its Δt is adaptive): use --until T instead",
+            ));
+        }
+        let mut spec = spec.clone();
+        if let Some(t) = a.until {
+            spec.time.end = t;
+        }
+        return run_water(&a, &scene, &spec);
     }
     let steps = match (a.steps, a.until) {
         (Some(n), _) => n,

@@ -184,3 +184,42 @@ fn unstable_fixed_dt_stops_the_water_run_on_both_backends() {
         assert_eq!(s["status"], "failed");
     }
 }
+
+/// `run --until T` on a water-only case ends at T (the validation cavity: 60 s by its case,
+/// 0.05 s here, a few dozen steps), and `--steps`, which has no meaning for an adaptive Δt,
+/// is refused as bad input naming the flag (exit 2) instead of being ignored.
+#[test]
+fn water_run_honours_until_and_refuses_steps() {
+    let out = scratch("cli_water_until");
+    let case = concat!(env!("CARGO_MANIFEST_DIR"), "/cases/validation/cavity_re100.json");
+    let o = cdema(&["run", case, "--backend", "cpu", "--until", "0.05", "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let t = s["sim_time_s"].as_f64().unwrap();
+    assert!((t - 0.05).abs() < 1e-12, "sim time {t}");
+    let o = cdema(&["run", case, "--backend", "cpu", "--steps", "3", "--out", out.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("--steps") && err.contains("--until"), "{err}");
+}
+
+/// A water-only case may carry a free-text `description` (the validation cases say there what
+/// `cdema validate` does with them); one that is not a string is bad input naming the field.
+#[test]
+fn water_case_description_must_be_text() {
+    let d = scratch("cli_water_description");
+    let case = d.join("described.json");
+    let text = r#"{ "name": "described", "description": DESC, "fluid": { "cells": [4,1,4], "cell_size": 0.1, "time": {"end": 0.1},
+             "boundaries": {"x_min":{"kind":"no_slip"},"x_max":{"kind":"no_slip"},
+               "y_min":{"kind":"periodic"},"y_max":{"kind":"periodic"},
+               "z_min":{"kind":"no_slip"},"z_max":{"kind":"free_slip"}} } }"#;
+    std::fs::write(&case, text.replace("DESC", "\"a 4x4 box\"")).unwrap();
+    let o = cdema(&["check", case.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    std::fs::write(&case, text.replace("DESC", "3")).unwrap();
+    let o = cdema(&["check", case.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("described.json: description: must be a string"), "{err}");
+}
