@@ -10,12 +10,16 @@
 //!
 //! | benchmark | case | full | `--quick` |
 //! |---|---|---|---|
-//! | `cavity_re100` | 128² cavity, Re = 100 | grid sequencing 32² → 64² → 128², vs Ghia ≤ 0.02 | 32² → 64², ≤ 0.02 at 64² |
+//! | `cavity_re100` | 128² cavity, Re = 100 | grid sequencing 32² → 64² → 128², vs Ghia ≤ 0.02 | 32² → 64² (steady at 1e-2), ≤ 0.02 at 64² |
 //! | `taylor_green` | 32² periodic vortex, Δt = 0.2h | L2 order 32² → 128² ≥ 1.8 | 16² → 64² |
 //! | `hydrostatic_tank` | 32² tank, 1000:1, surface inside a cell | as the case and with the surface on a face | the same |
 //! | `poiseuille` | 120 × 20 channel, Re 10 | profile, dp/dx, flux | 60 × 10 |
 //! | `torricelli` | 40 × 64 draining tank | √H linear to 0.4 H0, C_d | 20 × 32, to 0.6 H0 |
 //! | `dam_break_martin_moyce` | column a = 16 cells | front, column height, Ritter, volume | 8 cells per a |
+//!
+//! On the GPU `--quick` leaves out `cavity_re100` and `hydrostatic_tank`
+//! ([`super::GPU_FULL_ONLY`]): on lavapipe their GPU forms take minutes (thousands of steps to
+//! the cavity's steady state; the tank's GPU solves run to their iteration cap, docs/FLUID.md).
 
 pub mod metrics;
 
@@ -223,8 +227,9 @@ fn grid_name(s: &FluidSpec) -> String {
 /// one's velocity and run to a steady state (max |Δu|/Δt below 1e-2 U²/L on the coarse
 /// levels, 1e-3 on the last) or the case's `time.end`. Tolerance 0.02 lid speeds on both
 /// centrelines (tests/fluid_cpu.rs at 128²; measured 0.0102 at 128², 0.0101 at 64²).
-/// `--quick` stops at (n/2)² = 64² with the same tolerance (measured 0.0101 there). Also
-/// asserted: the last level reached the steady rate before `time.end`.
+/// `--quick` stops at (n/2)² = 64², steady at 1e-2 (1e-3 there takes ~8× the steps), with the
+/// same tolerance (measured 0.0101 there, as in the test's sequence). Also judged: the last
+/// level reached its steady rate before `time.end` (the rate is the metric's value).
 fn cavity(ctx: &Ctx) -> Result<Vec<Metric>> {
     let spec = load_spec(ctx)?;
     let l = spec.cells[0] as f64 * spec.cell_size;
