@@ -17,9 +17,11 @@
 //! | `torricelli` | 40 × 64 draining tank | √H linear to 0.4 H0, C_d | 20 × 32, to 0.6 H0 |
 //! | `dam_break_martin_moyce` | column a = 16 cells | front, column height, Ritter, volume | 8 cells per a |
 //!
-//! On the GPU `--quick` leaves out `cavity_re100` and `hydrostatic_tank`
-//! ([`super::GPU_FULL_ONLY`]): on lavapipe their GPU forms take minutes (thousands of steps to
-//! the cavity's steady state; the tank's GPU solves run to their iteration cap, docs/FLUID.md).
+//! On the GPU `--quick` runs Taylor–Green and the dam break only (≈ 16 s on lavapipe) and
+//! leaves the others to the full run ([`super::GPU_FULL_ONLY`]): on lavapipe their quick GPU
+//! forms took 32 s (Poiseuille 60 × 10: 161 steps at 180 ms each), 46 s (Torricelli 20 × 32),
+//! 80 s (cavity to 64²) and minutes (the tank, whose GPU solves run to their iteration cap;
+//! docs/FLUID.md).
 
 pub mod metrics;
 

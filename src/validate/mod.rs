@@ -144,7 +144,7 @@ pub struct Benchmark {
 
 /// Benchmarks that run on the GPU in the full run only: their GPU form does not fit `--quick`'s
 /// time on a software adapter (lavapipe), e.g. a steady state reached over thousands of steps.
-pub const GPU_FULL_ONLY: &[&str] = &["cavity_re100", "hydrostatic_tank"];
+pub const GPU_FULL_ONLY: &[&str] = &["cavity_re100", "hydrostatic_tank", "poiseuille", "torricelli"];
 
 impl Benchmark {
     /// Does this benchmark run on the GPU in this form (`quick`)?
