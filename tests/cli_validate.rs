@@ -45,14 +45,14 @@ fn passing_benchmark_writes_the_table_and_exits_0() {
     assert!(js["rows"].as_array().unwrap().iter().all(|r| r["pass"] == true && r["backend"] == "cpu"));
 }
 
-/// The same impacts at 4 steps per contact: the peak overlap and force miss Hertz theory by more
+/// The same impacts at 8 steps per contact (the stability limit needs 7): the peak overlap and force miss Hertz theory by more
 /// than the 0.5 % tolerance, so the run must report FAIL and exit 1.
 #[test]
 fn failing_metric_exits_1() {
     let d = scratch("fail");
     let mut case: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(cases().join("chung_ooi_1.json")).unwrap()).unwrap();
-    case["time"]["steps_per_contact"] = serde_json::json!(4);
+    case["time"]["steps_per_contact"] = serde_json::json!(8);
     std::fs::write(d.join("chung_ooi_1.json"), case.to_string()).unwrap();
     let out = d.join("out");
     let o = cdema(&["validate", "--only", "chung_ooi_1", "--cases", d.to_str().unwrap(), "--out", out.to_str().unwrap()]);
@@ -60,7 +60,8 @@ fn failing_metric_exits_1() {
     assert_eq!(o.status.code(), Some(1), "{stdout}{}", String::from_utf8_lossy(&o.stderr));
     assert!(stdout.contains("FAIL"), "{stdout}");
     let md = std::fs::read_to_string(out.join("validation.md")).unwrap();
-    assert!(md.contains("| FAIL |"), "{md}");
+    assert!(md.contains("| FAIL |") && !md.contains("(run failed)"), "{md}");
+    assert!(md.contains("| chung_ooi_1 | glass F_max [N] |"), "{md}");
 }
 
 #[test]
