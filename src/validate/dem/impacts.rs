@@ -41,7 +41,21 @@ pub(crate) fn gross_sliding(v0: V, w0: V, r: f64, n: V, mu: f64, e: f64) -> Opti
 /// Tangential rebound velocity along û and spin about n × û against [`gross_sliding`], with
 /// the rebound ratio e measured in the same impact (the normal restitution is another
 /// benchmark's subject; this one checks the friction impulse).
-pub(crate) fn sliding_metrics(scene: &Scene, s: &Snapshot, imp: &Impact, label: &str, tol: f64) -> Result<Vec<Metric>> {
+/// One measured impact on the floor in gross sliding: the sphere's velocity and spin before
+/// (`v0`, `w0`) and after (`v1`, `w1`), the floor normal and the gross-sliding prediction with
+/// the rebound ratio e measured in the same impact (the normal restitution is another
+/// benchmark's subject; these check the friction impulse). An impact that is not in gross
+/// sliding throughout is an error of the case.
+pub(crate) struct SlidingImpact {
+    pub v0: V,
+    pub w0: V,
+    pub v1: V,
+    pub w1: V,
+    pub n: V,
+    pub predicted: Sliding,
+}
+
+pub(crate) fn sliding_impact(scene: &Scene, s: &Snapshot, imp: &Impact) -> Result<SlidingImpact> {
     let n = imp.normal(scene);
     let body = &scene.bodies[scene.spheres[imp.a].body];
     let (v0, w0, r) = (body.velocity, body.angular_velocity, scene.spheres[imp.a].radius);
@@ -49,12 +63,19 @@ pub(crate) fn sliding_metrics(scene: &Scene, s: &Snapshot, imp: &Impact, label: 
     let (v1, w1) = (f64x3(b.vel), f64x3(b.omega));
     let e = dot(v1, n) / -dot(v0, n);
     let mu = scene.pair(scene.spheres[imp.a].material, scene.walls[0].material).friction as f64;
-    let Some(g) = gross_sliding(v0, w0, r, n, mu, e) else {
-        return Err(shape_error(
+    let predicted = gross_sliding(v0, w0, r, n, mu, e).ok_or_else(|| {
+        shape_error(
             scene,
             format!("sphere {}: the impact is not in gross sliding throughout (|u₀| ≤ 3.5 μ (1+e) v_n)", imp.a),
-        ));
-    };
+        )
+    })?;
+    Ok(SlidingImpact { v0, w0, v1, w1, n, predicted })
+}
+
+/// Tangential rebound velocity along û and spin about n × û against [`gross_sliding`]
+/// ([`sliding_impact`]).
+pub(crate) fn sliding_metrics(scene: &Scene, s: &Snapshot, imp: &Impact, label: &str, tol: f64) -> Result<Vec<Metric>> {
+    let SlidingImpact { v1, w1, n, predicted: g, .. } = sliding_impact(scene, s, imp)?;
     let axis = cross(n, g.u_hat);
     Ok(vec![
         Metric::new(format!("{label} v_t'·û [m/s]"), dot(v1, g.u_hat), dot(g.v_t, g.u_hat), Tolerance::Relative(tol)),
@@ -73,19 +94,7 @@ pub fn spin(ctx: &Ctx) -> Result<Vec<Metric>> {
     let s = run_to_end(ctx, &scene, &impacts)?;
     let mut out = Vec::new();
     for imp in &impacts {
-        let n = imp.normal(&scene);
-        let body = &scene.bodies[scene.spheres[imp.a].body];
-        let (v0, w0, r) = (body.velocity, body.angular_velocity, scene.spheres[imp.a].radius);
-        let b = &s.bodies[scene.spheres[imp.a].body];
-        let (v1, w1) = (f64x3(b.vel), f64x3(b.omega));
-        let e = dot(v1, n) / -dot(v0, n);
-        let mu = scene.pair(scene.spheres[imp.a].material, scene.walls[0].material).friction as f64;
-        let Some(g) = gross_sliding(v0, w0, r, n, mu, e) else {
-            return Err(shape_error(
-                &scene,
-                format!("sphere {}: the impact is not in gross sliding throughout (|u₀| ≤ 3.5 μ (1+e) v_n)", imp.a),
-            ));
-        };
+        let SlidingImpact { v0, w0, v1, w1, n, predicted: g } = sliding_impact(&scene, &s, imp)?;
         let label =
             format!("v₀ ({:.1}, {:.1}, {:.1}) ω₀ ({:.0}, {:.0}, {:.0})", v0[0], v0[1], v0[2], w0[0], w0[1], w0[2]);
         let (dv, dw) = (sub(v1, v0), sub(w1, w0));
