@@ -315,3 +315,43 @@ fn fluid_grid_over_the_adapter_limits_is_refused() {
     assert!(e.contains("fluid.cells") && e.contains("--backend cpu") && e.contains("bytes"), "{e}");
     assert!(check_limits(&dam_2d(), &limits).is_ok());
 }
+
+/// The 1000:1 hydrostatic tank (32², water 0.2031 m under air, closed no-slip box) for 10 steps
+/// of the CPU's Δt (0.25 s): the GPU's f32 pressure solves must leave the column at rest.
+/// The pressure's gauge (the constant of the closed box) is where this failed: with a
+/// mean-free p the air sat at ≈ −1000 Pa, whose f32 rounding (3e-5 Pa) costs 1/ρ_air = 1000×
+/// more divergence than in the water: the f32 p had a true residual of 3e-3‖b‖ (recurrence
+/// 1e-6), max |u| was 1.5e-4 m/s after the first step (3.5e-4 after 10, up to 53
+/// iterations) and later solves hit the iteration cap. With the diagonal-weighted gauge (p ≈ 0 in the air): 7.9e-6 m/s after 10 steps, every
+/// solve converged in ≤ 19 iterations (CPU f64: 6e-8 m/s). Bound 2e-5 m/s: a fifth of the
+/// validation's 1e-4 over 1 s, 2.5× the measured value (run-to-run identical, so the margin
+/// covers only adapters' f32 differences).
+#[test]
+fn gpu_hydrostatic_tank_1000_to_1_stays_at_rest() {
+    let Some(ctx) = context() else { return };
+    let n = 32;
+    let h = 0.4 / n as f64;
+    let mut b = Boundaries::all(Side::NoSlip);
+    b.y_min = Side::Periodic;
+    b.y_max = Side::Periodic;
+    let mut spec = FluidSpec::new([n, 1, n], h, b, 1.0);
+    spec.air = cdema::fluid::case::Phase { density: 1.0, viscosity: 1.8e-5 };
+    spec.water_boxes = vec![BoxRegion { min: [0.0; 3], max: [0.4, h, 0.2031] }];
+    let mut cpu = CpuFluid::new(&spec).unwrap();
+    let mut g = GpuFluid::new(&ctx, &spec).unwrap();
+    let mut maxit = 0;
+    for _ in 0..10 {
+        let sc = cpu.step().unwrap();
+        let sg = g.step_dt(&ctx, sc.dt).unwrap();
+        for s in sg.solves {
+            assert!(s.converged, "GPU solve not converged: {s:?}");
+            maxit = maxit.max(s.iterations);
+        }
+    }
+    let vg = g.max_speed.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let vc = cpu.max_speed().iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    println!("tank 32², 10 steps: GPU max |u| {vg:.2e} m/s, CPU {vc:.2e} m/s, GPU max PCG iterations {maxit}");
+    assert!(vg <= 2e-5, "GPU spurious velocity {vg} m/s (CPU {vc})");
+    // iterations: the CPU needs ≤ 22 here; the cap (500) is what stagnation looked like
+    assert!(maxit <= 60, "GPU PCG iterations {maxit}");
+}

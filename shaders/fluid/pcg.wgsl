@@ -11,8 +11,9 @@
 //!
 //! Passes: `apply_sol`/`apply_d` (q = A sol / A d), `init_r` (r −= q), `dot_*` + `finish_*`
 //! (scal slot), `sum_r`/`sum_z` + `finish_mean` + `mean_sub_r`/`mean_sub_z` (singular A:
-//! mean-free over cells with diag > 0), `check0`, `set_d`, `alpha`, `update_xr`, `check`,
-//! `beta`, `update_d`.
+//! r mean-free over cells with diag > 0; z free of its diag-weighted mean Σ dz / Σ d, the
+//! gauge that keeps p ≈ 0 in the light phase, where f32 rounding of p matters most),
+//! `check0`, `set_d`, `alpha`, `update_xr`, `check`, `beta`, `update_d`.
 
 /// Twin of `fluid::gpu::PcgParams`.
 struct Pcg {
@@ -171,8 +172,8 @@ fn sum_z(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
     var v = 0.0;
     var m = 0.0;
     if id < pp.cells && diag[id] > 0.0 {
-        v = x[id];
-        m = 1.0;
+        v = diag[id] * x[id];
+        m = diag[id];
     }
     reduce(li, wg_index(wid, nw), v, m);
 }

@@ -598,6 +598,40 @@ impl Multigrid {
         z.copy_from_slice(&self.levels[0].x);
     }
 
+    /// Subtract the diagonal-weighted mean Σ dᵢvᵢ / Σ dᵢ over the cells with a positive
+    /// diagonal d (chunked sums), zero the rest: the gauge of the preconditioned residual z,
+    /// hence of every search direction and of p (a constant shift of z leaves rᵀz and A z
+    /// unchanged since r is mean-free and A·1 = 0, so CG is the same in exact arithmetic).
+    /// Weighting by d = Σ 1/ρ_f puts p ≈ 0 where the weights are large (the light phase):
+    /// there f32 rounding of p costs 1/ρ times more divergence (docs/FLUID.md, Validation).
+    fn remove_weighted_mean(&self, v: &mut [f64]) {
+        let d = &self.levels[0].diag;
+        let vr = &*v;
+        let part = |a: usize, b: usize, wv: bool| {
+            let mut s = 0.0;
+            for (x, &dd) in vr[a..b].iter().zip(&d[a..b]) {
+                if dd > 0.0 {
+                    s += if wv { dd * *x } else { dd };
+                }
+            }
+            s
+        };
+        let sw = par::sum_chunked(vr.len(), self.threads, |a, b| part(a, b, false));
+        if sw <= 0.0 {
+            return;
+        }
+        let mean = par::sum_chunked(vr.len(), self.threads, |a, b| part(a, b, true)) / sw;
+        par::for_units(v, 1, self.threads, |a, vs| {
+            for (x, &dd) in vs.iter_mut().zip(&d[a..]) {
+                if dd > 0.0 {
+                    *x -= mean;
+                } else {
+                    *x = 0.0;
+                }
+            }
+        });
+    }
+
     /// Subtract the mean over the cells with a positive diagonal (chunked sum), zero the rest.
     fn remove_mean(&self, v: &mut [f64]) {
         let d = &self.levels[0].diag;
@@ -650,11 +684,16 @@ impl Multigrid {
             }
         });
         let mut res = dot_par(&r, &r, th).sqrt() / bn;
+        let trace = std::env::var_os("CDEMA_PCG_TRACE").is_some();
+        if trace {
+            let pmax = p.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            eprintln!("cpu-trace start |b| {bn:.4e} |b-Ap0|/|b| {res:.4e} max|p0| {pmax:.4e}");
+        }
         let mut it = 0;
         if res > tol {
             self.precondition(&r, &mut z);
             if self.singular {
-                self.remove_mean(&mut z);
+                self.remove_weighted_mean(&mut z);
             }
             d.copy_from_slice(&z);
             let mut rz = dot_par(&r, &z, th);
@@ -681,12 +720,15 @@ impl Multigrid {
                     self.remove_mean(&mut r);
                 }
                 res = dot_par(&r, &r, th).sqrt() / bn;
+                if trace {
+                    eprintln!("cpu-trace it {it} recur {res:.3e}");
+                }
                 if res <= tol {
                     break;
                 }
                 self.precondition(&r, &mut z);
                 if self.singular {
-                    self.remove_mean(&mut z);
+                    self.remove_weighted_mean(&mut z);
                 }
                 let rz_new = dot_par(&r, &z, th);
                 let beta = rz_new / rz;
