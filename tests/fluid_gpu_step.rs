@@ -322,10 +322,14 @@ fn fluid_grid_over_the_adapter_limits_is_refused() {
 /// mean-free p the air sat at ≈ −1000 Pa, whose f32 rounding (3e-5 Pa) costs 1/ρ_air = 1000×
 /// more divergence than in the water: the f32 p had a true residual of 3e-3‖b‖ (recurrence
 /// 1e-6), max |u| was 1.5e-4 m/s after the first step (3.5e-4 after 10, up to 53
-/// iterations) and later solves hit the iteration cap. With the diagonal-weighted gauge (p ≈ 0 in the air): 7.9e-6 m/s after 10 steps, every
-/// solve converged in ≤ 19 iterations (CPU f64: 6e-8 m/s). Bound 2e-5 m/s: a fifth of the
-/// validation's 1e-4 over 1 s, 2.5× the measured value (run-to-run identical, so the margin
-/// covers only adapters' f32 differences).
+/// iterations) and later solves hit the iteration cap. With the diagonal-weighted gauge
+/// (p ≈ 0 in the air): 7.9e-6 m/s after 10 steps; with A·v in difference form and CG on the
+/// increment over the warm start (the correction applying Δp₀ + Δδ): 3.3e-6 m/s, every solve
+/// converged in ≤ 14 iterations (CPU f64: 1e-7 m/s). Bound 2e-5 m/s: a fifth of the
+/// validation's 1e-4 over 1 s, 6× the measured value (run-to-run identical, so the margin
+/// covers adapters' f32 differences; what remains is the f32 momentum floor ε g Δt at the
+/// surface, docs/FLUID.md Validation). Iterations ≤ 60: the CPU needs ≤ 22, the cap (500) is
+/// what stagnation looked like.
 #[test]
 fn gpu_hydrostatic_tank_1000_to_1_stays_at_rest() {
     let Some(ctx) = context() else { return };
@@ -352,6 +356,5 @@ fn gpu_hydrostatic_tank_1000_to_1_stays_at_rest() {
     let vc = cpu.max_speed().iter().fold(0.0f64, |m, v| m.max(v.abs()));
     println!("tank 32², 10 steps: GPU max |u| {vg:.2e} m/s, CPU {vc:.2e} m/s, GPU max PCG iterations {maxit}");
     assert!(vg <= 2e-5, "GPU spurious velocity {vg} m/s (CPU {vc})");
-    // iterations: the CPU needs ≤ 22 here; the cap (500) is what stagnation looked like
     assert!(maxit <= 60, "GPU PCG iterations {maxit}");
 }

@@ -5,6 +5,8 @@
 //!   u_f −= (τ/h) w_f Δp on faces with w_f ≠ 0, Δp = p_R − p_L (periodic axes wrap; on a
 //!   boundary face with w_f ≠ 0, an outflow, Δp = ±2 p of the cell inside: p = 0 on the face).
 //!   τ = `cp.par.y`.
+//!   p = p0 + p: the solver's initial guess and increment (`GpuProjection::split_solution`),
+//!   Δp = Δp0 + Δp, so the gradient of the unrounded p₀ + δ is applied (p0 = 0: the plain p).
 //! Invariant: afterwards the caller refills the velocity ghosts.
 
 /// Twin of `fluid::gpu_correct::CorrectParams`.
@@ -20,6 +22,7 @@ struct Correct {
 @group(0) @binding(0) var<uniform> cp: Correct;
 @group(0) @binding(1) var<storage, read> wf: array<f32>;
 @group(0) @binding(2) var<storage, read> p: array<f32>;
+@group(0) @binding(4) var<storage, read> p0: array<f32>;
 @group(0) @binding(3) var<storage, read_write> uf: array<f32>;
 
 fn cell(t: vec3<u32>) -> u32 {
@@ -47,15 +50,15 @@ fn correct(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroup
         let r = select(f, 0u, f == na);
         tr[a] = r;
         tl[a] = select(r - 1u, na - 1u, r == 0u);
-        dp = p[cell(tr)] - p[cell(tl)];
+        dp = (p0[cell(tr)] - p0[cell(tl)]) + (p[cell(tr)] - p[cell(tl)]);
     } else if f == 0u {
-        dp = 2.0 * p[cell(t)];
+        dp = 2.0 * (p0[cell(t)] + p[cell(t)]);
     } else if f == na {
         tl[a] = na - 1u;
-        dp = -2.0 * p[cell(tl)];
+        dp = -2.0 * (p0[cell(tl)] + p[cell(tl)]);
     } else {
         tl[a] = f - 1u;
-        dp = p[cell(t)] - p[cell(tl)];
+        dp = (p0[cell(t)] - p0[cell(tl)]) + (p[cell(t)] - p[cell(tl)]);
     }
     let e = cp.n.xyz + vec3<u32>(2u * G_FLUID);
     var ef = e;

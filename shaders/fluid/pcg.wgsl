@@ -13,7 +13,7 @@
 //! (scal slot), `sum_r`/`sum_z` + `finish_mean` + `mean_sub_r`/`mean_sub_z` (singular A:
 //! r mean-free over cells with diag > 0; z free of its diag-weighted mean Σ dz / Σ d, the
 //! gauge that keeps p ≈ 0 in the light phase, where f32 rounding of p matters most),
-//! `check0`, `set_d`, `alpha`, `update_xr`, `check`, `beta`, `update_d`.
+//! `rebase`, `check0`, `set_d`, `alpha`, `update_xr`, `check`, `beta`, `update_d`, `total`.
 
 /// Twin of `fluid::gpu::PcgParams`.
 struct Pcg {
@@ -41,32 +41,51 @@ struct Pcg {
 @group(0) @binding(8) var<storage, read_write> partial: array<f32>;
 @group(0) @binding(9) var<storage, read_write> scal: array<f32, 16>;
 @group(0) @binding(10) var<uniform> pp: Pcg;
+@group(0) @binding(11) var<storage, read_write> base: array<f32>;
+@group(0) @binding(12) var<storage, read_write> delta: array<f32>;
 
 var<workgroup> red: array<f32, WG_FLUID>;
 var<workgroup> red2: array<f32, WG_FLUID>;
 
-fn off_d(c: vec3<u32>) -> f32 {
+// A v in difference form, Σ_faces w (v_c − v_nbr) (+ 2 w v_c on a Dirichlet face): the same
+// operator as diag·v − Σ w v_nbr (the CPU's `Level::apply`; `diagonal` sums the same terms),
+// but in f32 each term is of the size of the result: for the hydrostatic p of a 1000:1 column
+// (|p| ≈ 2000 Pa, neighbours within ρ g h) diag·p − Σ w p_nbr cancels ~1e3-fold and its f32
+// rounding alone was 3e-5‖b‖ (docs/FLUID.md, Validation), while neighbour differences are
+// exact (Sterbenz) and the products carry only the result's rounding.
+fn lap_d(id: u32) -> f32 {
+    let c = cell3(id, lv.n);
+    let v = d[id];
     var s = 0.0;
     for (var a = 0u; a < 3u; a++) {
         for (var sd = 0u; sd < 2u; sd++) {
+            var f = c;
+            f[a] = c[a] + sd;
+            let wv = w[lv.woff[a] + fidx(a, f, lv.n)];
             if coupled(c, a, sd, lv.n, lv.flags.x) {
-                var f = c;
-                f[a] = c[a] + sd;
-                s += w[lv.woff[a] + fidx(a, f, lv.n)] * d[lidx(nbr(c, a, sd, lv.n), lv.n)];
+                s += wv * (v - d[lidx(nbr(c, a, sd, lv.n), lv.n)]);
+            } else if !bit(lv.flags.x, a) && bit(lv.flags.x, 6u + 2u * a + sd) {
+                s += 2.0 * wv * v;
             }
         }
     }
     return s;
 }
 
-fn off_sol(c: vec3<u32>) -> f32 {
+/// [`lap_d`] of `sol`.
+fn lap_sol(id: u32) -> f32 {
+    let c = cell3(id, lv.n);
+    let v = sol[id];
     var s = 0.0;
     for (var a = 0u; a < 3u; a++) {
         for (var sd = 0u; sd < 2u; sd++) {
+            var f = c;
+            f[a] = c[a] + sd;
+            let wv = w[lv.woff[a] + fidx(a, f, lv.n)];
             if coupled(c, a, sd, lv.n, lv.flags.x) {
-                var f = c;
-                f[a] = c[a] + sd;
-                s += w[lv.woff[a] + fidx(a, f, lv.n)] * sol[lidx(nbr(c, a, sd, lv.n), lv.n)];
+                s += wv * (v - sol[lidx(nbr(c, a, sd, lv.n), lv.n)]);
+            } else if !bit(lv.flags.x, a) && bit(lv.flags.x, 6u + 2u * a + sd) {
+                s += 2.0 * wv * v;
             }
         }
     }
@@ -77,7 +96,7 @@ fn off_sol(c: vec3<u32>) -> f32 {
 fn apply_d(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nw: vec3<u32>) {
     let id = lin(gid, nw.x);
     if id < pp.cells && scal[6] == 0.0 {
-        q[id] = diag[id] * d[id] - off_d(cell3(id, lv.n));
+        q[id] = lap_d(id);
     }
 }
 
@@ -85,7 +104,7 @@ fn apply_d(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroup
 fn apply_sol(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nw: vec3<u32>) {
     let id = lin(gid, nw.x);
     if id < pp.cells {
-        q[id] = diag[id] * sol[id] - off_sol(cell3(id, lv.n));
+        q[id] = lap_sol(id);
     }
 }
 
@@ -94,6 +113,29 @@ fn init_r(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups
     let id = lin(gid, nw.x);
     if id < pp.cells {
         b[id] = b[id] - q[id];
+    }
+}
+
+/// After `init_r` (r = b − A p₀ with `sol` = p₀): base = p₀, sol = 0, so CG iterates on the
+/// increment δ (same iterates p₀ + δ as CG from p₀; in f32 δ keeps the digits that p₀ + δ,
+/// |p₀| ≈ ρ g D, would round off).
+@compute @workgroup_size(WG_FLUID)
+fn rebase(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nw: vec3<u32>) {
+    let id = lin(gid, nw.x);
+    if id < pp.cells {
+        base[id] = sol[id];
+        sol[id] = 0.0;
+    }
+}
+
+/// After the solve: delta = δ, sol = p₀ + δ (rounded: the next warm start; the face correction
+/// reads base and delta and so applies ∇p₀ + ∇δ unrounded).
+@compute @workgroup_size(WG_FLUID)
+fn total(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nw: vec3<u32>) {
+    let id = lin(gid, nw.x);
+    if id < pp.cells {
+        delta[id] = sol[id];
+        sol[id] = base[id] + sol[id];
     }
 }
 

@@ -243,7 +243,7 @@ impl PcgKernels {
 const PCG_ENTRIES: &[&str] = &[
     "apply_d", "apply_sol", "init_r", "dot_dq", "dot_rr", "dot_rz", "sum_r", "sum_z", "finish_rz",
     "finish_dq", "finish_rr", "finish_bb", "finish_mean", "mean_sub_r", "mean_sub_z", "check0", "set_d",
-    "alpha", "update_xr", "check", "beta", "update_d", "start",
+    "alpha", "update_xr", "check", "beta", "update_d", "start", "rebase", "total",
 ];
 
 /// The MG-PCG pressure solver on the GPU, for one grid hierarchy (pipelines, bind groups and
@@ -254,6 +254,9 @@ pub struct GpuProjection {
     w: wgpu::Buffer,
     b: wgpu::Buffer,
     sol: wgpu::Buffer,
+    /// p₀ of the last solve (its initial guess) and δ (its increment): p = p₀ + δ.
+    base: wgpu::Buffer,
+    delta: wgpu::Buffer,
     scal: wgpu::Buffer,
     pcg_params: wgpu::Buffer,
     staging: wgpu::Buffer,
@@ -302,6 +305,8 @@ impl GpuProjection {
         let d = buffer(device, "fluid.pcg.d", (n0 * 4) as u64, st);
         let q = buffer(device, "fluid.pcg.q", (n0 * 4) as u64, st);
         let sol = buffer(device, "fluid.pcg.sol", (n0 * 4) as u64, st);
+        let base = buffer(device, "fluid.pcg.base", (n0 * 4) as u64, st);
+        let delta = buffer(device, "fluid.pcg.delta", (n0 * 4) as u64, st);
         let g0 = groups_2d(n0 as u64, WG_FLUID, max_dim);
         let nparts = g0[0] * g0[1];
         let partial = buffer(device, "fluid.pcg.partial", (2 * nparts as u64) * 4, st);
@@ -407,6 +412,8 @@ impl GpuProjection {
                 "d" => &d,
                 "q" => &q,
                 "sol" => &sol,
+                "base" => &base,
+                "delta" => &delta,
                 "partial" => &partial,
                 "scal" => &scal,
                 "pp" => &pcg_params,
@@ -423,6 +430,8 @@ impl GpuProjection {
             w,
             b,
             sol,
+            base,
+            delta,
             scal,
             pcg_params,
             staging,
@@ -494,6 +503,13 @@ impl GpuProjection {
     /// The unknown p (compact cells, f32): initial guess in, solution out.
     pub fn solution(&self) -> &wgpu::Buffer {
         &self.sol
+    }
+
+    /// The last solve's initial guess p₀ and increment δ (compact cells, f32; after a solve
+    /// [`GpuProjection::solution`] holds their rounded sum): the face correction reads these
+    /// two and applies ∇p₀ + ∇δ, which f32 p₀ + δ would round off.
+    pub fn split_solution(&self) -> (&wgpu::Buffer, &wgpu::Buffer) {
+        (&self.base, &self.delta)
     }
 
     /// Cells of level 0.
@@ -645,6 +661,7 @@ impl GpuProjection {
             p("finish_bb").dispatch(&mut pass, one);
             p("apply_sol").dispatch(&mut pass, g);
             p("init_r").dispatch(&mut pass, g);
+            p("rebase").dispatch(&mut pass, g);
             p("dot_rr").dispatch(&mut pass, g);
             p("finish_rr").dispatch(&mut pass, one);
             p("check0").dispatch(&mut pass, one);
@@ -681,6 +698,16 @@ impl GpuProjection {
                 self.trace_line(ctx, t, &s)?;
             }
         }
+        let mut enc =
+            ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("fluid.pcg.total") });
+        {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("fluid.pcg.total"),
+                timestamp_writes: None,
+            });
+            p("total").dispatch(&mut pass, g);
+        }
+        ctx.queue.submit([enc.finish()]);
         Ok(SolveStats { iterations: s[7] as u32, residual: s[10] as f64, converged: s[11] != 0.0 })
     }
 }
@@ -723,7 +750,14 @@ impl GpuProjection {
 
     fn trace_line(&self, ctx: &GpuContext, t: &Trace, s: &[f32; 16]) -> Result<()> {
         let (d, q) = (&ctx.device, &ctx.queue);
-        let sol: Vec<f64> = util::read_pod::<f32>(d, q, &self.sol, self.cells)?.iter().map(|&v| v as f64).collect();
+        // the effective p = p₀ + δ (unrounded), and its f32 sum (the next warm start)
+        let base = util::read_pod::<f32>(d, q, &self.base, self.cells)?;
+        let delta = util::read_pod::<f32>(d, q, &self.sol, self.cells)?;
+        let sol: Vec<f64> = base.iter().zip(&delta).map(|(&a, &b)| a as f64 + b as f64).collect();
+        let rounded: Vec<f64> = base.iter().zip(&delta).map(|(&a, &b)| (a + b) as f64).collect();
+        let mut apr = vec![0.0; sol.len()];
+        t.level.apply(&rounded, &mut apr);
+        let trr = t.b.iter().zip(&apr).map(|(x, y)| (x - y) * (x - y)).sum::<f64>().sqrt() / t.bn;
         let r: Vec<f64> = util::read_pod::<f32>(d, q, &self.b, self.cells)?.iter().map(|&v| v as f64).collect();
         let mut ap = vec![0.0; sol.len()];
         t.level.apply(&sol, &mut ap);
@@ -743,7 +777,7 @@ impl GpuProjection {
             / t.bn;
         let mean = sol.iter().sum::<f64>() / sol.len() as f64;
         eprintln!(
-            "pcg-trace it {} gpu {:.3e} recur {rr:.3e} true {tr:.3e} f32floor {fl:.3e} mean(p) {mean:.4e} alpha {:.3e} rz {:.3e}",
+            "pcg-trace it {} gpu {:.3e} recur {rr:.3e} true {tr:.3e} true(f32 sum) {trr:.3e} f32floor {fl:.3e} mean(p) {mean:.4e} alpha {:.3e} rz {:.3e}",
             s[7], s[10], s[4], s[8]
         );
         Ok(())

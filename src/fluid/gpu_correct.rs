@@ -43,6 +43,20 @@ pub struct GpuCorrect {
 impl GpuCorrect {
     /// `u`: padded face velocities; `p`: compact pressure (one f32 per cell).
     pub fn new(ctx: &GpuContext, grid: &Grid, u: &[wgpu::Buffer; 3], p: &wgpu::Buffer) -> Result<GpuCorrect> {
+        let zero = buffer(&ctx.device, "fluid.correct.p0 (zero)", grid.cells().max(1) as u64 * 4, STORAGE);
+        Self::new_split(ctx, grid, u, &zero, p)
+    }
+
+    /// As [`GpuCorrect::new`] with p = `p0` + `dp` (compact, f32 each; the solver's initial
+    /// guess and increment, [`super::gpu::GpuProjection::split_solution`]): Δp is taken as
+    /// Δp0 + Δdp, the gradient of the unrounded sum.
+    pub fn new_split(
+        ctx: &GpuContext,
+        grid: &Grid,
+        u: &[wgpu::Buffer; 3],
+        p0: &wgpu::Buffer,
+        p: &wgpu::Buffer,
+    ) -> Result<GpuCorrect> {
         let device = &ctx.device;
         let max_dim = device.limits().max_compute_workgroups_per_dimension;
         let src = assemble("correct.wgsl")?;
@@ -74,6 +88,7 @@ impl GpuCorrect {
                         "cp" => pb,
                         "wf" => wc,
                         "p" => p,
+                        "p0" => p0,
                         "uf" => uc,
                         _ => return None,
                     })

@@ -137,7 +137,8 @@ impl GpuFluid {
             Some(GpuVof::with_buffers(ctx, &grid, spec.advection.thinc_beta, mom.phi.clone(), mom.u.clone())?)
         };
         let proj = GpuProjection::new(ctx, host.multigrid(), spec.solver.tolerance, spec.solver.max_iterations)?;
-        let correct = GpuCorrect::new(ctx, &grid, &mom.u, proj.solution())?;
+        let (p0, dp) = proj.split_solution();
+        let correct = GpuCorrect::new_split(ctx, &grid, &mom.u, p0, dp)?;
         let weights = GpuWeights::new(ctx, &grid, &mom.rho, &correct.w)?;
         let smag = match spec.smagorinsky {
             Some(cs) => Some(GpuSmagorinsky::new(ctx, &grid, spec, cs, &mom.u, &mom.phi, &mom.mu)?),

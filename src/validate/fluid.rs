@@ -310,7 +310,7 @@ fn taylor_green(ctx: &Ctx) -> Result<Vec<Metric>> {
 /// closed tank for the case's end time; the case's D (inside a cell) and D rounded to the
 /// nearest face. Spurious velocity < 1e-4 m/s and the bottom pressure (extrapolated to z = 0,
 /// gauge at the lid) within 0.5 % of ρ_w g D in every column (tests/fluid_cpu.rs; measured
-/// max |u| 6.8e-6 / 5.7e-6 m/s, 0.100 % / 0.097 %, the air column's ρ_a g (H − D)). The same
+/// max |u| 8.6e-6 / 5.0e-6 m/s, 0.100 % / 0.097 %, the air column's ρ_a g (H − D)). The same
 /// in `--quick` (40 steps each).
 fn hydrostatic(ctx: &Ctx) -> Result<Vec<Metric>> {
     let spec = load_spec(ctx)?;
