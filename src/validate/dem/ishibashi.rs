@@ -91,7 +91,7 @@ pub fn run(ctx: &Ctx) -> Result<Vec<Metric>> {
         .collect();
     let lost: Vec<(f64, String)> = impacts.iter().map(|i| energy_lost(&scene, i)).collect::<Result<_>>()?;
     let s = run_to_end(ctx, &scene, &impacts)?;
-    let w = crate::dem::wear::state(&scene, &s).expect("a concrete scene has a wear state");
+    let w = crate::dem::wear::state(&scene, &s).ok_or_else(|| shape_error(&scene, "the case has no concrete section"))?;
     if w.spheres_plucked > 0 || w.gamma.iter().any(|&g| g >= 1.0) {
         return Err(shape_error(&scene, "a concrete sphere saturated (γ_f = 1) or was plucked: lower beta"));
     }
