@@ -269,9 +269,6 @@ pub struct GpuProjection {
     /// Face offset of the fine level's x, y, z weights.
     woff0: [usize; 3],
     params: PcgParams,
-    /// Level 0 of the host hierarchy (extents, periodicity, Dirichlet sides) for the
-    /// diagnostic residual trace.
-    fine: super::mg::Level,
 }
 
 impl GpuProjection {
@@ -443,7 +440,6 @@ impl GpuProjection {
             max_dim,
             woff0: woff[0],
             params,
-            fine: mg.levels[0].clone(),
         })
     }
 
@@ -636,17 +632,6 @@ impl GpuProjection {
         let g = self.g(self.cells as u64);
         let one = [1, 1, 1];
         let p = |k: &str| self.pcg.get(k);
-        let trace = std::env::var_os("CDEMA_PCG_TRACE").is_some();
-        let mut tr = None;
-        let first = if trace {
-            ctx.queue.submit([enc.finish()]);
-            tr = Some(self.trace_start(ctx)?);
-            enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("fluid.pcg.start") });
-            0
-        } else {
-            first
-        };
-        let check_every = if trace { 1 } else { check_every };
         {
             let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                 label: Some("fluid.pcg.start"),
@@ -676,9 +661,6 @@ impl GpuProjection {
             }
         }
         let mut s = self.read_scal(ctx, enc)?;
-        if let Some(t) = &tr {
-            self.trace_line(ctx, t, &s)?;
-        }
         let k = check_every.max(1);
         while s[6] == 0.0 {
             let mut enc = ctx
@@ -694,9 +676,6 @@ impl GpuProjection {
                 }
             }
             s = self.read_scal(ctx, enc)?;
-            if let Some(t) = &tr {
-                self.trace_line(ctx, t, &s)?;
-            }
         }
         let mut enc =
             ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("fluid.pcg.total") });
@@ -709,78 +688,6 @@ impl GpuProjection {
         }
         ctx.queue.submit([enc.finish()]);
         Ok(SolveStats { iterations: s[7] as u32, residual: s[10] as f64, converged: s[11] != 0.0 })
-    }
-}
-
-/// Diagnostic state of one traced solve: the fine level with the device's weights, the
-/// mean-free right-hand side and its norm.
-pub struct Trace {
-    level: super::mg::Level,
-    b: Vec<f64>,
-    bn: f64,
-}
-
-impl GpuProjection {
-    fn trace_start(&self, ctx: &GpuContext) -> Result<Trace> {
-        let (d, q) = (&ctx.device, &ctx.queue);
-        let wall = util::read_pod::<f32>(d, q, &self.w, self.woff0[2] + faces(self.n0, 2))?;
-        let mut level = self.fine.clone();
-        for a in 0..3 {
-            let o = self.woff0[a];
-            level.w[a] = wall[o..o + faces(self.n0, a)].iter().map(|&v| v as f64).collect();
-        }
-        level.update_diag();
-        let mut b: Vec<f64> = util::read_pod::<f32>(d, q, &self.b, self.cells)?.iter().map(|&v| v as f64).collect();
-        let sol: Vec<f64> = util::read_pod::<f32>(d, q, &self.sol, self.cells)?.iter().map(|&v| v as f64).collect();
-        if self.singular {
-            let m: Vec<usize> = (0..b.len()).filter(|&i| level.diag[i] > 0.0).collect();
-            let mean = m.iter().map(|&i| b[i]).sum::<f64>() / m.len().max(1) as f64;
-            for i in 0..b.len() {
-                b[i] = if level.diag[i] > 0.0 { b[i] - mean } else { 0.0 };
-            }
-        }
-        let bn = b.iter().map(|v| v * v).sum::<f64>().sqrt();
-        let mut ap = vec![0.0; b.len()];
-        level.apply(&sol, &mut ap);
-        let r0 = b.iter().zip(&ap).map(|(x, y)| (x - y) * (x - y)).sum::<f64>().sqrt();
-        let pmax = sol.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        eprintln!("pcg-trace start |b| {bn:.4e} |b-Ap0|/|b| {:.4e} max|p0| {pmax:.4e}", r0 / bn);
-        Ok(Trace { level, b, bn })
-    }
-
-    fn trace_line(&self, ctx: &GpuContext, t: &Trace, s: &[f32; 16]) -> Result<()> {
-        let (d, q) = (&ctx.device, &ctx.queue);
-        // the effective p = p₀ + δ (unrounded), and its f32 sum (the next warm start)
-        let base = util::read_pod::<f32>(d, q, &self.base, self.cells)?;
-        let delta = util::read_pod::<f32>(d, q, &self.sol, self.cells)?;
-        let sol: Vec<f64> = base.iter().zip(&delta).map(|(&a, &b)| a as f64 + b as f64).collect();
-        let rounded: Vec<f64> = base.iter().zip(&delta).map(|(&a, &b)| (a + b) as f64).collect();
-        let mut apr = vec![0.0; sol.len()];
-        t.level.apply(&rounded, &mut apr);
-        let trr = t.b.iter().zip(&apr).map(|(x, y)| (x - y) * (x - y)).sum::<f64>().sqrt() / t.bn;
-        let r: Vec<f64> = util::read_pod::<f32>(d, q, &self.b, self.cells)?.iter().map(|&v| v as f64).collect();
-        let mut ap = vec![0.0; sol.len()];
-        t.level.apply(&sol, &mut ap);
-        let tr = t.b.iter().zip(&ap).map(|(x, y)| (x - y) * (x - y)).sum::<f64>().sqrt() / t.bn;
-        let rr = r.iter().map(|v| v * v).sum::<f64>().sqrt() / t.bn;
-        // f32 evaluation floor of A p: eps32 · (|diag p| + Σ w |p_j|) = eps32 (2 diag|p| − A|p|)
-        let abs: Vec<f64> = sol.iter().map(|v| v.abs()).collect();
-        let mut aa = vec![0.0; sol.len()];
-        t.level.apply(&abs, &mut aa);
-        let fl = (0..sol.len())
-            .map(|i| {
-                let e = f32::EPSILON as f64 * (2.0 * t.level.diag[i] * abs[i] - aa[i]);
-                e * e
-            })
-            .sum::<f64>()
-            .sqrt()
-            / t.bn;
-        let mean = sol.iter().sum::<f64>() / sol.len() as f64;
-        eprintln!(
-            "pcg-trace it {} gpu {:.3e} recur {rr:.3e} true {tr:.3e} true(f32 sum) {trr:.3e} f32floor {fl:.3e} mean(p) {mean:.4e} alpha {:.3e} rz {:.3e}",
-            s[7], s[10], s[4], s[8]
-        );
-        Ok(())
     }
 }
 

@@ -598,20 +598,23 @@ impl Multigrid {
         z.copy_from_slice(&self.levels[0].x);
     }
 
-    /// Subtract the diagonal-weighted mean Σ dᵢvᵢ / Σ dᵢ over the cells with a positive
-    /// diagonal d (chunked sums), zero the rest: the gauge of the preconditioned residual z,
-    /// hence of every search direction and of p (a constant shift of z leaves rᵀz and A z
-    /// unchanged since r is mean-free and A·1 = 0, so CG is the same in exact arithmetic).
-    /// Weighting by d = Σ 1/ρ_f puts p ≈ 0 where the weights are large (the light phase):
-    /// there f32 rounding of p costs 1/ρ times more divergence (docs/FLUID.md, Validation).
-    fn remove_weighted_mean(&self, v: &mut [f64]) {
+    /// Subtract the mean over the cells with a positive diagonal d (chunked sums), zero the
+    /// rest: plain (b and r: mean-free) or `weighted` by d, Σ dᵢvᵢ / Σ dᵢ, the gauge of the
+    /// preconditioned residual z, hence of every search direction and of p (a constant shift
+    /// of z leaves rᵀz and A z unchanged since r is mean-free and A·1 = 0, so CG is the same in
+    /// exact arithmetic). Weighting by d = Σ 1/ρ_f puts p ≈ 0 where the weights are large (the
+    /// light phase): there f32 rounding of p costs 1/ρ times more divergence (docs/FLUID.md,
+    /// Validation).
+    fn remove_mean(&self, v: &mut [f64], weighted: bool) {
         let d = &self.levels[0].diag;
         let vr = &*v;
-        let part = |a: usize, b: usize, wv: bool| {
+        // Σ wᵢvᵢ (or Σ wᵢ) over cells with d > 0, w = d or 1; the count of cells is exact in f64.
+        let part = |a: usize, b: usize, of_v: bool| {
             let mut s = 0.0;
             for (x, &dd) in vr[a..b].iter().zip(&d[a..b]) {
                 if dd > 0.0 {
-                    s += if wv { dd * *x } else { dd };
+                    let w = if weighted { dd } else { 1.0 };
+                    s += if of_v { w * *x } else { w };
                 }
             }
             s
@@ -632,40 +635,11 @@ impl Multigrid {
         });
     }
 
-    /// Subtract the mean over the cells with a positive diagonal (chunked sum), zero the rest.
-    fn remove_mean(&self, v: &mut [f64]) {
-        let d = &self.levels[0].diag;
-        let m = d.iter().filter(|&&dd| dd > 0.0).count();
-        if m == 0 {
-            return;
-        }
-        let vr = &*v;
-        let s = par::sum_chunked(vr.len(), self.threads, |a, b| {
-            let mut s = 0.0;
-            for (x, &dd) in vr[a..b].iter().zip(&d[a..b]) {
-                if dd > 0.0 {
-                    s += *x;
-                }
-            }
-            s
-        });
-        let mean = s / m as f64;
-        par::for_units(v, 1, self.threads, |a, vs| {
-            for (x, &dd) in vs.iter_mut().zip(&d[a..]) {
-                if dd > 0.0 {
-                    *x -= mean;
-                } else {
-                    *x = 0.0;
-                }
-            }
-        });
-    }
-
     /// Solve A p = b by MG-preconditioned CG from the initial guess in `p`, to
     /// ‖r‖ ≤ tol ‖b‖ or `max_it` iterations. `b` is made mean-free when A is singular.
     pub fn solve(&mut self, p: &mut [f64], b: &mut [f64], tol: f64, max_it: u32) -> SolveStats {
         if self.singular {
-            self.remove_mean(b);
+            self.remove_mean(b, false);
         }
         let th = self.threads;
         let bn = dot_par(b, b, th).sqrt();
@@ -684,16 +658,11 @@ impl Multigrid {
             }
         });
         let mut res = dot_par(&r, &r, th).sqrt() / bn;
-        let trace = std::env::var_os("CDEMA_PCG_TRACE").is_some();
-        if trace {
-            let pmax = p.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            eprintln!("cpu-trace start |b| {bn:.4e} |b-Ap0|/|b| {res:.4e} max|p0| {pmax:.4e}");
-        }
         let mut it = 0;
         if res > tol {
             self.precondition(&r, &mut z);
             if self.singular {
-                self.remove_weighted_mean(&mut z);
+                self.remove_mean(&mut z, true);
             }
             d.copy_from_slice(&z);
             let mut rz = dot_par(&r, &z, th);
@@ -717,18 +686,15 @@ impl Multigrid {
                 });
                 if self.singular {
                     // keep r mean-free (rounding in A's row sums), as the GPU twin does
-                    self.remove_mean(&mut r);
+                    self.remove_mean(&mut r, false);
                 }
                 res = dot_par(&r, &r, th).sqrt() / bn;
-                if trace {
-                    eprintln!("cpu-trace it {it} recur {res:.3e}");
-                }
                 if res <= tol {
                     break;
                 }
                 self.precondition(&r, &mut z);
                 if self.singular {
-                    self.remove_weighted_mean(&mut z);
+                    self.remove_mean(&mut z, true);
                 }
                 let rz_new = dot_par(&r, &z, th);
                 let beta = rz_new / rz;
