@@ -633,10 +633,9 @@ fn cmd_validate(a: ValidateArgs) -> Result<ExitCode> {
     if a.list {
         for b in validate::benchmarks() {
             let quick = if b.in_quick { "quick" } else { "full only" };
-            let gpu = match (b.gpu, b.on_gpu(true)) {
-                (false, _) => "cpu",
-                (true, true) => "cpu+gpu",
-                (true, false) => "cpu+gpu (gpu full only)",
+            let gpu = match b.gpu {
+                validate::OnGpu::Always => "cpu+gpu",
+                validate::OnGpu::FullOnly => "cpu+gpu (gpu full only)",
             };
             println!("{:<28} {:<10} {:<23} {}  ({})", b.name, quick, gpu, b.title, b.case);
         }

@@ -18,7 +18,7 @@
 //! | `dam_break_martin_moyce` | column a = 16 cells | front, column height, Ritter, volume | 8 cells per a |
 //!
 //! On the GPU `--quick` runs Taylor–Green and the dam break only (≈ 16 s on lavapipe) and
-//! leaves the others to the full run ([`super::GPU_FULL_ONLY`]): on lavapipe their quick GPU
+//! leaves the others to the full run ([`super::OnGpu::FullOnly`]): on lavapipe their quick GPU
 //! forms took 32 s (Poiseuille 60 × 10: 161 steps at 180 ms each), 46 s (Torricelli 20 × 32),
 //! 80 s (cavity to 64²) and minutes (the tank, whose GPU solves run to their iteration cap;
 //! docs/FLUID.md).
@@ -31,7 +31,7 @@ use crate::fluid::gpu_step::GpuFluid;
 use crate::fluid::{CpuFluid, FluidSpec};
 use crate::gpu::GpuContext;
 
-use super::{Benchmark, Ctx, Metric, Target, Tolerance};
+use super::{Benchmark, Ctx, Metric, OnGpu, Target, Tolerance};
 use metrics::{DamBreak, DrainTank, SteadyRate};
 
 /// The water benchmarks, in table order.
@@ -42,7 +42,7 @@ pub fn benchmarks() -> Vec<Benchmark> {
             title: "lid-driven cavity Re = 100 against Ghia, Ghia & Shin (1982) centrelines, grid sequencing",
             case: "cavity_re100.json",
             in_quick: true,
-            gpu: true,
+            gpu: OnGpu::FullOnly,
             run: cavity,
         },
         Benchmark {
@@ -50,7 +50,7 @@ pub fn benchmarks() -> Vec<Benchmark> {
             title: "Taylor–Green vortex (MODEL.md §5): L2 order of convergence under refinement",
             case: "taylor_green.json",
             in_quick: true,
-            gpu: true,
+            gpu: OnGpu::Always,
             run: taylor_green,
         },
         Benchmark {
@@ -58,7 +58,7 @@ pub fn benchmarks() -> Vec<Benchmark> {
             title: "hydrostatic tank, water:air 1000:1, 1 s at rest: spurious velocity and bottom pressure ρgD",
             case: "hydrostatic_tank.json",
             in_quick: true,
-            gpu: true,
+            gpu: OnGpu::FullOnly,
             run: hydrostatic,
         },
         Benchmark {
@@ -66,7 +66,7 @@ pub fn benchmarks() -> Vec<Benchmark> {
             title: "plane Poiseuille channel, inflow/outflow, Re 10: profile 6U z(1−z), dp/dx = −12μU/H², flux",
             case: "poiseuille.json",
             in_quick: true,
-            gpu: true,
+            gpu: OnGpu::FullOnly,
             run: poiseuille,
         },
         Benchmark {
@@ -75,7 +75,7 @@ pub fn benchmarks() -> Vec<Benchmark> {
                 "draining tank through a floor slot: √H linear in t (quasi-steady Torricelli), discharge coefficient",
             case: "torricelli.json",
             in_quick: true,
-            gpu: true,
+            gpu: OnGpu::FullOnly,
             run: torricelli,
         },
         Benchmark {
@@ -83,7 +83,7 @@ pub fn benchmarks() -> Vec<Benchmark> {
             title: "dam break against Martin & Moyce (1952): surge front, residual column height, Ritter bound, volume",
             case: "dam_break_martin_moyce.json",
             in_quick: true,
-            gpu: true,
+            gpu: OnGpu::Always,
             run: dam_break,
         },
     ]

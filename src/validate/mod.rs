@@ -10,7 +10,7 @@
 //! `--quick` runs each benchmark's reduced form (coarser grid, shorter run: the tolerance a
 //! metric uses there is its own and says so in the metric's name) and leaves out those marked
 //! [`Benchmark::in_quick`] = false; on two cores it finishes in under two minutes. On the GPU,
-//! `--quick` leaves out the benchmarks of [`GPU_FULL_ONLY`] too.
+//! `--quick` leaves out the benchmarks marked [`OnGpu::FullOnly`] too.
 //!
 //! | module | benchmarks |
 //! |---|---|
@@ -21,7 +21,7 @@ pub mod dem;
 pub mod fluid;
 pub mod report;
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use crate::error::{Error, Result};
@@ -137,19 +137,28 @@ pub struct Benchmark {
     pub case: &'static str,
     /// Part of `--quick` (in its reduced form).
     pub in_quick: bool,
-    /// Runs on the GPU path too (false: a CPU-only algorithm, e.g. a reference solver).
-    pub gpu: bool,
+    /// Which of its forms run on the GPU path too.
+    pub gpu: OnGpu,
     pub run: fn(&Ctx) -> Result<Vec<Metric>>,
 }
 
-/// Benchmarks that run on the GPU in the full run only: their GPU form does not fit `--quick`'s
-/// time on a software adapter (lavapipe), e.g. a steady state reached over thousands of steps.
-pub const GPU_FULL_ONLY: &[&str] = &["cavity_re100", "hydrostatic_tank", "poiseuille", "torricelli"];
+/// Which forms of a benchmark run on the GPU path.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum OnGpu {
+    /// The full and the `--quick` form.
+    Always,
+    /// The full form only: the GPU's reduced form does not fit `--quick`'s time on a software
+    /// adapter (lavapipe), e.g. a steady state reached over thousands of steps.
+    FullOnly,
+}
 
 impl Benchmark {
     /// Does this benchmark run on the GPU in this form (`quick`)?
     pub fn on_gpu(&self, quick: bool) -> bool {
-        self.gpu && !(quick && GPU_FULL_ONLY.contains(&self.name))
+        match self.gpu {
+            OnGpu::Always => true,
+            OnGpu::FullOnly => !quick,
+        }
     }
 }
 
@@ -261,11 +270,6 @@ fn run_one(b: &Benchmark, target: Target, opts: &Options) -> Vec<Row> {
     }
 }
 
-/// The case file of a benchmark for messages: `cases/validation/x.json`.
-pub fn case_path(dir: &Path, b: &Benchmark) -> PathBuf {
-    dir.join(b.case)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -289,9 +293,9 @@ mod tests {
         names.sort_unstable();
         names.dedup();
         assert_eq!(names.len(), all.len(), "duplicate benchmark names");
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/validation");
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/validation");
         for b in &all {
-            assert!(case_path(&dir, b).is_file(), "{}: case file {} missing", b.name, b.case);
+            assert!(dir.join(b.case).is_file(), "{}: case file {} missing", b.name, b.case);
         }
     }
 }

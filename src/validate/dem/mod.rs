@@ -23,7 +23,7 @@ use crate::dem::gpu::GpuBackend;
 use crate::error::{Error, Result};
 use crate::scene::{Scene, WallShape};
 
-use super::{Benchmark, Ctx, Target};
+use super::{Benchmark, Ctx, OnGpu, Target};
 
 /// The DEM benchmarks, in table order.
 pub fn benchmarks() -> Vec<Benchmark> {
@@ -33,7 +33,7 @@ pub fn benchmarks() -> Vec<Benchmark> {
             title: "Chung & Ooi (2011) test 1: head-on Hertz impact of two spheres (glass, limestone) vs Hertz theory",
             case: "chung_ooi_1.json",
             in_quick: true,
-            gpu: true,
+            gpu: OnGpu::Always,
             run: chung_ooi::test1,
         },
         Benchmark {
@@ -41,7 +41,7 @@ pub fn benchmarks() -> Vec<Benchmark> {
             title: "Chung & Ooi (2011) test 2: Hertz impact on a rigid wall (Al, Mg alloy) vs Hertz theory",
             case: "chung_ooi_2.json",
             in_quick: true,
-            gpu: true,
+            gpu: OnGpu::Always,
             run: chung_ooi::test2,
         },
         Benchmark {
@@ -49,7 +49,7 @@ pub fn benchmarks() -> Vec<Benchmark> {
             title: "Chung & Ooi (2011) test 3: rebound ratio of a linear spring-dashpot vs e (clipped: closed form)",
             case: "chung_ooi_3.json",
             in_quick: true,
-            gpu: true,
+            gpu: OnGpu::Always,
             run: chung_ooi::test3,
         },
         Benchmark {
@@ -57,7 +57,7 @@ pub fn benchmarks() -> Vec<Benchmark> {
             title: "Chung & Ooi (2011) test 4: oblique Hertz impacts vs the gross-sliding impulse relations",
             case: "chung_ooi_4.json",
             in_quick: true,
-            gpu: true,
+            gpu: OnGpu::Always,
             run: chung_ooi::test4,
         },
         Benchmark {
@@ -65,7 +65,7 @@ pub fn benchmarks() -> Vec<Benchmark> {
             title: "Spinning sphere on a wall: rebound velocity and spin vs the gross-sliding impulse relations",
             case: "impact_spin.json",
             in_quick: true,
-            gpu: true,
+            gpu: OnGpu::Always,
             run: impacts::spin,
         },
         Benchmark {
@@ -73,7 +73,7 @@ pub fn benchmarks() -> Vec<Benchmark> {
             title: "Hertz contact with restitution damping: rebound ratio vs the requested e at 0.5-5 m/s",
             case: "hertz_damping.json",
             in_quick: true,
-            gpu: true,
+            gpu: OnGpu::Always,
             run: impacts::hertz_damping,
         },
         Benchmark {
@@ -81,7 +81,7 @@ pub fn benchmarks() -> Vec<Benchmark> {
             title: "Ishibashi: abraded volume of a bonded block = beta C_w x the concrete's half of the closed-form impact energy loss",
             case: "ishibashi_impact.json",
             in_quick: true,
-            gpu: true,
+            gpu: OnGpu::Always,
             run: ishibashi::run,
         },
     ]
