@@ -44,10 +44,8 @@ fn linear(kn: f64, kt: f64, zeta: f64, mu: f64, clip: bool) -> PairParams {
     }
 }
 
-fn zeta_of(e: f64) -> f64 {
-    let l = e.ln();
-    -l / (std::f64::consts::PI.powi(2) + l * l).sqrt()
-}
+use cdema::case::timestep::zeta_from_restitution as zeta_of;
+use cdema::dem::restitution::linear_clipped_restitution as clipped_restitution;
 
 /// Run step by step, record (δ_max, F_max from momentum change, contact time).
 fn impact_history(
@@ -140,17 +138,6 @@ fn test2_sphere_on_rigid_wall_hertz() {
             assert!(rel(t, t_ref) < 0.02, "{kind} {name}: t_c {t:e} vs {t_ref:e}");
         }
     }
-}
-
-/// Rebound ratio of a linear spring–dashpot with the dashpot clipped (F_n ≥ 0): the contact
-/// ends when k δ + c δ̇ = 0, at ω_d t* = π − atan(2ζ√(1−ζ²)/(1−2ζ²)) (taken in (π/2, π]),
-/// and e = −δ̇(t*)/v0 = e^{−ζωt*} (−cos ω_d t* + ζ/√(1−ζ²) sin ω_d t*).
-fn clipped_restitution(zeta: f64) -> f64 {
-    let s = (1.0 - zeta * zeta).sqrt();
-    let mut th = (2.0 * zeta * s).atan2(1.0 - 2.0 * zeta * zeta); // tan θ = 2ζs/(1−2ζ²), θ ∈ [0, π)
-    th = std::f64::consts::PI - th;
-    let wt = th / s; // ω t*
-    (-zeta * wt).exp() * (-(th.cos()) + zeta / s * th.sin())
 }
 
 #[test]

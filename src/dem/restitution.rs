@@ -219,15 +219,21 @@ pub fn hertz_alpha(e: f64, clip: bool) -> f64 {
     0.5 * (lo + hi)
 }
 
+/// Rebound ratio of the linear spring–dashpot at damping ratio ζ < 1 with the dashpot
+/// clipped (F_n ≥ 0): the contact ends when k δ + c δ̇ = 0, at ω_d t* = π − atan2(2ζs, 1 − 2ζ²)
+/// (s = √(1−ζ²), taken in (π/2, π]), and e = −δ̇(t*)/v0 = e^{−ζωt*} (−cos ω_d t* + ζ/s sin ω_d t*).
+/// Without clipping the rebound is e itself, ζ = [`crate::case::timestep::zeta_from_restitution`].
+pub fn linear_clipped_restitution(zeta: f64) -> f64 {
+    let s = (1.0 - zeta * zeta).sqrt();
+    let th = std::f64::consts::PI - (2.0 * zeta * s).atan2(1.0 - 2.0 * zeta * zeta);
+    (-zeta * th / s).exp() * (-(th.cos()) + zeta / s * th.sin())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    /// Damping ratio of the linear spring–dashpot for restitution e: −ln e / √(π² + ln² e).
-    fn zeta_linear(e: f64) -> f64 {
-        let l = e.ln();
-        -l / (std::f64::consts::PI.powi(2) + l * l).sqrt()
-    }
+    use crate::case::timestep::zeta_from_restitution as zeta_linear;
 
     #[test]
     fn undamped_impact_is_elastic_hertz() {
@@ -269,14 +275,6 @@ mod tests {
         assert!(impact_until(hertz_alpha(e, false), false, 3.3).duration <= 3.3);
     }
 
-    /// Rebound of the clipped linear spring–dashpot at damping ratio ζ (closed form, as in
-    /// `tests/chung_ooi.rs`): the contact ends at ω_d t* = π − atan2(2ζs, 1 − 2ζ²), s = √(1−ζ²).
-    fn linear_clipped(z: f64) -> f64 {
-        let s = (1.0 - z * z).sqrt();
-        let th = std::f64::consts::PI - (2.0 * z * s).atan2(1.0 - 2.0 * z * z);
-        (-z * th / s).exp() * (-(th.cos()) + z / s * th.sin())
-    }
-
     #[test]
     fn clipped_impact_equals_the_clipped_linear_closed_form() {
         // The phase-space map onto the linear dashpot (Feng 2026, arXiv:2603.27764) carries the
@@ -287,9 +285,9 @@ mod tests {
             let z = zeta_linear(e);
             let got = impact(5f64.sqrt() * z, true).restitution;
             assert!(
-                (got - linear_clipped(z)).abs() < 1e-9,
+                (got - linear_clipped_restitution(z)).abs() < 1e-9,
                 "e {e}: {got} vs {}",
-                linear_clipped(z)
+                linear_clipped_restitution(z)
             );
         }
     }

@@ -250,22 +250,8 @@ fn requested_restitution(scene: &Scene, a: usize, b: usize) -> Result<f64> {
     Ok(law.get("restitution").and_then(|e| e.as_f64()).unwrap_or(0.5))
 }
 
-/// Damping ratio of the linear spring–dashpot with restitution e: ζ = −ln e / √(π² + ln² e)
-/// (MODEL.md §3), the inverse of e = exp(−ζπ/√(1−ζ²)) (MODEL.md §5).
-fn zeta_of(e: f64) -> f64 {
-    let l = e.ln();
-    -l / (std::f64::consts::PI.powi(2) + l * l).sqrt()
-}
-
-/// Rebound ratio of a linear spring–dashpot with the dashpot clipped (F_n ≥ 0): the contact
-/// ends when k δ + c δ̇ = 0, at ω_d t* = π − atan(2ζ√(1−ζ²)/(1−2ζ²)) (taken in (π/2, π]),
-/// and e = −δ̇(t*)/v0 = e^{−ζωt*} (−cos ω_d t* + ζ/√(1−ζ²) sin ω_d t*). Valid for ζ < 1.
-fn clipped_restitution(zeta: f64) -> f64 {
-    let s = (1.0 - zeta * zeta).sqrt();
-    let th = std::f64::consts::PI - (2.0 * zeta * s).atan2(1.0 - 2.0 * zeta * zeta);
-    let wt = th / s; // ω t*
-    (-zeta * wt).exp() * (-(th.cos()) + zeta / s * th.sin())
-}
+pub(crate) use crate::case::timestep::zeta_from_restitution as zeta_of;
+pub(crate) use crate::dem::restitution::linear_clipped_restitution as clipped_restitution;
 
 #[cfg(test)]
 mod tests {
