@@ -257,34 +257,54 @@ pub fn fluid_diff(a: &CpuFluid, b: &CpuFluid) -> FluidDiff {
     }
 }
 
-/// The solver a run advances: the CPU reference, or the GPU step with its host mirror.
-enum Solver<'a> {
+/// The solver a run advances: the CPU reference, or the GPU step with its host mirror (the
+/// driver [`run_fluid`] and `cdema validate` step water through it).
+pub enum Solver<'a> {
     Cpu(Box<CpuFluid>),
     Gpu(&'a crate::gpu::GpuContext, Box<gpu_step::GpuFluid>),
 }
 
-impl Solver<'_> {
-    fn step(&mut self) -> Result<cpu::StepStats> {
+impl<'a> Solver<'a> {
+    /// The initial state of `spec` on `backend`, after `init` has set it up on the host (e.g.
+    /// an initial velocity field; uploaded on the GPU).
+    pub fn new(spec: &FluidSpec, backend: FluidBackend<'a>, init: impl FnOnce(&mut CpuFluid)) -> Result<Solver<'a>> {
+        Ok(match backend {
+            FluidBackend::Cpu { threads } => {
+                let mut f = CpuFluid::new(spec)?;
+                f.set_threads(threads);
+                init(&mut f);
+                Solver::Cpu(Box::new(f))
+            }
+            FluidBackend::Gpu(ctx) => {
+                let mut g = gpu_step::GpuFluid::new(ctx, spec)?;
+                init(&mut g.host);
+                g.upload(ctx);
+                Solver::Gpu(ctx, Box::new(g))
+            }
+        })
+    }
+    pub fn step(&mut self) -> Result<cpu::StepStats> {
         match self {
             Solver::Cpu(f) => f.step(),
             Solver::Gpu(ctx, g) => g.step(ctx),
         }
     }
-    fn time(&self) -> (f64, u64) {
+    /// (simulated time s, steps).
+    pub fn time(&self) -> (f64, u64) {
         match self {
             Solver::Cpu(f) => (f.t, f.step),
             Solver::Gpu(_, g) => (g.t, g.step),
         }
     }
     /// (water volume m³, max |u_c| m/s, max |∇·u| 1/s) of the current state.
-    fn stats(&self) -> (f64, [f64; 3], f64) {
+    pub fn stats(&self) -> (f64, [f64; 3], f64) {
         match self {
             Solver::Cpu(f) => (f.water_volume(), f.max_speed(), f.max_divergence()),
             Solver::Gpu(_, g) => (g.volume, g.max_speed, g.max_divergence),
         }
     }
     /// The host fields of the current state (a download on the GPU).
-    fn fields(&mut self) -> Result<&CpuFluid> {
+    pub fn fields(&mut self) -> Result<&CpuFluid> {
         match self {
             Solver::Cpu(f) => Ok(f),
             Solver::Gpu(ctx, g) => {
@@ -293,11 +313,43 @@ impl Solver<'_> {
             }
         }
     }
-    fn cells(&self) -> usize {
+    /// The current fields, owned (a download on the GPU).
+    pub fn into_fields(self) -> Result<CpuFluid> {
+        match self {
+            Solver::Cpu(f) => Ok(*f),
+            Solver::Gpu(ctx, mut g) => {
+                g.download(ctx)?;
+                Ok(g.host)
+            }
+        }
+    }
+    pub fn cells(&self) -> usize {
         match self {
             Solver::Cpu(f) => f.grid.cells(),
             Solver::Gpu(_, g) => g.host.grid.cells(),
         }
+    }
+    /// Has the run reached `end` (s)?
+    fn done(&self, end: f64) -> bool {
+        self.time().0 >= end * (1.0 - 1e-12)
+    }
+    /// Step to `end` without looking at the fields; the fields at the end.
+    pub fn run_to(&mut self, end: f64) -> Result<&CpuFluid> {
+        while !self.done(end) {
+            self.step()?;
+        }
+        self.fields()
+    }
+    /// Step to `end`, calling `each` with the fields and the step's statistics after every
+    /// step; `each` returning false stops early.
+    pub fn run_watching(&mut self, end: f64, mut each: impl FnMut(&CpuFluid, &cpu::StepStats) -> bool) -> Result<()> {
+        while !self.done(end) {
+            let s = self.step()?;
+            if !each(self.fields()?, &s) {
+                break;
+            }
+        }
+        Ok(())
     }
 }
 
@@ -315,14 +367,7 @@ pub fn run_fluid(
 ) -> Result<FluidReport> {
     spec.validate(Path::new("<fluid spec>"))?;
     std::fs::create_dir_all(out_dir).map_err(|e| Error::io(out_dir, e))?;
-    let mut f = match backend {
-        FluidBackend::Cpu { threads } => {
-            let mut f = CpuFluid::new(spec)?;
-            f.set_threads(threads);
-            Solver::Cpu(Box::new(f))
-        }
-        FluidBackend::Gpu(ctx) => Solver::Gpu(ctx, Box::new(gpu_step::GpuFluid::new(ctx, spec)?)),
-    };
+    let mut f = Solver::new(spec, backend, |_| {})?;
     let h = spec.cell_size;
     let series_path = out_dir.join("fluid_series.csv");
     let mut series = std::io::BufWriter::new(
@@ -340,7 +385,7 @@ pub fn run_fluid(
     let start = Instant::now();
     let mut it_sum = 0u64;
     let end = spec.time.end;
-    while f.time().0 < end * (1.0 - 1e-12) {
+    while !f.done(end) {
         let st = f.step()?;
         for s in &st.solves {
             it_sum += s.iterations as u64;

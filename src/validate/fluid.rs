@@ -1,7 +1,7 @@
 //! Water validation benchmarks (see the module docs of [`crate::validate`]).
 //!
 //! Each benchmark loads its case from `cases/validation/` (the base set-up: what `cdema run`
-//! runs), takes `scene.fluid` and runs it on the context's target through [`Water`] (the CPU
+//! runs), takes `scene.fluid` and runs it on the context's target through [`crate::fluid::Solver`] (the CPU
 //! reference or the GPU step, whose host mirror is downloaded when a measurement needs the
 //! fields). The measurements are in [`metrics`], which the tests call too; the tolerances
 //! are the tests' (tests/fluid_cpu.rs, tests/fluid_open.rs), and a `--quick` form that runs
@@ -26,10 +26,7 @@
 pub mod metrics;
 
 use crate::error::{Error, Result};
-use crate::fluid::cpu::StepStats;
-use crate::fluid::gpu_step::GpuFluid;
-use crate::fluid::{CpuFluid, FluidSpec};
-use crate::gpu::GpuContext;
+use crate::fluid::{CpuFluid, FluidBackend, FluidSpec, Solver};
 
 use super::{Benchmark, Ctx, Metric, OnGpu, Target, Tolerance};
 use metrics::{DamBreak, DrainTank, SteadyRate};
@@ -89,92 +86,11 @@ pub fn benchmarks() -> Vec<Benchmark> {
     ]
 }
 
-/// The fluid solver of one run: the CPU reference or the GPU step (with its host mirror).
-pub enum Water<'a> {
-    Cpu(Box<CpuFluid>),
-    Gpu(&'a GpuContext, Box<GpuFluid>),
-}
-
-impl<'a> Water<'a> {
-    /// The initial state of `spec` on `target`, after `init` has set it up on the host (e.g.
-    /// an initial velocity field; uploaded on the GPU).
-    pub fn new(spec: &FluidSpec, target: Target<'a>, init: impl FnOnce(&mut CpuFluid)) -> Result<Water<'a>> {
-        Ok(match target {
-            Target::Cpu { threads } => {
-                let mut f = CpuFluid::new(spec)?;
-                f.set_threads(threads);
-                init(&mut f);
-                Water::Cpu(Box::new(f))
-            }
-            Target::Gpu(ctx) => {
-                let mut g = GpuFluid::new(ctx, spec)?;
-                init(&mut g.host);
-                g.upload(ctx);
-                Water::Gpu(ctx, Box::new(g))
-            }
-        })
-    }
-
-    pub fn step(&mut self) -> Result<StepStats> {
-        match self {
-            Water::Cpu(f) => f.step(),
-            Water::Gpu(ctx, g) => g.step(ctx),
-        }
-    }
-
-    /// Simulated time, s.
-    pub fn t(&self) -> f64 {
-        match self {
-            Water::Cpu(f) => f.t,
-            Water::Gpu(_, g) => g.t,
-        }
-    }
-
-    /// The current fields (downloaded on the GPU).
-    pub fn fields(&mut self) -> Result<&CpuFluid> {
-        match self {
-            Water::Cpu(f) => Ok(f),
-            Water::Gpu(ctx, g) => {
-                g.download(ctx)?;
-                Ok(&g.host)
-            }
-        }
-    }
-
-    /// The current fields, owned (downloaded on the GPU).
-    pub fn into_fields(self) -> Result<CpuFluid> {
-        match self {
-            Water::Cpu(f) => Ok(*f),
-            Water::Gpu(ctx, mut g) => {
-                g.download(ctx)?;
-                Ok(g.host)
-            }
-        }
-    }
-
-    /// Has the run reached `end` (s)?
-    fn done(&self, end: f64) -> bool {
-        self.t() >= end * (1.0 - 1e-12)
-    }
-
-    /// Step to `end` without looking at the fields; the fields at the end.
-    pub fn run_to(&mut self, end: f64) -> Result<&CpuFluid> {
-        while !self.done(end) {
-            self.step()?;
-        }
-        self.fields()
-    }
-
-    /// Step to `end`, calling `each` with the fields and the step's statistics after every
-    /// step; `each` returning false stops early.
-    pub fn run_watching(&mut self, end: f64, mut each: impl FnMut(&CpuFluid, &StepStats) -> bool) -> Result<()> {
-        while !self.done(end) {
-            let s = self.step()?;
-            if !each(self.fields()?, &s) {
-                break;
-            }
-        }
-        Ok(())
+/// The fluid backend of a validation target.
+fn backend(target: Target) -> FluidBackend {
+    match target {
+        Target::Cpu { threads } => FluidBackend::Cpu { threads },
+        Target::Gpu(ctx) => FluidBackend::Gpu(ctx),
     }
 }
 
@@ -255,7 +171,7 @@ fn cavity(ctx: &Ctx) -> Result<Vec<Metric>> {
         let s = refined(&spec, factor)?;
         steady = if level + 1 == factors.len() && !ctx.quick { 1e-3 } else { 1e-2 };
         let target_rate = steady * u_lid * u_lid / l;
-        let mut w = Water::new(&s, ctx.target, |f| {
+        let mut w = Solver::new(&s, backend(ctx.target), |f| {
             if let Some(c) = &prev {
                 f.set_velocity(|comp, x| c.sample(comp, x));
             }
@@ -294,7 +210,7 @@ fn taylor_green(ctx: &Ctx) -> Result<Vec<Metric>> {
     let mut names = Vec::new();
     for factor in factors {
         let s = refined(&spec, factor)?;
-        let mut w = Water::new(&s, ctx.target, |f| f.set_velocity(metrics::taylor_green_initial))?;
+        let mut w = Solver::new(&s, backend(ctx.target), |f| f.set_velocity(metrics::taylor_green_initial))?;
         errs.push(metrics::taylor_green_error(w.run_to(s.time.end)?));
         names.push(grid_name(&s));
     }
@@ -324,7 +240,7 @@ fn hydrostatic(ctx: &Ctx) -> Result<Vec<Metric>> {
     for d in depths {
         let mut s = spec.clone();
         s.water_boxes[0].max[2] = spec.origin[2] + d;
-        let mut w = Water::new(&s, ctx.target, |_| {})?;
+        let mut w = Solver::new(&s, backend(ctx.target), |_| {})?;
         let f = w.run_to(s.time.end)?;
         out.push(Metric::new(format!("max |u|, D = {d:.4} m [m/s]"), metrics::max_speed(f), 1e-4, Tolerance::AtMost));
         out.push(Metric::new(
@@ -347,7 +263,7 @@ fn hydrostatic(ctx: &Ctx) -> Result<Vec<Metric>> {
 /// tolerances 2 % and 3 %; the others unchanged.
 fn poiseuille(ctx: &Ctx) -> Result<Vec<Metric>> {
     let spec = if ctx.quick { refined(&load_spec(ctx)?, 0.5)? } else { load_spec(ctx)? };
-    let mut w = Water::new(&spec, ctx.target, |_| {})?;
+    let mut w = Solver::new(&spec, backend(ctx.target), |_| {})?;
     let u_in = metrics::inflow_speed(w.fields()?)
         .ok_or_else(|| Error::case(&ctx.case, "fluid.boundaries.x_min", "the channel needs an inflow"))?;
     let big_h = spec.cells[2] as f64 * spec.cell_size;
@@ -389,7 +305,7 @@ fn poiseuille(ctx: &Ctx) -> Result<Vec<Metric>> {
 fn torricelli(ctx: &Ctx) -> Result<Vec<Metric>> {
     let base = load_spec(ctx)?;
     let (spec, stop) = if ctx.quick { (coarse_tank(&base)?, 0.6) } else { (base, 0.4) };
-    let mut w = Water::new(&spec, ctx.target, |_| {})?;
+    let mut w = Solver::new(&spec, backend(ctx.target), |_| {})?;
     let tank = DrainTank::of(w.fields()?)
         .ok_or_else(|| Error::case(&ctx.case, "fluid.solids", "the tank needs a plate (solids) with a slot"))?;
     let h0 = tank.level(w.fields()?);
@@ -467,7 +383,7 @@ fn dam_break(ctx: &Ctx) -> Result<Vec<Metric>> {
     let mut spec = if ctx.quick { refined(&base, 8.0 / per_a)? } else { base };
     let g = spec.gravity.iter().map(|x| x * x).sum::<f64>().sqrt();
     spec.time.end = DamBreak::t_end(a, g);
-    let mut w = Water::new(&spec, ctx.target, |_| {})?;
+    let mut w = Solver::new(&spec, backend(ctx.target), |_| {})?;
     let v0 = w.fields()?.water_volume();
     let mut rec = DamBreak::new(a, g);
     w.run_watching(spec.time.end, |f, _| {
