@@ -14,7 +14,8 @@ use cdema::dem::cpu::CpuBackend;
 use cdema::dem::setup::buffer_sizes;
 use cdema::memory::{self, human_bytes};
 use cdema::scene::Scene;
-use cdema::sim::{self, RunOptions};
+use cdema::output::summary::Summary;
+use cdema::sim::{self, Backends, Length, RunOptions};
 use cdema::{case, Result};
 
 use cdema::dem::gpu::GpuBackend;
@@ -59,16 +60,17 @@ struct RunArgs {
     /// Output directory [default: out/<case name>].
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Steps to run instead of the case's.
+    /// Steps to run instead of the case's (water: fluid steps, whatever the case's end time).
     #[arg(long, conflicts_with = "until")]
     steps: Option<u64>,
-    /// Simulated time to run to instead of the case's, s (steps = ceil(T / dt)).
+    /// Simulated time to run to instead of the case's, s (DEM: ceil(T / dt) steps; water: its
+    /// last step lands on T).
     #[arg(long, value_parser = positive_seconds)]
     until: Option<f64>,
     /// CPU threads [default: all cores].
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
     threads: Option<u64>,
-    /// Write no VTK frames.
+    /// Write no frames (DEM `.vtp`, water `.vti` and surface files); series and summary still.
     #[arg(long)]
     no_frames: bool,
     /// Run even when the memory estimate is over the machine's available memory (the run
@@ -188,12 +190,6 @@ fn gpu_for(choice: BackendChoice) -> Result<Option<GpuContext>> {
             }
         },
     }
-}
-
-fn steps_until(scene: &Scene, t: f64) -> u64 {
-    // Tolerate rounding: an end time that is a whole number of steps gives exactly that number.
-    let n = t / scene.time.dt;
-    (n - n.abs() * 1e-12).ceil().max(0.0) as u64
 }
 
 /// Host-memory estimate of running `scene` (bytes, what it covers). Water: the grid fields and
@@ -336,149 +332,76 @@ fn compare_water(a: &CompareArgs, scene: &Scene, spec: &cdema::fluid::FluidSpec)
     }
 }
 
-/// A water-only case: the fluid solver alone (no DEM pass).
-fn run_water(a: &RunArgs, scene: &Scene, spec: &cdema::fluid::FluidSpec) -> Result<ExitCode> {
-    let ctx = gpu_for(a.backend)?;
-    if let Some(c) = &ctx {
-        water_gpu_ok(scene, spec, c)?;
+/// The adapter limits `run` checks before building anything: the water grid's buffers for a
+/// case with water, the DEM's buffers otherwise.
+fn gpu_limits_ok(scene: &Scene, ctx: &GpuContext) -> Result<()> {
+    match &scene.fluid {
+        Some(spec) => water_gpu_ok(scene, spec, ctx),
+        None => gpu::check_limits(scene, &ctx.adapter.limits()),
     }
-    memory_gate(scene, ctx.as_ref(), a.force)?;
-    let out_dir = a.out.clone().unwrap_or_else(|| sim::default_out_dir(scene));
-    std::fs::create_dir_all(&out_dir).map_err(|e| cdema::Error::io(&out_dir, e))?;
-    let backend = match &ctx {
-        Some(c) => cdema::fluid::FluidBackend::Gpu(c),
-        None => cdema::fluid::FluidBackend::Cpu { threads: threads_or_all(a.threads) },
-    };
-    let kind = if ctx.is_some() { "gpu" } else { "cpu" };
-    eprintln!(
-        "cdema: {} (water only: {}×{}×{} cells of {:.3e} m, until t = {:.3e} s) on {kind}; dem: off",
-        scene.name, spec.cells[0], spec.cells[1], spec.cells[2], spec.cell_size, spec.time.end
-    );
-    let r = match cdema::fluid::run_fluid(spec, backend, &out_dir, |_, _| {}) {
-        Ok(r) => r,
-        Err(e) => {
-            // keep what was written (series, frames) and say why the run stopped
-            let failed = serde_json::json!({
-                "case": { "name": scene.name, "path": scene.source.display().to_string() },
-                "backend": kind,
-                "status": "failed",
-                "error": e.to_string(),
-                "parts": { "dem": false, "fluid": true },
-            });
-            let path = out_dir.join(sim::SUMMARY_FILE);
-            if let Ok(text) = serde_json::to_string_pretty(&failed) {
-                let _ = std::fs::write(&path, text + "\n");
-            }
-            eprintln!("cdema: stopped; what was written is in {} (summary.json: failed)", out_dir.display());
-            return Err(e);
-        }
-    };
-    let summary = serde_json::json!({
-        "case": { "name": scene.name, "path": scene.source.display().to_string() },
-        "backend": kind,
-        "adapter": ctx.as_ref().map_or("CPU reference path".to_string(), |c| c.adapter_info()),
-        "status": "ok",
-        "parts": { "dem": false, "fluid": true },
-        "steps": r.steps,
-        "sim_time_s": r.time,
-        "wall_time_s": r.wall_s,
-        "cell_steps_per_s": r.cell_steps_per_s,
-        "water_volume_m3": { "start": r.volume_start, "end": r.volume_end, "relative_error": r.volume_rel_error },
-        "pressure_solver": {
-            "mean_iterations": r.mean_iterations, "max_iterations": r.max_iterations,
-            "max_residual": r.max_residual, "unconverged_solves": r.unconverged_solves
-        },
-        "max_divergence_1_s": r.max_divergence,
-        "max_cfl": r.max_cfl,
-        "frames": r.frames,
-    });
-    let path = out_dir.join(sim::SUMMARY_FILE);
-    let text = serde_json::to_string_pretty(&summary).map_err(|e| cdema::Error::Other(e.to_string()))?;
-    std::fs::write(&path, text + "\n").map_err(|e| cdema::Error::io(&path, e))?;
-    println!("steps      {} (t = {:.6e} s)", r.steps, r.time);
-    println!("wall time  {:.3} s, {:.3e} cell-steps/s", r.wall_s, r.cell_steps_per_s);
-    println!("water      volume change {:.3e} (relative)", r.volume_rel_error);
-    println!("pressure   {:.1} PCG iterations on average, {} at most", r.mean_iterations, r.max_iterations);
-    println!("output     {} ({} .vti frames)", out_dir.display(), r.frames);
-    Ok(ExitCode::SUCCESS)
 }
 
 fn cmd_run(a: RunArgs) -> Result<ExitCode> {
     let scene = case::load(&a.case)?;
-    if let Some(spec) = &scene.fluid {
-        // the water step's Δt is adaptive: `--until` sets the end time; a step count has no
-        // end time to map to
-        if a.steps.is_some() {
-            return Err(cdema::Error::case(
-                &a.case,
-                "--steps",
-                "a water-only case runs to a time (its Δt is adaptive): use --until T instead",
-            ));
-        }
-        let mut spec = spec.clone();
-        if let Some(t) = a.until {
-            spec.time.end = t;
-        }
-        return run_water(&a, &scene, &spec);
-    }
-    let steps = match (a.steps, a.until) {
-        (Some(n), _) => n,
-        (None, Some(t)) => steps_until(&scene, t),
-        (None, None) => scene.steps,
+    let length = match (a.steps, a.until) {
+        (Some(n), _) => Length::Steps(n),
+        (None, Some(t)) => Length::Until(t),
+        (None, None) => Length::Case,
     };
     let ctx = gpu_for(a.backend)?;
     if let Some(ctx) = &ctx {
-        gpu::check_limits(&scene, &ctx.adapter.limits())?;
+        gpu_limits_ok(&scene, ctx)?;
     }
     memory_gate(&scene, ctx.as_ref(), a.force)?;
-    let mut backend: Box<dyn Backend + '_> = match &ctx {
-        Some(ctx) => Box::new(GpuBackend::new(ctx, &scene)?),
-        None => Box::new(CpuBackend::new(&scene, threads_or_all(a.threads))?),
-    };
+    let backends = Backends { gpu: ctx.as_ref(), threads: threads_or_all(a.threads) };
+    let mut stepper = sim::stepper(&scene, backends, length)?;
     let out_dir = a.out.clone().unwrap_or_else(|| sim::default_out_dir(&scene));
-    let opts = RunOptions {
-        out_dir: Some(out_dir.clone()),
-        steps,
-        progress: true,
-        write_frames: !a.no_frames,
-    };
-    eprintln!(
-        "cdema: {} ({} spheres, {} steps of {:.3e} s) on {}: {}",
-        scene.name,
-        scene.spheres.len(),
-        steps,
-        scene.time.dt,
-        backend.kind(),
-        backend.adapter()
-    );
-    let report = match sim::run(&scene, backend.as_mut(), &opts) {
+    let opts = RunOptions { out_dir: Some(out_dir.clone()), length, progress: true, write_frames: !a.no_frames };
+    eprintln!("cdema: {}", stepper.describe());
+    let report = match sim::drive(&scene, stepper.as_mut(), &opts) {
         Ok(r) => r,
         Err(e) => {
             eprintln!("cdema: stopped; what was written is in {} (summary.json: failed)", out_dir.display());
             return Err(e);
         }
     };
-    let s = &report.summary;
-    let e = &s.energy_j;
-    println!("steps      {} (t = {:.6e} s)", s.steps, s.sim_time_s);
-    println!(
-        "wall time  {:.3} s, {:.3e} steps/s, {:.3e} sphere-steps/s",
-        s.wall_time_s, s.steps_per_s, s.sphere_steps_per_s
-    );
-    println!(
-        "energy     kinetic {:.6e} J, potential {:.6e} J, elastic {:.6e} J, dissipated {:.6e} J",
-        e.kinetic, e.potential, e.elastic, e.dissipated
-    );
-    println!(
-        "balance    E(t) - E(0) = {:.3e} J ({:.3e} of the energy scale {:.3e} J)",
-        e.balance_error, e.balance_relative, e.scale
-    );
-    println!(
-        "contacts   {} now, {} at most; {} neighbour-list rebuilds",
-        s.counts.contacts_final, s.counts.contacts_max, s.counts.rebuilds
-    );
-    println!("output     {}", out_dir.display());
+    print_summary(&report.summary, &out_dir);
     Ok(ExitCode::SUCCESS)
+}
+
+/// The closing lines of `run`: steps and time, then each part's figures.
+fn print_summary(s: &Summary, out_dir: &std::path::Path) {
+    println!("steps      {} (t = {:.6e} s)", s.steps, s.sim_time_s);
+    if let Some(d) = &s.dem {
+        let e = &d.energy_j;
+        println!(
+            "wall time  {:.3} s, {:.3e} steps/s, {:.3e} sphere-steps/s",
+            s.wall_time_s, s.steps_per_s, d.sphere_steps_per_s
+        );
+        println!(
+            "energy     kinetic {:.6e} J, potential {:.6e} J, elastic {:.6e} J, dissipated {:.6e} J",
+            e.kinetic, e.potential, e.elastic, e.dissipated
+        );
+        println!(
+            "balance    E(t) - E(0) = {:.3e} J ({:.3e} of the energy scale {:.3e} J)",
+            e.balance_error, e.balance_relative, e.scale
+        );
+        println!(
+            "contacts   {} now, {} at most; {} neighbour-list rebuilds",
+            d.counts.contacts_final, d.counts.contacts_max, d.counts.rebuilds
+        );
+    }
+    if let Some(w) = &s.water {
+        println!("wall time  {:.3} s, {:.3e} steps/s, {:.3e} cell-steps/s", s.wall_time_s, s.steps_per_s, w.cell_steps_per_s);
+        println!("water      volume change {:.3e} (relative)", w.volume_m3.relative_error);
+        println!(
+            "pressure   {:.1} PCG iterations on average, {} at most",
+            w.pressure_solver.mean_iterations, w.pressure_solver.max_iterations
+        );
+        println!("output     {} ({} frames)", out_dir.display(), s.frames);
+    } else {
+        println!("output     {}", out_dir.display());
+    }
 }
 
 /// The `gpu limits:` line of `check`: `fits` says whether the case fits an adapter (Ok: a

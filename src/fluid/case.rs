@@ -172,7 +172,7 @@ impl Default for AdvectionSpec {
     }
 }
 
-/// What `run_fluid` writes.
+/// What a water run writes (the driver's water stepper, `crate::sim::water`).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FluidOutput {

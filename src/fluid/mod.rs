@@ -63,14 +63,10 @@ pub mod par;
 pub mod vof;
 pub mod vti;
 
-use std::io::Write as _;
-use std::path::Path;
-use std::time::Instant;
-
 pub use case::FluidSpec;
 pub use cpu::CpuFluid;
 
-use crate::error::{Error, Result};
+use crate::error::Result;
 
 /// Which implementation advances the fluid.
 pub enum FluidBackend<'a> {
@@ -79,32 +75,6 @@ pub enum FluidBackend<'a> {
     Cpu { threads: usize },
     /// The GPU path on an existing context (device injected).
     Gpu(&'a crate::gpu::GpuContext),
-}
-
-/// Summary of a run.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct FluidReport {
-    pub steps: u64,
-    /// Simulated time reached, s.
-    pub time: f64,
-    pub wall_s: f64,
-    /// Cells × steps per wall-clock second.
-    pub cell_steps_per_s: f64,
-    /// Water volume at start and end, m³, and |end − start| / start.
-    pub volume_start: f64,
-    pub volume_end: f64,
-    pub volume_rel_error: f64,
-    /// Pressure solves: mean and largest PCG iteration count, largest final relative residual,
-    /// solves that stopped at `max_iterations`.
-    pub mean_iterations: f64,
-    pub max_iterations: u32,
-    pub max_residual: f64,
-    pub unconverged_solves: u64,
-    /// Frames written.
-    pub frames: usize,
-    /// Largest max |∇·u| after a step (1/s) and largest CFL number Δt Σ_c max|u_c| / h.
-    pub max_divergence: f64,
-    pub max_cfl: f64,
 }
 
 /// Water-surface elevation per (x, y) column: z_min + h Σ_k φ (gravity along −z), m.
@@ -144,53 +114,6 @@ pub fn front_of_row(row: &[f64], h: f64) -> f64 {
         }
     }
     row.len() as f64 * h
-}
-
-/// Write frame `index` of `f`; with `.vti` output also rewrite `fluid.pvd`, the time-series
-/// collection ParaView opens (entries `pvd`, extended here).
-fn write_frame(
-    f: &CpuFluid,
-    out_dir: &Path,
-    index: usize,
-    spec: &FluidSpec,
-    pvd: &mut Vec<(f64, String)>,
-) -> Result<()> {
-    let g = &f.grid;
-    let n = g.n;
-    if spec.output.vti {
-        let mut vel = Vec::with_capacity(g.cells());
-        for k in 0..n[2] {
-            for j in 0..n[1] {
-                for i in 0..n[0] {
-                    vel.push(f.cell_velocity(i, j, k));
-                }
-            }
-        }
-        let phi = f.phi.interior();
-        let frame = vti::VtiFrame {
-            n,
-            h: g.h,
-            origin: g.origin,
-            time: f.t,
-            velocity: &vel,
-            pressure: &f.p,
-            phi: &phi,
-            solid: &g.solid,
-        };
-        let name = format!("fluid_{index:05}.vti");
-        vti::write_vti(&out_dir.join(&name), &frame)?;
-        pvd.push((f.t, name));
-        crate::output::vtk::write_pvd(&out_dir.join("fluid.pvd"), pvd)?;
-    }
-    if spec.output.surface {
-        let path = out_dir.join(format!("surface_{index:05}.csv"));
-        let mut s = String::from("x_m,y_m,elevation_m\n");
-        for (xy, e) in surface_elevation(f) {
-            s.push_str(&format!("{:.6e},{:.6e},{:.6e}\n", xy[0], xy[1], e));
-        }
-        std::fs::write(&path, s).map_err(|e| Error::io(&path, e))?;
-    }
-    Ok(())
 }
 
 /// Differences between two fluid states on the same grid (`b` the reference), in norms that
@@ -258,7 +181,8 @@ pub fn fluid_diff(a: &CpuFluid, b: &CpuFluid) -> FluidDiff {
 }
 
 /// The solver a run advances: the CPU reference, or the GPU step with its host mirror (the
-/// driver [`run_fluid`] and `cdema validate` step water through it).
+/// driver's water stepper [`crate::sim::WaterStepper`] and `cdema validate` step water through
+/// it).
 pub enum Solver<'a> {
     Cpu(Box<CpuFluid>),
     Gpu(&'a crate::gpu::GpuContext, Box<gpu_step::GpuFluid>),
@@ -351,93 +275,4 @@ impl<'a> Solver<'a> {
         }
         Ok(())
     }
-}
-
-/// Run `spec` to `spec.time.end` on `backend`, writing into `out_dir`: `fluid_series.csv`
-/// (per step: t, Δt, PCG iterations and final relative residuals of both stages, water volume,
-/// max face speed, max |∇·u| after the step, the step's CFL number Δt Σ_c max|u_c| / h),
-/// frames `fluid_NNNNN.vti` (listed with their times in `fluid.pvd`) and `surface_NNNNN.csv` at t = 0, every `output.every` s and at
-/// the end. `progress` is called after each step with (step, t). On the GPU, fields are read
-/// back only for frames; the series comes from 32 bytes of statistics per step.
-pub fn run_fluid(
-    spec: &FluidSpec,
-    backend: FluidBackend,
-    out_dir: &Path,
-    mut progress: impl FnMut(u64, f64),
-) -> Result<FluidReport> {
-    spec.validate(Path::new("<fluid spec>"))?;
-    std::fs::create_dir_all(out_dir).map_err(|e| Error::io(out_dir, e))?;
-    let mut f = Solver::new(spec, backend, |_| {})?;
-    let h = spec.cell_size;
-    let series_path = out_dir.join("fluid_series.csv");
-    let mut series = std::io::BufWriter::new(
-        std::fs::File::create(&series_path).map_err(|e| Error::io(&series_path, e))?,
-    );
-    let io = |e| Error::io(&series_path, e);
-    writeln!(series, "t_s,dt_s,iter1,res1,iter2,res2,volume_m3,max_speed_m_s,max_div_1_s,cfl").map_err(io)?;
-    let (v0, mut speed, _) = f.stats();
-    let mut rep = FluidReport { volume_start: v0, ..Default::default() };
-    let mut frames = 0usize;
-    let mut pvd = Vec::new();
-    write_frame(f.fields()?, out_dir, frames, spec, &mut pvd)?;
-    frames += 1;
-    let mut next_out = spec.output.every.unwrap_or(f64::INFINITY);
-    let start = Instant::now();
-    let mut it_sum = 0u64;
-    let end = spec.time.end;
-    while !f.done(end) {
-        let st = f.step()?;
-        for s in &st.solves {
-            it_sum += s.iterations as u64;
-            rep.max_iterations = rep.max_iterations.max(s.iterations);
-            rep.max_residual = rep.max_residual.max(s.residual);
-            if !s.converged {
-                rep.unconverged_solves += 1;
-            }
-        }
-        let cfl = st.dt * speed.iter().sum::<f64>() / h;
-        let (vol, sp, div) = f.stats();
-        speed = sp;
-        rep.max_cfl = rep.max_cfl.max(cfl);
-        rep.max_divergence = rep.max_divergence.max(div);
-        let vmax = sp.iter().fold(0.0f64, |a, &b| a.max(b));
-        let (t, step) = f.time();
-        writeln!(
-            series,
-            "{:.9e},{:.6e},{},{:.3e},{},{:.3e},{:.9e},{:.6e},{:.3e},{:.4}",
-            t,
-            st.dt,
-            st.solves[0].iterations,
-            st.solves[0].residual,
-            st.solves[1].iterations,
-            st.solves[1].residual,
-            vol,
-            vmax,
-            div,
-            cfl
-        )
-        .map_err(io)?;
-        progress(step, t);
-        if t >= next_out * (1.0 - 1e-12) && t < end * (1.0 - 1e-12) {
-            write_frame(f.fields()?, out_dir, frames, spec, &mut pvd)?;
-            frames += 1;
-            next_out += spec.output.every.unwrap_or(f64::INFINITY);
-        }
-    }
-    rep.wall_s = start.elapsed().as_secs_f64();
-    write_frame(f.fields()?, out_dir, frames, spec, &mut pvd)?;
-    frames += 1;
-    series.flush().map_err(io)?;
-    (rep.time, rep.steps) = f.time();
-    rep.frames = frames;
-    rep.volume_end = f.stats().0;
-    rep.volume_rel_error = if rep.volume_start > 0.0 {
-        (rep.volume_end - rep.volume_start).abs() / rep.volume_start
-    } else {
-        0.0
-    };
-    rep.mean_iterations = if rep.steps > 0 { it_sum as f64 / (2 * rep.steps) as f64 } else { 0.0 };
-    rep.cell_steps_per_s =
-        if rep.wall_s > 0.0 { (f.cells() as u64 * rep.steps) as f64 / rep.wall_s } else { 0.0 };
-    Ok(rep)
 }

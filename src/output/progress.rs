@@ -1,5 +1,7 @@
-//! The progress line on stderr: `\r step 1200/5000  t=0.012 s  8.3e3 steps/s  ETA 0:01`, only
-//! when stderr is a terminal, redrawn at most [`MIN_INTERVAL`] apart.
+//! The progress line on stderr, only when stderr is a terminal, redrawn at most
+//! [`MIN_INTERVAL`] apart: `\r step 1200/5000  t=0.012 s  8.3e3 steps/s  ETA 0:01` for a run of
+//! a number of steps, `\r step 120  t=0.0120/0.1620 s  8.3e3 steps/s  ETA 0:01` for a run to a
+//! simulated time (the ETA from the simulated time per wall second so far).
 
 use std::io::{IsTerminal, Write};
 use std::time::{Duration, Instant};
@@ -7,20 +9,27 @@ use std::time::{Duration, Instant};
 /// Shortest time between two redraws (~4 per second).
 pub const MIN_INTERVAL: Duration = Duration::from_millis(250);
 
+/// What the run goes to: a number of steps, or a simulated time (s).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Goal {
+    Steps(u64),
+    Time(f64),
+}
+
 pub struct Progress {
     enabled: bool,
-    total: u64,
+    goal: Goal,
     start: Instant,
     last: Option<Instant>,
     drawn: bool,
 }
 
 impl Progress {
-    /// A progress line for `total` steps; silent unless `wanted` and stderr is a terminal.
-    pub fn new(total: u64, wanted: bool) -> Self {
+    /// A progress line towards `goal`; silent unless `wanted` and stderr is a terminal.
+    pub fn new(goal: Goal, wanted: bool) -> Self {
         Progress {
             enabled: wanted && std::io::stderr().is_terminal(),
-            total,
+            goal,
             start: Instant::now(),
             last: None,
             drawn: false,
@@ -41,7 +50,11 @@ impl Progress {
             return;
         }
         self.last = Some(now);
-        let line = format_line(step, self.total, t, (now - self.start).as_secs_f64());
+        let elapsed = (now - self.start).as_secs_f64();
+        let line = match self.goal {
+            Goal::Steps(total) => format_line(step, total, t, elapsed),
+            Goal::Time(end) => format_time_line(step, t, end, elapsed),
+        };
         let mut err = std::io::stderr().lock();
         let _ = write!(err, "\r{line}\x1b[K");
         let _ = err.flush();
@@ -84,6 +97,15 @@ pub fn format_line(step: u64, total: u64, t: f64, elapsed_s: f64) -> String {
     format!(" step {step}/{total}  t={t:.4} s  {rate:.1e} steps/s  ETA {eta}")
 }
 
+/// The line of a run to simulated time `end` (s), without `\r`:
+/// ` step 120  t=0.0120/0.1620 s  8.3e2 steps/s  ETA 0:12`.
+pub fn format_time_line(step: u64, t: f64, end: f64, elapsed_s: f64) -> String {
+    let rate = if elapsed_s > 0.0 { step as f64 / elapsed_s } else { 0.0 };
+    let sim_rate = if elapsed_s > 0.0 { t / elapsed_s } else { 0.0 };
+    let eta = if sim_rate > 0.0 { format_duration((end - t).max(0.0) / sim_rate) } else { "?".into() };
+    format!(" step {step}  t={t:.4}/{end:.4} s  {rate:.1e} steps/s  ETA {eta}")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -94,5 +116,8 @@ mod tests {
         assert_eq!(format_duration(3725.0), "1:02:05");
         let l = format_line(1200, 5000, 0.012, 0.1446);
         assert_eq!(l, " step 1200/5000  t=0.0120 s  8.3e3 steps/s  ETA 0:00");
+        // 0.04 s of 0.16 s simulated in 10 s: 30 s to go.
+        let l = format_time_line(120, 0.04, 0.16, 10.0);
+        assert_eq!(l, " step 120  t=0.0400/0.1600 s  1.2e1 steps/s  ETA 0:30");
     }
 }

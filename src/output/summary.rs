@@ -62,6 +62,16 @@ pub struct TimeStepSummary {
     pub steps_per_contact: f64,
 }
 
+/// Which physical parts a run steps.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct Parts {
+    pub dem: bool,
+    pub fluid: bool,
+}
+
+/// summary.json: the driver's header, the same for every kind of run (`crate::sim`), then one
+/// section per part: the DEM's keys at the top level (`dem`, flattened: they were there before
+/// the water joined) and the water's under `"water"`.
 #[derive(Clone, Debug, Serialize)]
 pub struct Summary {
     pub case: CaseInfo,
@@ -75,14 +85,34 @@ pub struct Summary {
     /// Step named by a blow-up or capacity error (when failed with one).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub failed_at_step: Option<u64>,
-    /// Steps completed.
+    pub parts: Parts,
+    /// Steps completed (the last state the driver looked at).
     pub steps: u64,
-    /// Steps the run was asked for.
-    pub steps_requested: u64,
-    pub dt_s: f64,
+    /// Steps the run was asked for (DEM runs always, water runs with `--steps`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub steps_requested: Option<u64>,
+    /// Simulated time of that state, s.
     pub sim_time_s: f64,
+    /// Wall time of the whole run (set-up of the outputs, steps, outputs), s.
     pub wall_time_s: f64,
     pub steps_per_s: f64,
+    /// Rows written to the series file(s) and frames written (one count for every part's
+    /// frames: a frame stop writes each part's frame).
+    pub series_rows: u64,
+    pub frames: u64,
+    /// The DEM part (DEM and coupled runs).
+    #[serde(flatten)]
+    pub dem: Option<DemSummary>,
+    /// The water part (water and coupled runs).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub water: Option<WaterSummary>,
+}
+
+/// The DEM's part of summary.json (its keys sit at the top level).
+#[derive(Clone, Debug, Serialize)]
+pub struct DemSummary {
+    /// The DEM time step, s.
+    pub dt_s: f64,
     pub sphere_steps_per_s: f64,
     pub energy_j: EnergySummary,
     pub counts: Counts,
@@ -96,6 +126,43 @@ pub struct Summary {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub abrasion: Option<AbrasionSummary>,
     pub time_step: TimeStepSummary,
+}
+
+/// The `water` section of summary.json.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct WaterSummary {
+    /// Cells per axis and cell edge, m.
+    pub cells: [usize; 3],
+    pub cell_size_m: f64,
+    /// The end time the run was asked for, s (absent when it ran a number of steps).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub end_time_s: Option<f64>,
+    /// Cells × steps per wall-clock second (the run's wall time).
+    pub cell_steps_per_s: f64,
+    pub volume_m3: WaterVolume,
+    pub pressure_solver: PressureSolverSummary,
+    /// Largest max |∇·u| after a step, 1/s.
+    pub max_divergence_1_s: f64,
+    /// Largest CFL number Δt Σ_c max|u_c| / h of a step (speeds at the step's start).
+    pub max_cfl: f64,
+}
+
+/// Water volume at the start and at the last state, m³, and |end − start| / start.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct WaterVolume {
+    pub start: f64,
+    pub end: f64,
+    pub relative_error: f64,
+}
+
+/// The pressure solves (two per step): mean and largest PCG iteration count, largest final
+/// relative residual, solves that stopped at `solver.max_iterations`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct PressureSolverSummary {
+    pub mean_iterations: f64,
+    pub max_iterations: u32,
+    pub max_residual: f64,
+    pub unconverged_solves: u64,
 }
 
 /// The `abrasion` section of summary.json.

@@ -1,0 +1,476 @@
+//! A DEM run: what the driver's calls do for a [`Backend`] ([`DemStepper`]), and the DEM's
+//! outputs apart from the backend ([`DemRecord`], for any stepper that steps a DEM part).
+//!
+//! At each stop: one snapshot and its sums (energies, gravel flow, concrete wear); rows of
+//! series.csv; `.vtp` frames in `frames/` listed in frames.pvd; breaks.csv and the
+//! abrasion-depth map (concrete); the checks: non-finite state (on the snapshot, before the
+//! outputs) and the energy balance E_total(t) − E_total(0) ≤ `blowup.energy_growth` × scale
+//! (see [`energy_scale`]; after the outputs).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use super::{Backends, Cadence, Clock, End, Frames, Length, Stepper};
+use super::{BREAKS_FILE, DEPTH_CSV, DEPTH_SVG, FRAMES_DIR, PVD_FILE, SERIES_FILE};
+use crate::backend::{Backend, Snapshot};
+use crate::dem::cpu::CpuBackend;
+use crate::dem::energy::{energy_scale, totals, Energies};
+use crate::dem::gpu::GpuBackend;
+use crate::dem::{flow, wear};
+use crate::error::{Error, Result};
+use crate::output::series::SeriesWriter;
+use crate::output::summary::{
+    AbrasionSummary, Counts, DemSummary, EnergySummary, Parts, Summary, TimeStepSummary,
+};
+use crate::output::{abrasion, vtk};
+use crate::scene::Scene;
+
+/// Steps of `scene` that reach simulated time `t` (s): ceil(t / Δt), a whole number of steps
+/// exactly when t is one (rounding tolerated).
+pub fn steps_until(scene: &Scene, t: f64) -> u64 {
+    let n = t / scene.time.dt;
+    (n - n.abs() * 1e-12).ceil().max(0.0) as u64
+}
+
+/// Steps of a DEM run of `length`.
+pub fn steps_of(scene: &Scene, length: Length) -> u64 {
+    match length {
+        Length::Case => scene.steps,
+        Length::Steps(n) => n,
+        Length::Until(t) => steps_until(scene, t),
+    }
+}
+
+/// A DEM-only run on a [`Backend`].
+pub struct DemStepper<'a> {
+    scene: &'a Scene,
+    backend: Box<dyn Backend + 'a>,
+    /// Steps to run, steps advanced.
+    steps: u64,
+    done: u64,
+    rec: DemRecord,
+}
+
+impl<'a> DemStepper<'a> {
+    /// `length` of `scene` on `backend` (built by the caller: a test's, or [`Self::on`]).
+    pub fn new(scene: &'a Scene, backend: Box<dyn Backend + 'a>, length: Length) -> DemStepper<'a> {
+        DemStepper { scene, backend, steps: steps_of(scene, length), done: 0, rec: DemRecord::new(scene) }
+    }
+    /// The backend of `backends`: the GPU one with a context, else the CPU on its threads.
+    pub fn on(scene: &'a Scene, backends: Backends<'a>, length: Length) -> Result<DemStepper<'a>> {
+        let backend: Box<dyn Backend + 'a> = match backends.gpu {
+            Some(ctx) => Box::new(GpuBackend::new(ctx, scene)?),
+            None => Box::new(CpuBackend::new(scene, backends.threads)?),
+        };
+        Ok(DemStepper::new(scene, backend, length))
+    }
+    fn time(&self) -> f64 {
+        self.done as f64 * self.scene.time.dt
+    }
+}
+
+impl Stepper for DemStepper<'_> {
+    fn parts(&self) -> Parts {
+        Parts { dem: true, fluid: false }
+    }
+    fn backend(&self) -> &'static str {
+        self.backend.kind()
+    }
+    fn adapter(&self) -> String {
+        self.backend.adapter()
+    }
+    fn describe(&self) -> String {
+        format!(
+            "{} ({} spheres, {} steps of {:.3e} s) on {}: {}",
+            self.scene.name,
+            self.scene.spheres.len(),
+            self.steps,
+            self.scene.time.dt,
+            self.backend.kind(),
+            self.backend.adapter()
+        )
+    }
+    fn cadence(&self) -> Cadence {
+        DemRecord::cadence(self.scene)
+    }
+    fn end(&self) -> End {
+        End { steps: Some(self.steps), time: None }
+    }
+    fn clock(&self) -> Clock {
+        Clock { step: self.done, time: self.time() }
+    }
+    fn open(&mut self, dir: Option<&Path>, frames: bool) -> Result<()> {
+        self.rec.open(self.scene, dir, frames)
+    }
+    fn advance(&mut self, steps: u64) -> Result<()> {
+        self.backend.advance(steps)?;
+        self.done += steps;
+        Ok(())
+    }
+    fn observe(&mut self) -> Result<()> {
+        let snap = self.backend.snapshot()?;
+        self.rec.observe(self.scene, snap, self.done)
+    }
+    fn series_row(&mut self) -> Result<()> {
+        self.rec.series_row(self.time())
+    }
+    fn frame(&mut self, dir: &Path, index: usize) -> Result<()> {
+        self.rec.frame(dir, index, self.time())
+    }
+    fn state_files(&mut self, dir: &Path) -> Result<()> {
+        self.rec.state_files(self.scene, dir)
+    }
+    fn check(&mut self) -> Result<()> {
+        self.rec.check(self.scene)
+    }
+    fn summary(&self, s: &mut Summary) {
+        s.dem = Some(self.rec.summary(self.scene, &*self.backend, s.steps_per_s, s.series_rows, s.frames));
+    }
+}
+
+/// Extra series.csv columns: gravel flow, then concrete wear.
+fn extra_columns(scene: &Scene) -> Vec<String> {
+    let mut c = flow::columns(scene);
+    if scene.concrete.is_some() {
+        c.extend(["abraded_volume_m3", "concrete_energy_j", "bonds_broken", "spheres_plucked"].map(String::from));
+    }
+    c
+}
+
+/// Values for [`extra_columns`], from this snapshot's flow and wear.
+fn extra_values(fl: Option<&flow::Flow>, w: Option<&wear::WearState>) -> Vec<f64> {
+    let mut v = fl.map(flow::values).unwrap_or_default();
+    if let Some(w) = w {
+        v.extend([w.abraded_volume_m3, w.energy_j, w.bonds_broken as f64, w.spheres_plucked as f64]);
+    }
+    v
+}
+
+fn write_breaks(path: &Path, scene: &Scene, snap: &Snapshot) -> Result<()> {
+    let mut out = String::from("t_s,x_m,y_m,z_m,mode,foundation\n");
+    for b in wear::breaks(scene, snap) {
+        out.push_str(&format!(
+            "{:e},{:e},{:e},{:e},{},{}\n",
+            b.time_s, b.position[0], b.position[1], b.position[2], b.mode, b.foundation as u8
+        ));
+    }
+    std::fs::write(path, out).map_err(|e| Error::io(path, e))
+}
+
+/// The DEM's outputs and checks, fed one snapshot per stop: its state at step 0 (energy, scale,
+/// the initial bed), the stop observed last, and what the run reached (the summary's section).
+#[derive(Default)]
+pub struct DemRecord {
+    series: Option<SeriesWriter>,
+    frames_dir: Option<PathBuf>,
+    /// (time, file) of each frame, for frames.pvd.
+    pvd: Vec<(f64, String)>,
+    /// Whether step 0 was observed (E_total(0), the scale and the initial bed are set).
+    started: bool,
+    e0: Energies,
+    scale: f64,
+    /// The initial bed, for the abrasion-depth map (scenes with concrete).
+    snap0: Option<Snapshot>,
+    /// The stop observed last: its step, snapshot, energies, balance and wear.
+    step: u64,
+    snap: Snapshot,
+    e: Energies,
+    balance: f64,
+    worn: Option<wear::WearState>,
+    contacts_max: u64,
+    /// (rebuilds, largest contacts of one sphere, largest neighbour count) of the last snapshot.
+    snap_counts: (u64, u32, u32),
+    flow: Option<flow::Flow>,
+    wear: Option<AbrasionSummary>,
+}
+
+impl DemRecord {
+    pub fn new(_scene: &Scene) -> DemRecord {
+        DemRecord::default()
+    }
+    /// The DEM's cadence: series every `output.series_every` steps from step 0, frames every
+    /// `output.frame_every` steps (0: none).
+    pub fn cadence(scene: &Scene) -> Cadence {
+        Cadence {
+            series_every: scene.output.series_every.max(1),
+            series_at_start: true,
+            frames: match scene.output.frame_every {
+                0 => Frames::Off,
+                n => Frames::Steps(n),
+            },
+        }
+    }
+    /// series.csv in `dir` (header written), and `frames/` when `frames`.
+    pub fn open(&mut self, scene: &Scene, dir: Option<&Path>, frames: bool) -> Result<()> {
+        if let Some(dir) = dir {
+            self.series = Some(SeriesWriter::create(&dir.join(SERIES_FILE), &extra_columns(scene))?);
+            if frames {
+                let fd = dir.join(FRAMES_DIR);
+                std::fs::create_dir_all(&fd).map_err(|e| Error::io(&fd, e))?;
+                self.frames_dir = Some(fd);
+            }
+        }
+        Ok(())
+    }
+    /// Take the snapshot of step `step`: non-finite state is an error (nothing of it is
+    /// kept); else its sums become the stop's (the first snapshot, step 0, also sets
+    /// E_total(0), the energy scale and the initial bed).
+    pub fn observe(&mut self, scene: &Scene, snap: Snapshot, step: u64) -> Result<()> {
+        check_finite(&snap, step)?;
+        if !self.started {
+            self.started = true;
+            self.e0 = totals(scene, &snap);
+            self.scale = energy_scale(scene, &snap);
+            self.snap0 = scene.concrete.as_ref().map(|_| snap.clone());
+        }
+        let e = totals(scene, &snap);
+        self.balance = e.total() - self.e0.total();
+        self.step = step;
+        self.e = e;
+        self.contacts_max = self.contacts_max.max(e.contacts);
+        self.snap_counts = (snap.rebuilds, snap.max_contacts, snap.max_neighbors);
+        // Gravel flow and concrete wear of this snapshot, once, for the series, frames and summary.
+        self.flow = flow::counts_anything(scene).then(|| flow::flow(scene, &snap));
+        let worn = wear::state(scene, &snap);
+        self.wear = worn.as_ref().map(|w| AbrasionSummary {
+            volume_m3: w.abraded_volume_m3,
+            energy_j: w.energy_j,
+            bonds_broken: w.bonds_broken,
+            spheres_plucked: w.spheres_plucked,
+            max_depth_m: self.wear.as_ref().map_or(0.0, |a| a.max_depth_m),
+            mean_depth_m: self.wear.as_ref().map_or(0.0, |a| a.mean_depth_m),
+        });
+        self.worn = worn;
+        self.snap = snap;
+        Ok(())
+    }
+    /// A series.csv row of the stop at simulated time `t` (s).
+    pub fn series_row(&mut self, t: f64) -> Result<()> {
+        if let Some(w) = &mut self.series {
+            w.row(t, self.step, &self.e, self.balance, &extra_values(self.flow.as_ref(), self.worn.as_ref()))?;
+        }
+        Ok(())
+    }
+    /// Frame `index` (`frames/frame_NNNNN.vtp`) at time `t`, and frames.pvd rewritten.
+    pub fn frame(&mut self, dir: &Path, index: usize, t: f64) -> Result<()> {
+        let Some(fd) = &self.frames_dir else { return Ok(()) };
+        let name = vtk::frame_name(index);
+        vtk::write_frame_with(&fd.join(&name), &self.snap, t, self.worn.as_ref().map(|w| w.gamma.as_slice()))?;
+        self.pvd.push((t, format!("{FRAMES_DIR}/{name}")));
+        vtk::write_pvd(&dir.join(PVD_FILE), &self.pvd)
+    }
+    /// breaks.csv and the depth map (scenes with concrete).
+    pub fn state_files(&mut self, scene: &Scene, dir: &Path) -> Result<()> {
+        if scene.concrete.is_none() {
+            return Ok(());
+        }
+        write_breaks(&dir.join(BREAKS_FILE), scene, &self.snap)?;
+        if let (Some(w), Some(s0)) = (&self.worn, &self.snap0) {
+            let map = abrasion::depth_map(scene, s0, &self.snap, &w.gamma, &w.plucked);
+            map.write_csv(&dir.join(DEPTH_CSV))?;
+            map.write_svg(&dir.join(DEPTH_SVG))?;
+            if let Some(a) = &mut self.wear {
+                a.max_depth_m = map.max;
+                a.mean_depth_m = map.mean;
+            }
+        }
+        Ok(())
+    }
+    /// The energy balance of the stop against `blowup.energy_growth` × scale.
+    pub fn check(&self, scene: &Scene) -> Result<()> {
+        let limit = scene.blowup.energy_growth * self.scale;
+        if self.balance > limit {
+            return Err(Error::BlowUp {
+                step: self.step,
+                sphere: fastest_sphere(&self.snap),
+                what: format!(
+                    "energy grew by {:.3e} J since step 0, {:.3} of the energy scale \
+                     {:.3e} J (limit blowup.energy_growth = {}); try a smaller time step",
+                    self.balance,
+                    self.balance / self.scale,
+                    self.scale,
+                    scene.blowup.energy_growth
+                ),
+            });
+        }
+        Ok(())
+    }
+    /// The DEM section of summary.json: the last stop's energies and counts, the backend's
+    /// per-pass timings; `steps_per_s`, `series_rows` and `frames` from the driver's header.
+    pub fn summary(&self, scene: &Scene, backend: &dyn Backend, steps_per_s: f64, series_rows: u64, frames: u64) -> DemSummary {
+        let mut timings = BTreeMap::new();
+        for (name, s) in backend.timings() {
+            *timings.entry(name).or_insert(0.0) += s;
+        }
+        let balance = self.e.total() - self.e0.total();
+        // `+ 0.0` turns the −0 of empty sums into 0.
+        let z = |x: f64| x + 0.0;
+        let e = &self.e;
+        DemSummary {
+            dt_s: scene.time.dt,
+            sphere_steps_per_s: steps_per_s * scene.spheres.len() as f64,
+            energy_j: EnergySummary {
+                kinetic: z(e.kinetic),
+                potential: z(e.potential),
+                elastic: z(e.elastic),
+                dissipated: z(e.dissipated),
+                contact_work: z(e.contact_work),
+                walls: z(e.walls),
+                initial_total: self.e0.total(),
+                balance_error: balance,
+                balance_relative: if self.scale > 0.0 { balance / self.scale } else { 0.0 },
+                scale: self.scale,
+            },
+            counts: Counts {
+                spheres: scene.spheres.len() as u64,
+                bodies: scene.bodies.len() as u64,
+                walls: scene.walls.len() as u64,
+                contacts_final: e.contacts,
+                contacts_max: self.contacts_max,
+                contacts_max_per_sphere: self.snap_counts.1,
+                rebuilds: self.snap_counts.0,
+                max_neighbors: self.snap_counts.2,
+                series_rows,
+                frames,
+            },
+            timings_s: timings,
+            gravel: self.flow.clone(),
+            abrasion: self.wear.clone(),
+            time_step: TimeStepSummary {
+                dt_s: scene.time.dt,
+                auto: scene.time.auto,
+                contact_time_min_s: scene.time.contact_time_min,
+                dt_stable_s: scene.time.dt_stable,
+                steps_per_contact: scene.time.steps_per_contact,
+            },
+        }
+    }
+}
+
+fn finite4(v: &[f32; 4], n: usize) -> bool {
+    v[..n].iter().all(|x| x.is_finite())
+}
+
+/// `Err(BlowUp)` naming the first sphere with a non-finite value (its own state, its energy
+/// account, or its body's state).
+pub fn check_finite(snap: &Snapshot, step: u64) -> Result<()> {
+    let mut first: Option<(u32, String)> = None;
+    let mut note = |i: u32, what: String| {
+        if first.as_ref().is_none_or(|(j, _)| i < *j) {
+            first = Some((i, what));
+        }
+    };
+    for (i, s) in snap.spheres.iter().enumerate() {
+        let bad = if !finite4(&s.pos_r, 4) {
+            Some("position or radius")
+        } else if !finite4(&s.vel_m, 3) {
+            Some("velocity")
+        } else if !finite4(&s.omega, 3) {
+            Some("angular velocity")
+        } else {
+            None
+        };
+        if let Some(b) = bad {
+            note(i as u32, format!("non-finite {b}"));
+            break;
+        }
+    }
+    for (i, e) in snap.energy.iter().enumerate() {
+        if !(e.acc[0].is_finite() && e.acc[1].is_finite() && e.elastic.is_finite()) {
+            note(i as u32, "non-finite energy account".into());
+            break;
+        }
+    }
+    for (k, b) in snap.bodies.iter().enumerate() {
+        let ok = finite4(&b.pos_mass, 3) && finite4(&b.quat, 4) && finite4(&b.vel, 3) && finite4(&b.omega, 3);
+        if !ok {
+            note(b.members[0], format!("non-finite state of body {k}"));
+            break;
+        }
+    }
+    match first {
+        None => Ok(()),
+        Some((i, what)) => Err(Error::BlowUp { step, sphere: Some(i), what }),
+    }
+}
+
+/// The sphere with the largest speed (the usual suspect of an energy blow-up).
+pub fn fastest_sphere(snap: &Snapshot) -> Option<u32> {
+    let mut best: Option<(u32, f32)> = None;
+    for (i, s) in snap.spheres.iter().enumerate() {
+        let v2 = s.vel_m[0] * s.vel_m[0] + s.vel_m[1] * s.vel_m[1] + s.vel_m[2] * s.vel_m[2];
+        if best.is_none_or(|(_, b)| v2 > b) {
+            best = Some((i as u32, v2));
+        }
+    }
+    best.map(|(i, _)| i)
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::sim::{drive, RunOptions};
+
+    /// Eight spheres falling onto a floor (the CLI tests' tiny case).
+    const CASE: &str = r#"{
+      "name": "sim_unit",
+      "domain": { "min": [0, 0, 0], "max": [0.04, 0.04, 0.06] },
+      "time": { "dt": "auto", "steps": 300 },
+      "materials": [ { "name": "glass", "density": 2500 } ],
+      "default_contact": { "model": "linear", "k_n": 1e4, "restitution": 0.5, "friction": 0.3 },
+      "generators": [
+        { "kind": "lattice", "min": [0.01, 0.01, 0.006], "max": [0.03, 0.03, 0.03],
+          "spacing": 0.02, "radius": 0.005, "material": "glass", "velocity": [0, 0, -0.5] }
+      ],
+      "walls": [ { "kind": "plane", "point": [0, 0, 0], "normal": [0, 0, 1], "material": "glass" } ],
+      "output": { "frame_every": 0, "series_every": 7 }
+    }"#;
+
+    pub(crate) fn scene() -> Scene {
+        crate::case::parse_str(CASE, Path::new("sim_unit.json")).unwrap()
+    }
+
+    #[test]
+    fn run_without_output_dir_reports() {
+        let scene = scene();
+        let b = Box::new(CpuBackend::new(&scene, 1).unwrap());
+        let mut st = DemStepper::new(&scene, b, Length::Steps(300));
+        let opts = RunOptions { out_dir: None, length: Length::Steps(300), progress: false, write_frames: true };
+        let r = drive(&scene, &mut st, &opts).unwrap();
+        let s = &r.summary;
+        assert_eq!(s.status, "ok");
+        assert_eq!(s.steps, 300);
+        // Rows at 0, 7, …, 294 and the last step.
+        assert_eq!(s.series_rows, 300 / 7 + 2);
+        let d = s.dem.as_ref().unwrap();
+        assert_eq!(d.counts.series_rows, s.series_rows);
+        assert_eq!(d.counts.frames, 0);
+        assert!(d.counts.contacts_max > 0);
+        assert!(d.energy_j.balance_relative.abs() < scene.blowup.energy_growth);
+    }
+
+    /// `--until T` is ceil(T / Δt) steps, exactly T / Δt when that is whole.
+    #[test]
+    fn until_is_whole_steps() {
+        let scene = scene();
+        let dt = scene.time.dt;
+        assert_eq!(steps_of(&scene, Length::Until(100.0 * dt)), 100);
+        assert_eq!(steps_of(&scene, Length::Until(100.5 * dt)), 101);
+        assert_eq!(steps_of(&scene, Length::Case), 300);
+    }
+
+    #[test]
+    fn non_finite_names_first_sphere() {
+        let scene = scene();
+        let mut b = CpuBackend::new(&scene, 1).unwrap();
+        b.advance(10).unwrap();
+        let mut s = b.snapshot().unwrap();
+        assert!(check_finite(&s, 10).is_ok());
+        s.spheres[6].omega[1] = f32::INFINITY;
+        s.energy[4].elastic = f32::NAN;
+        match check_finite(&s, 10) {
+            Err(Error::BlowUp { step: 10, sphere: Some(4), what }) => assert!(what.contains("energy")),
+            other => panic!("{other:?}"),
+        }
+    }
+}

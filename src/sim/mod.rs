@@ -1,0 +1,498 @@
+//! # The driver: one loop, one cadence, for every kind of run
+//!
+//! [`run`] builds the [`Stepper`] of the scene's kind ([`stepper`]: [`dem::DemStepper`] for a
+//! case with spheres and no water, [`water::WaterStepper`] for a water-only case) and
+//! [`drive`]s it. The driver owns what every kind shares — when series rows, frames, the
+//! progress line and summary.json are written, when the run ends, what happens when it fails —
+//! and each stepper owns what its parts step, read back, write and check. So every run flag
+//! (`--steps`, `--until`, `--no-frames`, `--out`, the progress line) works for every kind.
+//!
+//! ## The order of one run ([`drive`])
+//! 1. The output directory is created; [`Stepper::open`] creates the series file(s) (and the
+//!    frames folder when frames are on).
+//! 2. At each *stop* — step 0, every series row, every frame, the end:
+//!    [`Stepper::observe`] reads the state back (non-finite state stops the run here) →
+//!    [`Stepper::series_row`] when a row is due → [`Stepper::frame`] when a frame is due →
+//!    [`Stepper::state_files`] at frame stops and the end (files rewritten in place: the DEM's
+//!    breaks.csv and depth map, written even with `--no-frames`) → [`Stepper::check`] (the
+//!    kind's blow-up test, after this stop's outputs, so the state that failed is on disk) →
+//!    the progress line.
+//! 3. The next stop is the nearest of the next series row, the next frame and the end;
+//!    [`Stepper::advance`] goes there, in chunks of about [`MIN_INTERVAL`] of work when the
+//!    progress line is drawn.
+//! 4. After the last stop [`Stepper::finish`] flushes; summary.json ([`Summary`]) gets the
+//!    driver's header (case, backend, status, steps, times, rows, frames) and each part's typed
+//!    section from [`Stepper::summary`] — also when the run fails: status "failed", the error,
+//!    what was reached; every file written so far stays.
+//!
+//! ## Cadence ([`Cadence`], from the stepper)
+//! * Series rows every `series_every` steps (the DEM: `output.series_every`; the water: every
+//!   step, its row holds that step's Δt and solver statistics), at step 0 when the kind has a
+//!   row for it, and at the last step.
+//! * Frames ([`Frames`]): every N steps (the DEM: `output.frame_every`) or at the first step at
+//!   or past each multiple of T seconds (the water: `fluid.output.every`; none: the first and
+//!   last only), always at step 0 and at the last step; `--no-frames` or no output directory:
+//!   none.
+//! * The end ([`End`]): a step count, a simulated time, or both (whichever comes first).
+//!   [`Length`] is what the run was asked for: the case's own, `--steps N` or `--until T`. A
+//!   DEM run turns a time into steps (ceil(T / Δt)); a water run ends at T exactly (its last
+//!   Δt is shortened to land on it) and with `--steps N` runs N steps whatever its case's end.
+//!
+//! Cost of the driver: O(output); nothing per step beyond the stepper's own work (the GPU
+//! backends record whole chunks of steps per call; a water stop is every step anyway).
+//!
+//! ## The seam for a coupled run
+//! A coupled run (water and gravel in one step, e.g. a `coupling::CpuCoupled` owning a
+//! `CpuFluid` and a DEM backend) is a third [`Stepper`]. Its pieces exist already:
+//! [`dem::DemRecord`] (snapshot sums, series.csv, `.vtp` frames, breaks/depth map, energy
+//! check, the DEM section) and [`water::WaterRecord`] (fluid_series.csv, `.vti` and surface
+//! frames, the water section) are the outputs of the two kinds apart from their steppers:
+//!
+//! ```text
+//! struct CoupledStepper<'a> { scene: &'a Scene, sim: CpuCoupled, dem: DemRecord, water: WaterRecord, done: u64, end: End }
+//! impl Stepper for CoupledStepper<'_> {
+//!     parts        → Parts { dem: true, fluid: true }
+//!     cadence      → the DEM's (series_every, Frames::Steps(frame_every)); the water row then
+//!                    holds the last step's statistics
+//!     open         → dem.open(scene, dir, frames)?; water.open(dir)
+//!     advance(k)   → k × { sim.step()?; water.after_step(&stats, sim.fluid.stats) }; done += k
+//!     observe      → dem.observe(scene, sim.dem.snapshot()?, done)
+//!     series_row   → dem.series_row(t)?; water.series_row()
+//!     frame        → dem.frame(dir, i, t)?; water.frame(&sim.fluid, dir, i)
+//!     state_files  → dem.state_files(scene, dir);   check → dem.check(scene)
+//!     finish       → water.finish();   summary → s.dem = Some(dem.summary(..)); s.water = Some(water.summary(..))
+//! }
+//! ```
+//! and an arm in [`stepper`] for a scene with both parts (today an error). Nothing else in the
+//! driver changes.
+//!
+//! Also here: [`compare_snapshots`], the CPU-vs-GPU comparison behind `cdema compare`.
+//!
+//! [`MIN_INTERVAL`]: crate::output::progress::MIN_INTERVAL
+
+pub mod compare;
+pub mod dem;
+pub mod water;
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+pub use compare::*;
+pub use dem::{check_finite, fastest_sphere, DemStepper};
+pub use water::WaterStepper;
+
+use crate::error::{Error, Result};
+use crate::gpu::GpuContext;
+use crate::output::progress::{Goal, Progress};
+use crate::output::summary::{self, CaseInfo, Parts, Summary};
+use crate::scene::Scene;
+
+/// File names inside the output directory.
+pub const SERIES_FILE: &str = "series.csv";
+pub const SUMMARY_FILE: &str = "summary.json";
+pub const PVD_FILE: &str = "frames.pvd";
+pub const FRAMES_DIR: &str = "frames";
+/// Broken concrete bonds so far: time, position, mode (scenes with concrete).
+pub const BREAKS_FILE: &str = "breaks.csv";
+/// Abrasion-depth map (x, y, depth) and its contour image (scenes with concrete; written with
+/// the frames and at the end).
+pub const DEPTH_CSV: &str = "depth.csv";
+pub const DEPTH_SVG: &str = "depth.svg";
+/// The water's per-step series and its frame collection (water runs).
+pub const FLUID_SERIES_FILE: &str = "fluid_series.csv";
+pub const FLUID_PVD_FILE: &str = "fluid.pvd";
+
+/// How long a run is: the case's own length, a number of steps, or a simulated time (s).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Length {
+    /// The case's `time.steps` / `time.end` (DEM) or `fluid.time.end` (water).
+    Case,
+    /// This many steps (DEM steps, or fluid steps).
+    Steps(u64),
+    /// To this simulated time, s (> 0).
+    Until(f64),
+}
+
+/// What to run and where to write it.
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    /// Output directory (created when missing); `None` writes nothing.
+    pub out_dir: Option<PathBuf>,
+    pub length: Length,
+    /// Show the progress line (only drawn when stderr is a terminal).
+    pub progress: bool,
+    /// Write frames (see [`Frames`]); false writes none (`--no-frames`).
+    pub write_frames: bool,
+}
+
+/// The devices a run may use: the GPU context (`None`: the CPU reference paths) and the CPU
+/// threads (the same bits for any count).
+#[derive(Clone, Copy)]
+pub struct Backends<'a> {
+    pub gpu: Option<&'a GpuContext>,
+    pub threads: usize,
+}
+
+/// Where a run is: steps done and simulated time, s.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Clock {
+    pub step: u64,
+    pub time: f64,
+}
+
+/// When a run ends: after `steps` steps or at simulated time `time` (s), whichever comes first
+/// (at least one is set).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct End {
+    pub steps: Option<u64>,
+    pub time: Option<f64>,
+}
+
+impl End {
+    /// Has `c` reached the end? A time counts as reached within 1e-12 of it (relative).
+    pub fn reached(&self, c: Clock) -> bool {
+        self.steps.is_some_and(|n| c.step >= n) || self.time.is_some_and(|t| c.time >= t * (1.0 - 1e-12))
+    }
+    fn goal(&self) -> Goal {
+        match (self.steps, self.time) {
+            (Some(n), _) => Goal::Steps(n),
+            (None, Some(t)) => Goal::Time(t),
+            (None, None) => Goal::Steps(0),
+        }
+    }
+}
+
+/// When frames are written (besides step 0 and the last step, which always get one).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Frames {
+    /// No frames at all (not even the first and last).
+    Off,
+    /// Every N ≥ 1 steps.
+    Steps(u64),
+    /// At the first step at or past each multiple of T seconds (`f64::INFINITY`: the first
+    /// and last only).
+    Seconds(f64),
+}
+
+/// The output cadence of a kind of run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Cadence {
+    /// Steps between series rows (≥ 1); there is always a row at the last step.
+    pub series_every: u64,
+    /// Whether step 0 has a row (the DEM's energies do; the water's rows are per step).
+    pub series_at_start: bool,
+    pub frames: Frames,
+}
+
+/// One kind of run, as the driver sees it. The driver calls, per run: [`open`](Self::open)
+/// once; per stop [`observe`](Self::observe), then as due [`series_row`](Self::series_row),
+/// [`frame`](Self::frame), [`state_files`](Self::state_files), then [`check`](Self::check);
+/// [`advance`](Self::advance) between stops; [`finish`](Self::finish) after a run that ended
+/// well; [`summary`](Self::summary) always (also after an error).
+pub trait Stepper {
+    /// The parts this kind steps (summary.json `parts`).
+    fn parts(&self) -> Parts;
+    /// "cpu" or "gpu".
+    fn backend(&self) -> &'static str;
+    /// The adapter or thread description.
+    fn adapter(&self) -> String;
+    /// One line saying what runs (the CLI prints it before the run).
+    fn describe(&self) -> String;
+    fn cadence(&self) -> Cadence;
+    fn end(&self) -> End;
+    /// Steps advanced so far and their simulated time.
+    fn clock(&self) -> Clock;
+    /// Create the series file(s) in `dir` (and what frames need, when `frames`).
+    fn open(&mut self, dir: Option<&Path>, frames: bool) -> Result<()>;
+    /// Advance `steps` steps.
+    fn advance(&mut self, steps: u64) -> Result<()>;
+    /// Look at the state reached (read back what the outputs and checks need); an error
+    /// (non-finite state) stops the run before this stop's outputs.
+    fn observe(&mut self) -> Result<()>;
+    /// Append the series row(s) of the state observed (a no-op without a directory).
+    fn series_row(&mut self) -> Result<()>;
+    /// Write frame number `index` of the state observed into `dir`.
+    fn frame(&mut self, dir: &Path, index: usize) -> Result<()>;
+    /// Rewrite the files that describe the state so far (at frame stops and the end).
+    fn state_files(&mut self, _dir: &Path) -> Result<()> {
+        Ok(())
+    }
+    /// The kind's blow-up test on the state observed, after its outputs were written.
+    fn check(&mut self) -> Result<()> {
+        Ok(())
+    }
+    /// Flush what is buffered (after the last stop of a run that ended well).
+    fn finish(&mut self) -> Result<()> {
+        Ok(())
+    }
+    /// Fill this kind's sections of `s` (its header is set: steps, times, rows, frames).
+    fn summary(&self, s: &mut Summary);
+}
+
+/// The outcome of a finished run: what summary.json holds, and where the files went.
+#[derive(Clone, Debug)]
+pub struct RunReport {
+    pub summary: Summary,
+    pub out_dir: Option<PathBuf>,
+}
+
+/// The stepper for `scene` on `backends`, sized by `length`: errors name the case file (a case
+/// with water and spheres: the coupling is not wired into the driver yet).
+pub fn stepper<'a>(scene: &'a Scene, backends: Backends<'a>, length: Length) -> Result<Box<dyn Stepper + 'a>> {
+    match &scene.fluid {
+        None => Ok(Box::new(DemStepper::on(scene, backends, length)?)),
+        Some(spec) if scene.spheres.is_empty() => Ok(Box::new(WaterStepper::new(scene, spec, backends, length)?)),
+        Some(_) => Err(Error::case(
+            &scene.source,
+            "fluid",
+            "a case with water and spheres needs the water–gravel coupling, which the driver does not run yet",
+        )),
+    }
+}
+
+/// Run `scene` on `backends` as `opts` says, writing the outputs into `opts.out_dir`
+/// ([`stepper`], then [`drive`]).
+pub fn run(scene: &Scene, backends: Backends, opts: &RunOptions) -> Result<RunReport> {
+    let mut s = stepper(scene, backends, opts.length)?;
+    drive(scene, s.as_mut(), opts)
+}
+
+/// What the driver has counted so far.
+#[derive(Default)]
+struct Tally {
+    /// The clock of the last state observed without error.
+    reached: Clock,
+    series_rows: u64,
+    frames: u64,
+}
+
+/// Drive `stepper` to its end, writing into `opts.out_dir` (module doc: the order of one run).
+///
+/// On an error after the output directory exists, everything already written stays,
+/// summary.json is written with `"status": "failed"` and the error's message, and the error is
+/// returned.
+pub fn drive(scene: &Scene, stepper: &mut dyn Stepper, opts: &RunOptions) -> Result<RunReport> {
+    let start = Instant::now();
+    if let Some(dir) = &opts.out_dir {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    }
+    let mut tally = Tally::default();
+    let result = stops(stepper, opts, &mut tally);
+    let mut summary = header(scene, &*stepper, &tally, start.elapsed());
+    stepper.summary(&mut summary);
+    if let Err(e) = &result {
+        summary.status = "failed".into();
+        summary.error = Some(e.to_string());
+        summary.failed_at_step = match e {
+            Error::BlowUp { step, .. } | Error::Capacity { step, .. } => Some(*step),
+            _ => None,
+        };
+    }
+    if let Some(dir) = &opts.out_dir {
+        let written = summary::write(&dir.join(SUMMARY_FILE), &summary);
+        // The run's own error comes first; a failing summary write only matters on success.
+        if result.is_ok() {
+            written?;
+        }
+    }
+    result?;
+    Ok(RunReport { summary, out_dir: opts.out_dir.clone() })
+}
+
+/// Frame times of a [`Frames::Seconds`] cadence: the next one, advanced by T after each frame
+/// it caused (so a long step skips none: the next frame comes at the next step).
+struct FrameClock {
+    every: f64,
+    next: f64,
+}
+
+impl FrameClock {
+    /// Is a frame due at `t` (before the end)? Moves on to the next frame time when it is.
+    fn due(&mut self, t: f64) -> bool {
+        if t >= self.next * (1.0 - 1e-12) {
+            self.next += self.every;
+            true
+        } else {
+            false
+        }
+    }
+}
+
+/// Which outputs a stop at step `s` (not the first, not the last) is due for.
+fn series_due(c: &Cadence, s: u64) -> bool {
+    s.is_multiple_of(c.series_every.max(1))
+}
+
+fn stops(st: &mut dyn Stepper, opts: &RunOptions, tally: &mut Tally) -> Result<()> {
+    let cadence = st.cadence();
+    let end = st.end();
+    let dir = opts.out_dir.as_deref();
+    let frames = match dir {
+        Some(_) if opts.write_frames => cadence.frames,
+        _ => Frames::Off,
+    };
+    st.open(dir, frames != Frames::Off)?;
+    let mut seconds = match frames {
+        Frames::Seconds(every) => Some(FrameClock { every, next: every }),
+        _ => None,
+    };
+    let series_every = cadence.series_every.max(1);
+    let mut progress = Progress::new(end.goal(), opts.progress);
+    let mut pacing = Pacing::new();
+    loop {
+        st.observe()?;
+        let at = st.clock();
+        tally.reached = at;
+        let last = end.reached(at);
+        let first = at.step == 0;
+        if (first && cadence.series_at_start) || (!first && (last || series_due(&cadence, at.step))) {
+            st.series_row()?;
+            tally.series_rows += 1;
+        }
+        let frame_due = match frames {
+            Frames::Off => false,
+            Frames::Steps(n) => first || last || at.step.is_multiple_of(n),
+            // Every state of a time cadence is checked, in order (a Seconds stepper stops at
+            // every step: see `next_stop`); the last state is a frame whatever its time.
+            Frames::Seconds(_) => first || seconds.as_mut().is_some_and(|c| !last && c.due(at.time)) || last,
+        };
+        if let (Some(d), true) = (dir, frame_due) {
+            st.frame(d, tally.frames as usize)?;
+            tally.frames += 1;
+        }
+        if let (Some(d), true) = (dir, frame_due || last) {
+            st.state_files(d)?;
+        }
+        st.check()?;
+        progress.update(at.step, at.time);
+        if last {
+            break;
+        }
+        let to = next_stop(at.step, series_every, frames, end);
+        advance_to(st, at.step, to, &mut progress, &mut pacing)?;
+    }
+    progress.finish();
+    st.finish()
+}
+
+/// The step of the next stop after `step`: the next series row, the next frame of a step
+/// cadence, the end's step count; a time cadence or a time end stops at every step it cannot
+/// place, which only the steppers with per-step rows use (the water: `series_every` = 1).
+fn next_stop(step: u64, series_every: u64, frames: Frames, end: End) -> u64 {
+    let next_series = (step / series_every + 1).saturating_mul(series_every);
+    let next_frame = match frames {
+        Frames::Steps(f) if f > 0 => (step / f + 1).saturating_mul(f),
+        Frames::Seconds(_) => step + 1,
+        _ => u64::MAX,
+    };
+    let next_end = match end {
+        End { steps: Some(n), .. } => n,
+        End { time: Some(_), .. } => step + 1,
+        _ => u64::MAX,
+    };
+    next_series.min(next_frame).min(next_end).max(step + 1)
+}
+
+/// Chunk sizes for the progress line: about [`progress::MIN_INTERVAL`] of work per call.
+///
+/// [`progress::MIN_INTERVAL`]: crate::output::progress::MIN_INTERVAL
+struct Pacing {
+    chunk: u64,
+}
+
+impl Pacing {
+    fn new() -> Self {
+        Pacing { chunk: 16 }
+    }
+    fn observe(&mut self, steps: u64, took: Duration) {
+        let want = crate::output::progress::MIN_INTERVAL.as_secs_f64();
+        let rate = steps as f64 / took.as_secs_f64().max(1e-6);
+        // At most ×4 per call, so one fast (asynchronous) call does not make the next huge.
+        self.chunk = ((rate * want) as u64).clamp(1, self.chunk.saturating_mul(4));
+    }
+}
+
+fn advance_to(st: &mut dyn Stepper, from: u64, to: u64, progress: &mut Progress, pacing: &mut Pacing) -> Result<()> {
+    if to <= from {
+        return Ok(());
+    }
+    if !progress.enabled() {
+        return st.advance(to - from);
+    }
+    let mut s = from;
+    while s < to {
+        let k = pacing.chunk.min(to - s);
+        let t0 = Instant::now();
+        st.advance(k)?;
+        pacing.observe(k, t0.elapsed());
+        s += k;
+        let c = st.clock();
+        progress.update(c.step, c.time);
+    }
+    Ok(())
+}
+
+/// The driver's part of summary.json (the stepper adds its sections).
+fn header(scene: &Scene, st: &dyn Stepper, tally: &Tally, wall: Duration) -> Summary {
+    let wall_s = wall.as_secs_f64();
+    let steps = tally.reached.step;
+    Summary {
+        case: CaseInfo { name: scene.name.clone(), path: scene.source.display().to_string() },
+        backend: st.backend().to_string(),
+        adapter: st.adapter(),
+        status: "ok".into(),
+        error: None,
+        failed_at_step: None,
+        parts: st.parts(),
+        steps,
+        steps_requested: st.end().steps,
+        sim_time_s: tally.reached.time,
+        wall_time_s: wall_s,
+        steps_per_s: if wall_s > 0.0 { steps as f64 / wall_s } else { 0.0 },
+        series_rows: tally.series_rows,
+        frames: tally.frames,
+        dem: None,
+        water: None,
+    }
+}
+
+/// The default output directory for a case: `out/<case name>`.
+pub fn default_out_dir(scene: &Scene) -> PathBuf {
+    Path::new("out").join(&scene.name)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn next_stop_is_the_nearest_output_or_the_end() {
+        let steps = |n| End { steps: Some(n), time: None };
+        // series every 7, frames every 10, 30 steps
+        assert_eq!(next_stop(0, 7, Frames::Steps(10), steps(30)), 7);
+        assert_eq!(next_stop(7, 7, Frames::Steps(10), steps(30)), 10);
+        assert_eq!(next_stop(28, 7, Frames::Steps(10), steps(30)), 30);
+        assert_eq!(next_stop(28, 7, Frames::Off, steps(29)), 29);
+        // a time end or a time cadence: every step
+        assert_eq!(next_stop(3, 1000, Frames::Off, End { steps: None, time: Some(1.0) }), 4);
+        assert_eq!(next_stop(3, 1000, Frames::Seconds(0.1), steps(100)), 4);
+    }
+
+    #[test]
+    fn end_by_steps_or_time_whichever_first() {
+        let e = End { steps: Some(10), time: Some(1.0) };
+        assert!(!e.reached(Clock { step: 9, time: 0.5 }));
+        assert!(e.reached(Clock { step: 10, time: 0.5 }));
+        assert!(e.reached(Clock { step: 3, time: 1.0 - 1e-13 }));
+        assert!(!e.reached(Clock { step: 3, time: 1.0 - 1e-9 }));
+    }
+
+    /// The time cadence writes at the first state at or past each multiple of T, and one frame
+    /// per state even when a step jumps over several multiples.
+    #[test]
+    fn frame_clock_takes_the_first_state_past_each_time() {
+        let mut c = FrameClock { every: 0.1, next: 0.1 };
+        let due: Vec<bool> = [0.05, 0.1, 0.15, 0.35, 0.36, 0.41].iter().map(|&t| c.due(t)).collect();
+        assert_eq!(due, [false, true, false, true, true, true]);
+    }
+}
