@@ -28,7 +28,7 @@ fn dam_break_runs_water_only_and_writes_frames() {
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(s["parts"]["fluid"], true);
     assert_eq!(s["parts"]["dem"], false);
-    assert!(s["water_volume_m3"]["relative_error"].as_f64().unwrap() < 1e-4);
+    assert!(s["water"]["volume_m3"]["relative_error"].as_f64().unwrap() < 1e-4);
     let vti = std::fs::read_dir(&out).unwrap().filter(|e| {
         e.as_ref().unwrap().path().extension().is_some_and(|x| x == "vti")
     });
@@ -84,9 +84,9 @@ fn dam_break_runs_on_the_gpu_backend() {
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     println!("{}", serde_json::to_string_pretty(&s).unwrap());
     assert_eq!(s["backend"], "gpu");
-    assert!(s["water_volume_m3"]["relative_error"].as_f64().unwrap() < 1e-4);
-    assert!(s["max_cfl"].as_f64().unwrap() <= 0.5 + 1e-9);
-    assert_eq!(s["pressure_solver"]["unconverged_solves"], 0);
+    assert!(s["water"]["volume_m3"]["relative_error"].as_f64().unwrap() < 1e-4);
+    assert!(s["water"]["max_cfl"].as_f64().unwrap() <= 0.5 + 1e-9);
+    assert_eq!(s["water"]["pressure_solver"]["unconverged_solves"], 0);
     let series = std::fs::read_to_string(out.join("fluid_series.csv")).unwrap();
     assert!(series.starts_with("t_s,dt_s,iter1,res1,iter2,res2,volume_m3,max_speed_m_s,max_div_1_s,cfl"));
     let vti = std::fs::read_dir(&out).unwrap().filter(|e| e.as_ref().unwrap().path().extension().is_some_and(|x| x == "vti"));
@@ -157,7 +157,8 @@ fn water_grid_over_gpu_limits_is_refused() {
 
 /// A fixed `time.dt` that the accelerating dam break outgrows: on each backend the run stops
 /// with exit 3 and a message naming `time.dt` and the Courant number; the series written so far
-/// and a `failed` summary stay in the output folder.
+/// and a `failed` summary stay in the output folder, the summary with what was reached (the
+/// steps of the series rows, the water section).
 #[test]
 fn unstable_fixed_dt_stops_the_water_run_on_both_backends() {
     let d = scratch("cli_water_fixed_dt");
@@ -182,6 +183,10 @@ fn unstable_fixed_dt_stops_the_water_run_on_both_backends() {
         let s: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
         assert_eq!(s["status"], "failed");
+        assert!(s["error"].as_str().unwrap().contains("time.dt"), "{s:#}");
+        assert_eq!(s["steps"].as_u64().unwrap(), series.lines().count() as u64 - 1, "{s:#}");
+        assert_eq!(s["failed_at_step"], s["steps"], "{s:#}");
+        assert!(s["water"]["volume_m3"]["start"].as_f64().unwrap() > 0.0, "{s:#}");
     }
 }
 
@@ -297,10 +302,10 @@ fn forced_run_and_the_last_water_frame() {
 }
 
 /// `run --until T` on a water-only case ends at T (the validation cavity: 60 s by its case,
-/// 0.05 s here, a few dozen steps), and `--steps`, which has no meaning for an adaptive Δt,
-/// is refused as bad input naming the flag (exit 2) instead of being ignored.
+/// 0.05 s here, a few dozen steps), and `--steps 3` runs 3 fluid steps (it used to be refused;
+/// tests/cli_run_flags.rs has the rest of the flags).
 #[test]
-fn water_run_honours_until_and_refuses_steps() {
+fn water_run_honours_until_and_steps() {
     let out = scratch("cli_water_until");
     let case = concat!(env!("CARGO_MANIFEST_DIR"), "/cases/validation/cavity_re100.json");
     let o = cdema(&["run", case, "--backend", "cpu", "--until", "0.05", "--out", out.to_str().unwrap()]);
@@ -310,9 +315,12 @@ fn water_run_honours_until_and_refuses_steps() {
     let t = s["sim_time_s"].as_f64().unwrap();
     assert!((t - 0.05).abs() < 1e-12, "sim time {t}");
     let o = cdema(&["run", case, "--backend", "cpu", "--steps", "3", "--out", out.to_str().unwrap()]);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(err.contains("--steps") && err.contains("--until"), "{err}");
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["steps"], 3, "{s:#}");
+    let rows = std::fs::read_to_string(out.join("fluid_series.csv")).unwrap().lines().count();
+    assert_eq!(rows, 1 + 3, "header and one row per step");
 }
 
 /// A water-only case may carry a free-text `description` (the validation cases say there what

@@ -340,12 +340,11 @@ fn bad_fluid_input_is_reported_with_its_path() {
 /// `time.dt` and the Courant number instead of going on; the series written so far is kept.
 #[test]
 fn fixed_dt_that_becomes_unstable_stops_the_run() {
-    use cdema::fluid::{run_fluid, FluidBackend};
     let mut spec = dam_break_spec(16);
     spec.time.dt = Some(5e-3);
     let dir = std::env::temp_dir().join(format!("cdema_fluid_fixed_dt_{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let e = run_fluid(&spec, FluidBackend::Cpu { threads: 2 }, &dir, |_, _| {}).unwrap_err();
+    let e = run_water(&spec, &dir).unwrap_err();
     let msg = e.to_string();
     println!("{msg}");
     assert_eq!(e.exit_code(), 3);
@@ -370,21 +369,32 @@ fn speed_beyond_the_energy_bound_stops_the_step() {
     assert!(msg.contains("energy bound") && msg.contains("2.6"), "{msg}");
 }
 
-/// `run_fluid` writes the series, `.vti` frames (velocity, pressure, φ) and surface elevations,
-/// and reports solver statistics.
+/// A water-only scene of `spec` run by the driver on the CPU (2 threads) into `dir`, to the
+/// spec's end time.
+fn run_water(spec: &FluidSpec, dir: &std::path::Path) -> cdema::Result<cdema::sim::RunReport> {
+    use cdema::sim::{Backends, Length, RunOptions};
+    let mut scene = cdema::scene::Scene::empty("water", [0.0; 3], [1.0; 3]);
+    scene.fluid = Some(spec.clone());
+    let opts = RunOptions { out_dir: Some(dir.to_path_buf()), length: Length::Case, progress: false, write_frames: true };
+    cdema::sim::run(&scene, Backends { gpu: None, threads: 2 }, &opts)
+}
+
+/// A water run writes the series, `.vti` frames (velocity, pressure, φ) and surface
+/// elevations, and reports solver statistics.
 #[test]
-fn run_fluid_writes_frames_series_and_surface() {
-    use cdema::fluid::{run_fluid, FluidBackend};
+fn water_run_writes_frames_series_and_surface() {
     let mut spec = dam_break_spec(8);
     spec.time.end = 0.02;
     spec.output.every = Some(0.01);
     let dir = std::env::temp_dir().join(format!("cdema_fluid_run_{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let rep = run_fluid(&spec, FluidBackend::Cpu { threads: 2 }, &dir, |_, _| {}).unwrap();
-    println!("{rep:?}");
-    assert!(rep.steps > 0 && (rep.time - 0.02).abs() < 1e-12);
-    assert!(rep.frames >= 3 && rep.unconverged_solves == 0 && rep.max_residual <= 1e-6);
-    assert!(rep.volume_rel_error < 1e-6);
+    let s = run_water(&spec, &dir).unwrap().summary;
+    println!("{s:?}");
+    let w = s.water.as_ref().unwrap();
+    assert!(s.steps > 0 && (s.sim_time_s - 0.02).abs() < 1e-12);
+    assert!(s.frames >= 3 && w.pressure_solver.unconverged_solves == 0 && w.pressure_solver.max_residual <= 1e-6);
+    assert!(w.volume_m3.relative_error < 1e-6);
+    let rep = s;
     let vti = std::fs::read_to_string(dir.join("fluid_00000.vti")).unwrap();
     assert!(vti.contains("<ImageData WholeExtent=\"0 40 0 1 0 20\""));
     for name in ["velocity", "pressure", "phi", "solid", "TimeValue"] {

@@ -1,5 +1,5 @@
 //! The water memory estimate against the operating system's count: the peak resident memory
-//! this process gains while a `run_fluid` of a 3-D grid builds its state, steps and writes its
+//! this process gains while a water run (`cdema::sim::run`) of a 3-D grid builds its state, steps and writes its
 //! frames, against `host_bytes + frame_bytes` (what `cdema check` prints and `cdema run` checks).
 //! Linux only (/proc/self/status); one test in this file, so no other test allocates meanwhile.
 
@@ -20,8 +20,16 @@ fn water_estimate_matches_the_resident_memory() {
     spec.water_boxes = vec![BoxRegion { min: [0.0; 3], max: [0.3, 0.48, 0.4] }];
     let out = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("memory_estimate");
     let before = status("VmRSS:");
-    let r = cdema::fluid::run_fluid(&spec, cdema::fluid::FluidBackend::Cpu { threads: 1 }, &out, |_, _| {}).unwrap();
-    assert!(r.steps >= 1);
+    let mut scene = cdema::scene::Scene::empty("memory_estimate", [0.0; 3], [1.0; 3]);
+    scene.fluid = Some(spec.clone());
+    let opts = cdema::sim::RunOptions {
+        out_dir: Some(out.clone()),
+        length: cdema::sim::Length::Case,
+        progress: false,
+        write_frames: true,
+    };
+    let r = cdema::sim::run(&scene, cdema::sim::Backends { gpu: None, threads: 1 }, &opts).unwrap();
+    assert!(r.summary.steps >= 1);
     let peak = status("VmHWM:");
     let grew = peak.saturating_sub(before) as f64;
     let est = (cdema::fluid::cpu::host_bytes(&spec) + cdema::fluid::cpu::frame_bytes(&spec)) as f64;

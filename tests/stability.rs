@@ -154,17 +154,19 @@ fn a_too_large_fixed_step_stops_with_a_diagnostic_and_no_nan_output() {
         other => panic!("expected a time-step error, got {other:?}"),
     }
     let sc = scene(json);
-    for mut b in backends(&sc) {
+    for b in backends(&sc) {
         let dir = std::env::temp_dir().join(format!("cdema_blowup_{}_{}", b.kind(), std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         let opts = cdema::sim::RunOptions {
             out_dir: Some(dir.clone()),
-            steps: sc.steps,
+            length: cdema::sim::Length::Case,
             progress: false,
             write_frames: true,
         };
-        let err = cdema::sim::run(&sc, b.as_mut(), &opts).expect_err("must blow up");
-        eprintln!("{}: {err}", b.kind());
+        let kind = b.kind();
+        let mut st = cdema::sim::DemStepper::new(&sc, b, opts.length);
+        let err = cdema::sim::drive(&sc, &mut st, &opts).expect_err("must blow up");
+        eprintln!("{kind}: {err}");
         match &err {
             Error::BlowUp { step, sphere, .. } => {
                 assert!(*step > 0 && *step < sc.steps, "step {step}");

@@ -27,7 +27,7 @@ pub const FLUID_SERIES_HEADER: &str = "t_s,dt_s,iter1,res1,iter2,res2,volume_m3,
 /// A water-only run on the CPU reference or the GPU step.
 pub struct WaterStepper<'a> {
     scene: &'a Scene,
-    /// The case's spec with the run's end time (infinite for a run of `--steps`).
+    /// The case's spec with the run's end time (`f64::MAX` for a run of `--steps`).
     spec: FluidSpec,
     solver: Solver<'a>,
     end: End,
@@ -50,8 +50,9 @@ impl<'a> WaterStepper<'a> {
                 End { steps: None, time: Some(t) }
             }
             Length::Steps(n) => {
-                // No end time caps the last Δt.
-                spec.time.end = f64::INFINITY;
+                // No end time caps the last Δt (the largest finite time: the spec's validation
+                // wants a finite one, and `cap_to_end` leaves Δt alone that far from it).
+                spec.time.end = f64::MAX;
                 End { steps: Some(n), time: None }
             }
         };
