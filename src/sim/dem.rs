@@ -19,9 +19,7 @@ use crate::dem::gpu::GpuBackend;
 use crate::dem::{flow, wear};
 use crate::error::{Error, Result};
 use crate::output::series::SeriesWriter;
-use crate::output::summary::{
-    AbrasionSummary, Counts, DemSummary, EnergySummary, Parts, Summary, TimeStepSummary,
-};
+use crate::output::summary::{AbrasionSummary, Counts, DemSummary, EnergySummary, Parts, Summary, TimeStepSummary};
 use crate::output::{abrasion, vtk};
 use crate::scene::Scene;
 
@@ -297,7 +295,14 @@ impl DemRecord {
     }
     /// The DEM section of summary.json: the last stop's energies and counts, the backend's
     /// per-pass timings; `steps_per_s`, `series_rows` and `frames` from the driver's header.
-    pub fn summary(&self, scene: &Scene, backend: &dyn Backend, steps_per_s: f64, series_rows: u64, frames: u64) -> DemSummary {
+    pub fn summary(
+        &self,
+        scene: &Scene,
+        backend: &dyn Backend,
+        steps_per_s: f64,
+        series_rows: u64,
+        frames: u64,
+    ) -> DemSummary {
         let mut timings = BTreeMap::new();
         for (name, s) in backend.timings() {
             *timings.entry(name).or_insert(0.0) += s;

@@ -241,7 +241,16 @@ impl WaterRecord {
         writeln!(
             w,
             "{:.9e},{:.6e},{},{:.3e},{},{:.3e},{:.9e},{:.6e},{:.3e},{:.4}",
-            r.t, r.st.dt, s[0].iterations, s[0].residual, s[1].iterations, s[1].residual, r.volume, r.max_speed, r.max_div, r.cfl
+            r.t,
+            r.st.dt,
+            s[0].iterations,
+            s[0].residual,
+            s[1].iterations,
+            s[1].residual,
+            r.volume,
+            r.max_speed,
+            r.max_div,
+            r.cfl
         )
         .map_err(|e| Error::io(&*path, e))
     }
