@@ -16,12 +16,12 @@
 //! | [`dem`] | device layout ([`dem::types`]), contact laws, CPU backend, energy bookkeeping |
 //! | [`gpu`] | adapter/device creation, pipelines (built once), GPU buffers, the GPU backend |
 //! | [`backend`] | the `Backend` trait and `Snapshot` |
-//! | [`sim`] | the driver: advance, output cadence, energy checks, blow-up stop |
+//! | [`sim`] | the one driver of every kind of run: [`sim::run`] builds the scene's [`sim::Stepper`] (DEM: [`sim::DemStepper`] over a `Backend`; water: [`sim::WaterStepper`] over [`fluid::Solver`]) and drives it with one cadence of series rows, frames, progress line and summary.json (the order of one run is in its module doc); blow-up stops; `cdema compare`'s snapshot comparison |
 //! | [`memory`] | host memory (`/proc/meminfo`, `CDEMA_MEMORY_LIMIT_BYTES`) against a case's estimate: `check` warns, `run` refuses (exit 2) unless `--force` |
-//! | [`output`] | series.csv, summary.json, VTK `.vtp` frames + `.pvd` collection |
+//! | [`output`] | series.csv, summary.json (typed: the driver's header, the DEM section, the `water` section), VTK `.vtp` frames + `.pvd` collection |
 //! | [`reference`] | published reference tables (Martin & Moyce, Ghia, ten Cate), built in from `cases/validation/reference/` |
 //! | [`validate`] | `cdema validate`: the bundled validation cases (`cases/validation/`) run against their references, one table, `validation.md` / `validation.json` |
-//! | [`fluid`] | the free-surface water solver: CPU reference step and the same step on the GPU ([`fluid::gpu_step::GpuFluid`]); its passes in order and the buffers each reads and writes are in the [`fluid`] and [`fluid::gpu_step`] module docs; water-only cases run through `cdema run/check/compare` (a scene without water runs no fluid pass, a scene with only water no DEM pass) |
+//! | [`fluid`] | the free-surface water solver: CPU reference step and the same step on the GPU ([`fluid::gpu_step::GpuFluid`]); its passes in order and the buffers each reads and writes are in the [`fluid`] and [`fluid::gpu_step`] module docs; water-only cases run through `cdema run/check/compare` and the same driver as DEM cases (a scene without water runs no fluid pass, a scene with only water no DEM pass) |
 //!
 //! ## State (buffers; the CPU path holds the same arrays in `Vec`s)
 //! | buffer | type | size |

@@ -1,4 +1,5 @@
-//! Output writers: `series.csv` ([`series`]), `summary.json` ([`summary`]), VTK `.vtp` frames
+//! Output writers: `series.csv` ([`series`]), `summary.json` ([`summary`], typed for every kind
+//! of run), VTK `.vtp` frames
 //! and the `.pvd` collection ([`vtk`], inline binary through [`base64`]), and the terminal
 //! progress line ([`progress`]). The driver in [`crate::sim`] decides when each is written.
 
