@@ -120,7 +120,7 @@ fn until_flag(backend: &str) {
     let vti = files_ending(&out, ".vti");
     assert!(vti.len() >= 3, "{vti:?}");
     let pvd = std::fs::read_to_string(out.join("fluid.pvd")).unwrap();
-    let last = pvd.lines().filter(|l| l.contains("<DataSet ")).next_back().unwrap().to_string();
+    let last = pvd.lines().rfind(|l| l.contains("<DataSet ")).unwrap().to_string();
     assert!(last.contains(&format!("timestep=\"{t:e}\"")), "the last frame is the end state: {last}");
     assert_eq!(s["frames"].as_u64().unwrap(), vti.len() as u64);
 }
