@@ -318,7 +318,7 @@ impl FrameClock {
     }
 }
 
-/// Which outputs a stop at step `s` (not the first, not the last) is due for.
+/// Is a series row due at step `s` (a stop that is neither the first nor the last)?
 fn series_due(c: &Cadence, s: u64) -> bool {
     s.is_multiple_of(c.series_every.max(1))
 }
@@ -487,8 +487,9 @@ mod tests {
         assert!(!e.reached(Clock { step: 3, time: 1.0 - 1e-9 }));
     }
 
-    /// The time cadence writes at the first state at or past each multiple of T, and one frame
-    /// per state even when a step jumps over several multiples.
+    /// The time cadence writes at the first state at or past each multiple of T; a step that
+    /// jumps over several multiples gets one frame and the next states catch up, one frame
+    /// each (the behaviour water runs had before the driver, kept for the same files).
     #[test]
     fn frame_clock_takes_the_first_state_past_each_time() {
         let mut c = FrameClock { every: 0.1, next: 0.1 };
