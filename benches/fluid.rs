@@ -24,7 +24,7 @@ use std::time::Instant;
 mod interfoam;
 
 use cdema::fluid::case::{Boundaries, BoxRegion, FluidSpec, Phase};
-use cdema::fluid::gpu_step::GpuFluid;
+use cdema::fluid::gpu::GpuFluid;
 use cdema::fluid::grid::Side;
 use cdema::fluid::CpuFluid;
 use cdema::gpu::GpuContext;

@@ -159,6 +159,7 @@ pub mod memory;
 pub mod output;
 pub mod reference;
 pub mod scene;
+pub mod shaders;
 pub mod sim;
 pub mod validate;
 

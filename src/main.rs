@@ -206,7 +206,7 @@ fn memory_need(scene: &Scene, software_gpu: bool) -> (u64, &'static str) {
         Some(f) => {
             let mut need = cdema::fluid::cpu::host_bytes(f) + cdema::fluid::cpu::frame_bytes(f);
             if software_gpu {
-                need += cdema::fluid::gpu_step::buffer_sizes(f).iter().map(|(_, b)| b).sum::<u64>();
+                need += cdema::fluid::gpu::buffer_sizes(f).iter().map(|(_, b)| b).sum::<u64>();
             }
             (need, "the water grid (fields, multigrid, frame output)")
         }
@@ -258,7 +258,7 @@ fn report_memory(scene: &Scene) -> Result<()> {
 
 /// Can the GPU run this water case? Errors name the case file, the field and the fix.
 fn water_gpu_ok(scene: &Scene, spec: &cdema::fluid::FluidSpec, ctx: &GpuContext) -> Result<()> {
-    cdema::fluid::gpu_step::check_limits(spec, &ctx.device.limits()).map_err(|e| match e {
+    cdema::fluid::gpu::check_limits(spec, &ctx.device.limits()).map_err(|e| match e {
         cdema::Error::Limits { what, need, limit, fix } => {
             cdema::Error::Limits { what: format!("{}: {what}", scene.source.display()), need, limit, fix }
         }
@@ -291,7 +291,7 @@ fn compare_water(a: &CompareArgs, scene: &Scene, spec: &cdema::fluid::FluidSpec)
         it_c += (s.solves[0].iterations + s.solves[1].iterations) as u64;
     }
     let t_cpu = t0.elapsed().as_secs_f64();
-    let mut g = cdema::fluid::gpu_step::GpuFluid::new(&ctx, spec)?;
+    let mut g = cdema::fluid::gpu::GpuFluid::new(&ctx, spec)?;
     println!("case: {} ({}), water only, {} steps to t = {:.6e} s", scene.name, a.case.display(), cpu.step, cpu.t);
     println!("cpu: CPU reference path (f64)");
     println!("gpu: {} (f32), replaying the CPU's time steps", ctx.adapter_info());
@@ -536,7 +536,7 @@ fn cmd_check(a: CheckArgs) -> Result<ExitCode> {
                 f.adaptive_dt(f.initial_velocity.map(f64::abs))
             ),
         }
-        let largest = cdema::fluid::gpu_step::buffer_sizes(f).into_iter().map(|(_, b)| b).max().unwrap_or(0);
+        let largest = cdema::fluid::gpu::buffer_sizes(f).into_iter().map(|(_, b)| b).max().unwrap_or(0);
         report_gpu_limits(a.backend, |ctx| {
             water_gpu_ok(&scene, f, ctx).map(|()| format!(" (largest fluid buffer {})", human_bytes(largest)))
         })?;

@@ -7,8 +7,8 @@ use bytemuck::{Pod, Zeroable};
 
 /// Workgroup size of every 1-D DEM kernel (WGSL: `WG`, from the generated prelude).
 pub const WG: u32 = 64;
-/// Workgroup size of the prefix-scan kernels (WGSL: `SCAN_WG`).
-pub const SCAN_WG: u32 = 256;
+/// Workgroup size of the prefix-scan kernels (WGSL: `SCAN_WG`; defined with the scan).
+pub use crate::gpu::scan::SCAN_WG;
 /// Most materials a case may define (WGSL: `MAX_MATERIALS`); the pair table is MAX² entries.
 pub const MAX_MATERIALS: usize = 8;
 /// Most walls a case may define (WGSL: `MAX_WALLS`).

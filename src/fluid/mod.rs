@@ -12,7 +12,7 @@
 //! | [`mg`] | geometric multigrid V-cycle + PCG for ∇·(Δt/ρ ∇p) = ∇·u* |
 //! | [`vof`] | THINC volume-of-fluid advection (conservative, split, Weymouth–Yue correction) |
 //! | [`vti`] | VTK `.vti` frames |
-//! | [`gpu_step`] | the whole step on the GPU ([`gpu_step::GpuFluid`]): the kernels below chained on device-resident buffers |
+//! | [`gpu_step`] | the whole step on the GPU ([`gpu::GpuFluid`]): the kernels below chained on device-resident buffers |
 //! | [`gpu`] | GPU twins: MG-PCG projection, THINC VOF (WGSL in `shaders/fluid/`) |
 //! | [`gpu_weights`] | GPU fine face weights 1/ρ_f |
 //! | [`gpu_smagorinsky`] | GPU Smagorinsky eddy viscosity and μ's ghosts |
@@ -39,7 +39,7 @@
 //!    `mg-pcg` with τ = Δt/2 (rw `p`); `correct` (rw `u`).
 //! 7. statistics: max |u_c| (next Δt), water volume, max |∇·u|.
 //!
-//! The GPU step ([`gpu_step::GpuFluid`]) records the same passes in the same order (its module
+//! The GPU step ([`gpu::GpuFluid`]) records the same passes in the same order (its module
 //! doc lists the submits, copies and device buffers); `docs/FLUID.md` has the measurements.
 
 // Stencil loops index several arrays with one triple, as the WGSL twins do.
@@ -48,15 +48,6 @@
 pub mod case;
 pub mod cpu;
 pub mod gpu;
-pub mod gpu_momentum;
-pub mod gpu_speed;
-pub mod gpu_correct;
-pub mod gpu_divergence;
-pub mod gpu_fill_velocity;
-pub mod gpu_smagorinsky;
-pub mod gpu_stats;
-pub mod gpu_step;
-pub mod gpu_weights;
 pub mod grid;
 pub mod mg;
 pub mod par;
@@ -261,7 +252,7 @@ pub fn fluid_diff(a: &CpuFluid, b: &CpuFluid) -> FluidDiff {
 /// driver [`run_fluid`] and `cdema validate` step water through it).
 pub enum Solver<'a> {
     Cpu(Box<CpuFluid>),
-    Gpu(&'a crate::gpu::GpuContext, Box<gpu_step::GpuFluid>),
+    Gpu(&'a crate::gpu::GpuContext, Box<gpu::GpuFluid>),
 }
 
 impl<'a> Solver<'a> {
@@ -276,7 +267,7 @@ impl<'a> Solver<'a> {
                 Solver::Cpu(Box::new(f))
             }
             FluidBackend::Gpu(ctx) => {
-                let mut g = gpu_step::GpuFluid::new(ctx, spec)?;
+                let mut g = gpu::GpuFluid::new(ctx, spec)?;
                 init(&mut g.host);
                 g.upload(ctx);
                 Solver::Gpu(ctx, Box::new(g))

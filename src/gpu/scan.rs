@@ -6,11 +6,22 @@ use bytemuck::{Pod, Zeroable};
 use super::util::{self, CompiledModule, Entry};
 use crate::error::Result;
 
+/// Workgroup size of the prefix-scan kernels (WGSL: `SCAN_WG`).
+pub const SCAN_WG: u32 = 256;
+
 /// Entries each scan thread handles (WGSL: `SCAN_ITEMS`); a block is SCAN_WG × SCAN_ITEMS.
 pub const SCAN_ITEMS: u32 = 4;
 
 /// Entries per scan block.
-pub const SCAN_BLOCK: u32 = crate::dem::types::SCAN_WG * SCAN_ITEMS;
+pub const SCAN_BLOCK: u32 = SCAN_WG * SCAN_ITEMS;
+
+/// The scan's constants for WGSL (`SCAN_WG`, `SCAN_ITEMS`), from the definitions above.
+pub fn prelude() -> String {
+    super::shaders::u32_constants(
+        "cdema::gpu::scan::prelude() from src/gpu/scan.rs",
+        &[("SCAN_WG", SCAN_WG), ("SCAN_ITEMS", SCAN_ITEMS)],
+    )
+}
 
 /// Sizes of one scan (uniform; WGSL `ScanParams`).
 #[repr(C)]

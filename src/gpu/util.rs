@@ -39,12 +39,6 @@ pub fn compile_source(device: &wgpu::Device, name: &str, src: &str) -> Result<Co
     Ok(CompiledModule { name: name.to_string(), module, naga: naga_module, info })
 }
 
-/// Assemble and compile the kernel module whose main file is `main` (under `shaders/`).
-pub fn compile(device: &wgpu::Device, main: &str) -> Result<CompiledModule> {
-    let src = shaders::assemble(main)?;
-    compile_source(device, &format!("shaders/{main}"), &src)
-}
-
 /// One compute entry point: its pipeline and its bind groups, built once. The bind-group
 /// layouts hold exactly the bindings the entry point uses (reflected with naga), so each entry
 /// stays inside the 8-storage-buffers-per-stage default and binds nothing it does not touch.

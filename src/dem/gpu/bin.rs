@@ -3,7 +3,7 @@
 
 use super::buffers::{Launch, SimBuffers, IND_CELLS, IND_SPHERES};
 use crate::error::Result;
-use crate::gpu::util::{self, Entry};
+use crate::gpu::util::Entry;
 
 /// The passes of `bin.wgsl`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -25,7 +25,7 @@ pub struct BinKernel {
 
 impl BinKernel {
     pub fn new(device: &wgpu::Device, b: &SimBuffers) -> Result<BinKernel> {
-        let m = util::compile(device, "dem/bin.wgsl")?;
+        let m = crate::shaders::compile(device, "dem/bin.wgsl")?;
         let get = |name: &str| b.get(name);
         Ok(BinKernel {
             clear: Entry::new(device, &m, "clear", &get)?,

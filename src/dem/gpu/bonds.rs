@@ -3,7 +3,7 @@
 
 use super::buffers::SimBuffers;
 use crate::error::Result;
-use crate::gpu::util::{self, Entry};
+use crate::gpu::util::Entry;
 
 /// The passes of `bonds.wgsl`, in step order.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -21,7 +21,7 @@ pub struct BondsKernel {
 
 impl BondsKernel {
     pub fn new(device: &wgpu::Device, b: &SimBuffers) -> Result<BondsKernel> {
-        let m = util::compile(device, "dem/bonds.wgsl")?;
+        let m = crate::shaders::compile(device, "dem/bonds.wgsl")?;
         let get = |name: &str| b.get(name);
         Ok(BondsKernel {
             forces: Entry::new(device, &m, "forces", &get)?,

@@ -3,7 +3,7 @@
 
 use super::buffers::SimBuffers;
 use crate::error::Result;
-use crate::gpu::util::{self, Entry};
+use crate::gpu::util::Entry;
 
 /// The passes of `contact.wgsl`, in step order.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -26,7 +26,7 @@ pub struct ContactKernel {
 
 impl ContactKernel {
     pub fn new(device: &wgpu::Device, b: &SimBuffers) -> Result<ContactKernel> {
-        let m = util::compile(device, "dem/contact.wgsl")?;
+        let m = crate::shaders::compile(device, "dem/contact.wgsl")?;
         let get = |name: &str| b.get(name);
         Ok(ContactKernel {
             pairs: Entry::new(device, &m, "pairs", &get)?,

@@ -2,7 +2,7 @@
 
 use super::buffers::SimBuffers;
 use crate::error::Result;
-use crate::gpu::util::{self, Entry};
+use crate::gpu::util::Entry;
 
 /// The passes of `integrate.wgsl`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -22,7 +22,7 @@ pub struct IntegrateKernel {
 
 impl IntegrateKernel {
     pub fn new(device: &wgpu::Device, b: &SimBuffers) -> Result<IntegrateKernel> {
-        let m = util::compile(device, "dem/integrate.wgsl")?;
+        let m = crate::shaders::compile(device, "dem/integrate.wgsl")?;
         let get = |name: &str| b.get(name);
         Ok(IntegrateKernel {
             kick_drift: Entry::new(device, &m, "kick_drift", &get)?,

@@ -35,10 +35,47 @@ use crate::dem::setup::initial_state;
 use crate::dem::types::*;
 use crate::error::{Error, Result};
 use crate::gpu::scan::{self, ScanKernel, ScanPass};
+use crate::gpu::shaders;
 use crate::gpu::util::{self, PassTimer};
 use crate::gpu::GpuContext;
 use crate::scene::Scene;
 use buffers::{ind_offset, IND_ONE, IND_SCAN_BLOCKS, STATUS_AREA};
+
+/// The DEM's constants for WGSL, generated from [`crate::dem::types`] (never typed twice).
+pub fn prelude() -> String {
+    use crate::dem::types as t;
+    shaders::u32_constants(
+        "cdema::dem::gpu::prelude() from src/dem/types.rs",
+        &[
+            ("WG", t::WG),
+            ("MAX_MATERIALS", t::MAX_MATERIALS as u32),
+            ("MAX_WALLS", t::MAX_WALLS as u32),
+            ("MAX_PLANES", t::MAX_PLANES as u32),
+            ("BODY_ACTIVE", t::BODY_ACTIVE),
+            ("BODY_PENDING", t::BODY_PENDING),
+            ("BODY_REMOVED", t::BODY_REMOVED),
+            ("NO_PARTNER", t::NO_PARTNER),
+            ("MODEL_LINEAR", t::MODEL_LINEAR),
+            ("MODEL_HERTZ", t::MODEL_HERTZ),
+            ("DAMP_RESTITUTION", t::DAMP_RESTITUTION),
+            ("DAMP_GAMMA", t::DAMP_GAMMA),
+            ("WALL_PLANE", t::WALL_PLANE),
+            ("WALL_RECT", t::WALL_RECT),
+            ("WALL_BOX", t::WALL_BOX),
+            ("ERR_NONE", t::ERR_NONE),
+            ("ERR_OVERLAP", t::ERR_OVERLAP),
+            ("ERR_NONFINITE", t::ERR_NONFINITE),
+            ("ERR_NEIGHBOR_OVERFLOW", t::ERR_NEIGHBOR_OVERFLOW),
+            ("ERR_INCOMING_OVERFLOW", t::ERR_INCOMING_OVERFLOW),
+            ("BOND_INTACT", t::BOND_INTACT),
+            ("BREAK_NONE", t::BREAK_NONE),
+            ("BREAK_TENSION", t::BREAK_TENSION),
+            ("BREAK_SHEAR", t::BREAK_SHEAR),
+            ("BREAK_ABRADED", t::BREAK_ABRADED),
+            ("N_INDIRECT", neighbors::N_INDIRECT),
+        ],
+    )
+}
 
 /// Bytes of GPU buffers beyond `setup::buffer_sizes` (for limit checks).
 pub fn extra_buffer_sizes(scene: &Scene) -> Vec<(&'static str, u64)> {
@@ -62,7 +99,7 @@ pub struct GpuPipelines {
 
 impl GpuPipelines {
     pub fn new(device: &wgpu::Device, b: &SimBuffers) -> Result<GpuPipelines> {
-        let scan_module = util::compile(device, "common/scan.wgsl")?;
+        let scan_module = crate::shaders::compile(device, "common/scan.wgsl")?;
         Ok(GpuPipelines {
             integrate: IntegrateKernel::new(device, b)?,
             bin: BinKernel::new(device, b)?,

@@ -3,7 +3,7 @@
 
 use super::buffers::{Launch, SimBuffers, IND_SPHERES};
 use crate::error::Result;
-use crate::gpu::util::{self, Entry};
+use crate::gpu::util::Entry;
 
 /// Indirect-dispatch size classes of the rebuild passes (WGSL: `N_INDIRECT`): cells, spheres,
 /// scan blocks, one workgroup. `args` holds N_INDIRECT live (x, y, z) triples, then the same
@@ -31,7 +31,7 @@ pub struct NeighborsKernel {
 
 impl NeighborsKernel {
     pub fn new(device: &wgpu::Device, b: &SimBuffers) -> Result<NeighborsKernel> {
-        let m = util::compile(device, "dem/neighbors.wgsl")?;
+        let m = crate::shaders::compile(device, "dem/neighbors.wgsl")?;
         let get = |name: &str| b.get(name);
         Ok(NeighborsKernel {
             check: Entry::new(device, &m, "check", &get)?,
