@@ -428,7 +428,7 @@ fn cmd_run(a: RunArgs) -> Result<ExitCode> {
     };
     let ctx = gpu_for(a.backend)?;
     if let Some(ctx) = &ctx {
-        gpu::check_limits(&scene, &ctx.adapter.limits())?;
+        cdema::dem::gpu::check_limits(&scene, &ctx.adapter.limits())?;
     }
     memory_gate(&scene, ctx.as_ref(), a.force)?;
     let mut backend: Box<dyn Backend + '_> = match &ctx {
@@ -579,7 +579,7 @@ fn cmd_check(a: CheckArgs) -> Result<ExitCode> {
         human_bytes(big)
     );
     report_memory(&scene)?;
-    report_gpu_limits(a.backend, |ctx| gpu::check_limits(&scene, &ctx.adapter.limits()).map(|()| String::new()))?;
+    report_gpu_limits(a.backend, |ctx| cdema::dem::gpu::check_limits(&scene, &ctx.adapter.limits()).map(|()| String::new()))?;
     Ok(ExitCode::SUCCESS)
 }
 
@@ -590,7 +590,7 @@ fn cmd_compare(a: CompareArgs) -> Result<ExitCode> {
     }
     let steps = a.steps.unwrap_or(scene.steps.min(2000));
     let ctx = GpuContext::new()?;
-    gpu::check_limits(&scene, &ctx.adapter.limits())?;
+    cdema::dem::gpu::check_limits(&scene, &ctx.adapter.limits())?;
     let mut cpu = CpuBackend::new(&scene, threads_or_all(a.threads))?;
     let mut gpu_b = GpuBackend::new(&ctx, &scene)?;
     println!("case: {} ({}), {} steps", scene.name, a.case.display(), steps);

@@ -812,7 +812,7 @@ fn case_over_the_adapter_limits_is_a_clear_error() {
     set(&mut v, "/neighbor", serde_json::json!({"capacity": 256}));
     let scene = ok(&v);
     assert!(scene.spheres.len() >= 200_000);
-    let err = cdema::gpu::check_limits(&scene, &wgpu::Limits::default()).expect_err("over the limits");
+    let err = cdema::dem::gpu::check_limits(&scene, &wgpu::Limits::default()).expect_err("over the limits");
     let msg = err.to_string();
     assert_eq!(err.exit_code(), 2, "{msg}");
     assert!(matches!(err, cdema::Error::Limits { .. }), "{msg}");

@@ -6,7 +6,11 @@ use std::mem::{offset_of, size_of};
 use std::path::Path;
 
 use cdema::fluid::case::{Boundaries, BoxRegion, FluidSpec};
-use cdema::fluid::gpu::{self, FillParams, GpuProjection, GpuVof, LevelParams, PcgParams, StepParams, VofParams};
+use cdema::fluid::gpu::fill::FillParams;
+use cdema::fluid::gpu::harness::{Kernels, Projection};
+use cdema::fluid::gpu::pcg::{LevelParams, PcgParams};
+use cdema::fluid::gpu::vof::{StepParams, VofParams};
+use cdema::shaders::MODULES;
 use cdema::fluid::grid::Side;
 use cdema::fluid::mg::Multigrid;
 use cdema::fluid::{vof, CpuFluid};
@@ -26,16 +30,19 @@ fn every_fluid_wgsl_validates_as_assembled() {
     on_disk.sort();
     assert!(!on_disk.is_empty());
     for name in &on_disk {
-        let f = gpu::FILES.iter().find(|f| f.path == name).unwrap_or_else(|| panic!("{name} not in FILES"));
-        assert_eq!(f.source, std::fs::read_to_string(dir.join(name)).unwrap(), "{name}: rebuild");
-        let module = gpu::MODULES.iter().any(|(m, _)| m == name);
-        let included = gpu::MODULES.iter().any(|(_, inc)| inc.contains(&name.as_str()));
+        let path = format!("fluid/{name}");
+        let src = cdema::gpu::shaders::file(&path).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(src, std::fs::read_to_string(dir.join(name)).unwrap(), "{name}: rebuild");
+        let module = MODULES.iter().any(|m| m.main == path);
+        let included = MODULES.iter().any(|m| m.includes.contains(&path.as_str()));
         assert!(module || included, "{name}: neither a module nor included");
     }
-    for (m, _) in gpu::MODULES {
-        let src = gpu::assemble(m).unwrap();
-        let (module, _) = cdema::gpu::shaders::validate(m, &src).unwrap_or_else(|e| panic!("{e}"));
-        println!("ok  {m}: {} entry points", module.entry_points.len());
+    let fluid: Vec<_> = MODULES.iter().filter(|m| m.main.starts_with("fluid/")).collect();
+    assert!(!fluid.is_empty(), "no fluid modules registered");
+    for m in fluid {
+        let src = cdema::shaders::assemble(m.main).unwrap();
+        let (module, _) = cdema::gpu::shaders::validate(m.main, &src).unwrap_or_else(|e| panic!("{e}"));
+        println!("ok  {}: {} entry points", m.main, module.entry_points.len());
     }
 }
 
@@ -66,7 +73,7 @@ fn fluid_uniform_layouts_match_wgsl() {
         ("vof.wgsl", "Step", size_of::<StepParams>(), vec![("dt", offset_of!(StepParams, dt))]),
     ];
     for (file, name, size, fields) in checks {
-        let src = gpu::assemble(file).unwrap();
+        let src = cdema::shaders::assemble(&format!("fluid/{file}")).unwrap();
         let module = naga::front::wgsl::parse_str(&src).unwrap();
         let mut lay = naga::proc::Layouter::default();
         lay.update(module.to_ctx()).unwrap();
@@ -130,7 +137,7 @@ fn gpu_mg_pcg_matches_cpu_on_1000_to_1_layers() {
         let mut p = vec![0.0; b.len()];
         let tol = 1e-4;
         let cpu = mg.solve(&mut p, &mut b.clone(), tol, 100);
-        let gp = GpuProjection::new(&ctx, &mg, tol, 100).unwrap();
+        let gp = Projection::new(&ctx, &mg, tol, 100).unwrap();
         gp.set_weights(&ctx, &w).unwrap();
         let (pg, st) = gp.solve(&ctx, &b, &vec![0.0; b.len()], 4).unwrap();
         let (pg2, st2) = gp.solve(&ctx, &b, &vec![0.0; b.len()], 4).unwrap();
@@ -175,7 +182,7 @@ fn gpu_vof_matches_cpu_on_small_dam_break() {
         f.step().unwrap();
     }
     let dt = f.stable_dt();
-    let gv = GpuVof::new(&ctx, &f.grid, spec.advection.thinc_beta).unwrap();
+    let gv = Kernels::new(&ctx, &f).unwrap();
     let mut worst: f64 = 0.0;
     for step in [f.step, f.step + 1] {
         let mut cpu = f.phi.clone();
@@ -205,7 +212,7 @@ fn gpu_mg_pcg_iterations_grow_little() {
         for n in sizes {
             let (mg, w, b) = common::fluid::mg_problem(n, ratio);
             let t0 = std::time::Instant::now();
-            let gp = gpu::GpuProjection::new(&ctx, &mg, 1e-6, 400).unwrap();
+            let gp = Projection::new(&ctx, &mg, 1e-6, 400).unwrap();
             gp.set_weights(&ctx, &w).unwrap();
             let (_, st) = gp.solve(&ctx, &b, &vec![0.0; n * n * n], 4).unwrap();
             println!(

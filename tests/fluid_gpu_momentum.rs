@@ -1,4 +1,4 @@
-//! GPU momentum right-hand side (`momentum.wgsl`, `GpuMomentum`) against the CPU reference
+//! GPU momentum right-hand side (`momentum.wgsl`, `MomentumKernel`, through `fluid::gpu::harness::Kernels`) against the CPU reference
 //! (`CpuFluid::momentum_rhs`): a 2-D dam break (40 × 1 × 20, y periodic) and a 3-D one
 //! (16 × 8 × 8, all walls, every limiter), after CPU steps so that every term is active;
 //! determinism (same bytes twice), the RK stage combination (`stage`) and the host/WGSL
@@ -14,15 +14,14 @@
 use std::mem::{offset_of, size_of};
 
 use cdema::fluid::case::{Boundaries, BoxRegion, FluidSpec, Limiter};
-use cdema::fluid::gpu;
-use cdema::fluid::gpu_momentum::{GpuMomentum, MomentumParams, StageParams};
-use cdema::fluid::gpu_correct::{CorrectParams, GpuCorrect};
-use cdema::fluid::gpu_divergence::{DivParams, GpuDivergence};
-use cdema::fluid::gpu_fill_velocity::{FillUParams, GpuFillVelocity};
-use cdema::fluid::gpu_speed::{GpuMaxSpeed, SpeedParams};
+use cdema::fluid::gpu::correct::CorrectParams;
+use cdema::fluid::gpu::divergence::DivParams;
+use cdema::fluid::gpu::fillu::FillUParams;
+use cdema::fluid::gpu::harness::Kernels;
+use cdema::fluid::gpu::momentum::{MomentumParams, StageParams};
+use cdema::fluid::gpu::speed::SpeedParams;
 use cdema::fluid::grid::Side;
 use cdema::fluid::CpuFluid;
-use cdema::gpu::util;
 use cdema::gpu::GpuContext;
 
 mod common;
@@ -30,7 +29,7 @@ use common::gpu::context;
 
 #[test]
 fn momentum_params_layout_matches_wgsl() {
-    let src = gpu::assemble("momentum.wgsl").unwrap();
+    let src = cdema::shaders::assemble("fluid/momentum.wgsl").unwrap();
     let module = naga::front::wgsl::parse_str(&src).unwrap();
     let mut lay = naga::proc::Layouter::default();
     lay.update(module.to_ctx()).unwrap();
@@ -49,7 +48,7 @@ fn momentum_params_layout_matches_wgsl() {
     }
     let (h, _) = module.types.iter().find(|(_, t)| t.name.as_deref() == Some("Stage")).unwrap();
     assert_eq!(lay[h].size as usize, size_of::<StageParams>());
-    let src = gpu::assemble("speed.wgsl").unwrap();
+    let src = cdema::shaders::assemble("fluid/speed.wgsl").unwrap();
     let module = naga::front::wgsl::parse_str(&src).unwrap();
     let mut lay = naga::proc::Layouter::default();
     lay.update(module.to_ctx()).unwrap();
@@ -60,7 +59,7 @@ fn momentum_params_layout_matches_wgsl() {
         let m = members.iter().find(|m| m.name.as_deref() == Some(f)).expect(f);
         assert_eq!(m.offset as usize, off, "Speed.{f}");
     }
-    let src = gpu::assemble("divergence.wgsl").unwrap();
+    let src = cdema::shaders::assemble("fluid/divergence.wgsl").unwrap();
     let module = naga::front::wgsl::parse_str(&src).unwrap();
     let mut lay = naga::proc::Layouter::default();
     lay.update(module.to_ctx()).unwrap();
@@ -73,7 +72,7 @@ fn momentum_params_layout_matches_wgsl() {
         let m = members.iter().find(|m| m.name.as_deref() == Some(f)).expect(f);
         assert_eq!(m.offset as usize, off, "Div.{f}");
     }
-    let src = gpu::assemble("correct.wgsl").unwrap();
+    let src = cdema::shaders::assemble("fluid/correct.wgsl").unwrap();
     let module = naga::front::wgsl::parse_str(&src).unwrap();
     let mut lay = naga::proc::Layouter::default();
     lay.update(module.to_ctx()).unwrap();
@@ -88,7 +87,7 @@ fn momentum_params_layout_matches_wgsl() {
         let m = members.iter().find(|m| m.name.as_deref() == Some(f)).expect(f);
         assert_eq!(m.offset as usize, off, "Correct.{f}");
     }
-    let src = gpu::assemble("fillu.wgsl").unwrap();
+    let src = cdema::shaders::assemble("fluid/fillu.wgsl").unwrap();
     let module = naga::front::wgsl::parse_str(&src).unwrap();
     let mut lay = naga::proc::Layouter::default();
     lay.update(module.to_ctx()).unwrap();
@@ -115,7 +114,7 @@ fn compare(ctx: &GpuContext, spec: &FluidSpec, steps: usize) -> (f64, f64) {
         f.step().unwrap();
     }
     let cpu = f.momentum_rhs();
-    let gm = GpuMomentum::new(ctx, &f.grid, spec).unwrap();
+    let gm = Kernels::new(ctx, &f).unwrap();
     let g1 = gm.rhs(ctx, &f.phi, &f.u).unwrap();
     let g2 = gm.rhs(ctx, &f.phi, &f.u).unwrap();
     assert!(g1 == g2, "GPU momentum rhs is not deterministic");
@@ -188,7 +187,7 @@ fn gpu_predictor_stages_match_cpu() {
     f.step().unwrap();
     let dt = f.stable_dt();
     let fc = f.momentum_rhs();
-    let gm = GpuMomentum::new(&ctx, &f.grid, &spec).unwrap();
+    let gm = Kernels::new(&ctx, &f).unwrap();
     for stage in [1, 2] {
         let b = if stage == 2 { Some(&base) } else { None };
         let g1 = gm.predict(&ctx, &f.phi, &f.u, b, dt).unwrap();
@@ -222,7 +221,7 @@ fn gpu_predictor_stages_match_cpu() {
     }
 }
 
-/// Max-speed reduction (`speed.wgsl`) on the velocity buffers of `GpuMomentum`: exactly the
+/// Max-speed reduction (`speed.wgsl`) on the velocity buffers of the harness: exactly the
 /// f32 rounding of the CPU's max |u_c| (rounding is monotone, so the max commutes with it), on
 /// the 2-D and the 3-D dam break, twice.
 #[test]
@@ -233,11 +232,10 @@ fn gpu_max_speed_equals_cpu_rounded() {
         for _ in 0..steps {
             f.step().unwrap();
         }
-        let gm = GpuMomentum::new(&ctx, &f.grid, &spec).unwrap();
-        gm.rhs(&ctx, &f.phi, &f.u).unwrap(); // uploads u
-        let gs = GpuMaxSpeed::new(&ctx, &f.grid, &gm.u).unwrap();
-        let a = gs.run(&ctx).unwrap();
-        let b = gs.run(&ctx).unwrap();
+        let gm = Kernels::new(&ctx, &f).unwrap();
+        gm.upload_u(&ctx, &f.u);
+        let a = gm.max_speed(&ctx).unwrap();
+        let b = gm.max_speed(&ctx).unwrap();
         let cpu = f.max_speed();
         println!("{:?}: max speed CPU {cpu:?}, GPU {a:?}", spec.cells);
         assert_eq!(a, b);
@@ -248,7 +246,7 @@ fn gpu_max_speed_equals_cpu_rounded() {
     }
 }
 
-/// Projection right-hand side (`divergence.wgsl`) on the velocity buffers of `GpuMomentum`
+/// Projection right-hand side (`divergence.wgsl`) on the velocity buffers of the harness
 /// against the CPU formula −(h/τ) Σ_a (u_a(+) − u_a(−)) (0 in blocked cells), both stages, on
 /// the 2-D dam break (after 30 steps) and on the 3-D one with a solid block (after 10 steps).
 #[test]
@@ -265,12 +263,11 @@ fn gpu_divergence_matches_cpu() {
         let dt = f.stable_dt();
         let g = &f.grid;
         let n = g.n;
-        let gm = GpuMomentum::new(&ctx, g, &spec).unwrap();
-        gm.rhs(&ctx, &f.phi, &f.u).unwrap(); // uploads u
-        let gd = GpuDivergence::new(&ctx, g, &gm.u).unwrap();
+        let gm = Kernels::new(&ctx, &f).unwrap();
+        gm.upload_u(&ctx, &f.u);
         for (stage, tau) in [(0, dt), (1, 0.5 * dt)] {
-            let a = gd.run(&ctx, dt, stage).unwrap();
-            let b = gd.run(&ctx, dt, stage).unwrap();
+            let a = gm.divergence(&ctx, dt, stage).unwrap();
+            let b = gm.divergence(&ctx, dt, stage).unwrap();
             assert!(a == b, "GPU divergence is not deterministic");
             let (mut diff, mut range, mut blocked) = (0.0f64, 0.0f64, 0usize);
             for k in 0..n[2] {
@@ -326,19 +323,15 @@ fn gpu_correction_matches_cpu() {
         let n = g.n;
         let w = f.multigrid().levels[0].w.clone();
         let pf: Vec<f32> = f.p.iter().map(|&x| x as f32).collect();
-        let pb = util::buffer_init(&ctx.device, "test.p", bytemuck::cast_slice(&pf), util::STORAGE);
-        let gm = GpuMomentum::new(&ctx, g, &spec).unwrap();
-        let gc = GpuCorrect::new(&ctx, g, &gm.u, &pb).unwrap();
-        gc.set_weights(&ctx, &w).unwrap();
+        let gm = Kernels::new(&ctx, &f).unwrap();
+        gm.set_pressure(&ctx, &pf);
+        gm.set_weights(&ctx, &w).unwrap();
         for (stage, tau) in [(0, dt), (1, 0.5 * dt)] {
             let mut runs = Vec::new();
             for _ in 0..2 {
-                gm.rhs(&ctx, &f.phi, &f.u).unwrap(); // uploads u
-                gc.run(&ctx, dt, stage).unwrap();
-                let r: Vec<Vec<f32>> = (0..3)
-                    .map(|c| util::read_pod::<f32>(&ctx.device, &ctx.queue, &gm.u[c], f.u[c].data.len()).unwrap())
-                    .collect();
-                runs.push(r);
+                gm.upload_u(&ctx, &f.u);
+                gm.correct(&ctx, dt, stage).unwrap();
+                runs.push(gm.read_u(&ctx).unwrap());
             }
             assert!(runs[0] == runs[1], "GPU correction is not deterministic");
             let (mut diff, mut range, mut corr) = (0.0f64, 0.0f64, 0.0f64);
@@ -411,7 +404,7 @@ fn gpu_velocity_fill_matches_cpu() {
     let s3 = FluidSpec::new([10, 7, 9], h, b, 1.0);
     let mut f3 = CpuFluid::new(&s3).unwrap();
     f3.set_velocity(|c, x| (c as f64 + 1.0) * (3.0 * x[0] + 7.0 * x[1] * x[1] - 5.0 * x[2]).sin());
-    for (f, spec) in [(&f2, dam_spec([40, 1, 20], 8, true)), (&f3, s3.clone())] {
+    for f in [&f2, &f3] {
         let g = &f.grid;
         let mut input = f.u.clone();
         for c in 0..3 {
@@ -432,16 +425,12 @@ fn gpu_velocity_fill_matches_cpu() {
         }
         let mut want = input.clone();
         cdema::fluid::grid::fill_velocity(g, &mut want);
-        let gm = GpuMomentum::new(&ctx, g, &spec).unwrap();
-        let gf = GpuFillVelocity::new(&ctx, g, &gm.u).unwrap();
+        let gm = Kernels::new(&ctx, f).unwrap();
         let mut runs = Vec::new();
         for _ in 0..2 {
-            gm.rhs(&ctx, &f.phi, &input).unwrap(); // uploads u
-            gf.run(&ctx).unwrap();
-            let r: Vec<Vec<f32>> = (0..3)
-                .map(|c| util::read_pod::<f32>(&ctx.device, &ctx.queue, &gm.u[c], want[c].data.len()).unwrap())
-                .collect();
-            runs.push(r);
+            gm.upload_u(&ctx, &input);
+            gm.fill_velocity(&ctx).unwrap();
+            runs.push(gm.read_u(&ctx).unwrap());
         }
         assert!(runs[0] == runs[1], "GPU velocity fill is not deterministic");
         let (mut diff, mut range) = (0.0f64, 0.0f64);

@@ -1,4 +1,4 @@
-//! The chained GPU fluid step (`GpuFluid`, `fluid::gpu_step`) against the CPU reference
+//! The chained GPU fluid step (`GpuFluid`, `fluid::gpu::step`) against the CPU reference
 //! (`CpuFluid::step`) on small cases: a 2-D dam break (y periodic), a 3-D box with an
 //! open-channel inflow (velocity + depth), an outflow side and a solid block; determinism of the
 //! GPU step (same bytes twice); the device statistics (water volume, max |∇·u|) against the
@@ -11,11 +11,10 @@
 use std::mem::{offset_of, size_of};
 
 use cdema::fluid::case::{Boundaries, BoxRegion, FluidSpec};
-use cdema::fluid::gpu;
-use cdema::fluid::gpu_smagorinsky::SmagParams;
-use cdema::fluid::gpu_stats::StatsParams;
-use cdema::fluid::gpu_step::{check_limits, GpuFluid};
-use cdema::fluid::gpu_weights::WeightParams;
+use cdema::fluid::gpu::smagorinsky::SmagParams;
+use cdema::fluid::gpu::stats::StatsParams;
+use cdema::fluid::gpu::weights::WeightParams;
+use cdema::fluid::gpu::{check_limits, GpuFluid};
 use cdema::fluid::grid::Side;
 use cdema::fluid::{fluid_diff, CpuFluid, FluidDiff};
 use cdema::gpu::GpuContext;
@@ -24,7 +23,7 @@ mod common;
 use common::gpu::context;
 
 fn layout(file: &str, ty_name: &str, size: usize, fields: &[(&str, usize)]) {
-    let src = gpu::assemble(file).unwrap();
+    let src = cdema::shaders::assemble(&format!("fluid/{file}")).unwrap();
     let module = naga::front::wgsl::parse_str(&src).unwrap();
     let mut lay = naga::proc::Layouter::default();
     lay.update(module.to_ctx()).unwrap();

@@ -16,7 +16,7 @@ use cdema::dem::gpu::GpuBackend;
 use cdema::dem::setup::initial_state;
 use cdema::dem::types::*;
 use cdema::gpu::scan::ScanKernel;
-use cdema::gpu::{shaders, util};
+use cdema::gpu::util;
 use cdema::scene::{Material, Scene};
 
 fn rng(seed: &mut u64) -> f64 {
@@ -104,7 +104,7 @@ fn binning_scan_sort_equal_cpu_counting_sort() {
 fn scan_is_exact_for_any_length() {
     let Some(ctx) = common::gpu::context() else { return };
     let (device, queue) = (&ctx.device, &ctx.queue);
-    let module = util::compile(device, "common/scan.wgsl").unwrap();
+    let module = cdema::shaders::compile(device, "common/scan.wgsl").unwrap();
     let mut seed = 3u64;
     for n in [1usize, 5, 1023, 1024, 1025, 4096 * 3 + 17, (1 << 20) + 4097] {
         let input: Vec<u32> = (0..n).map(|_| (rng(&mut seed) * 8.0) as u32).collect();
@@ -146,7 +146,7 @@ fn add_many() {
 fn kahan_accumulates_1e7_increments_of_1e9_joule() {
     let Some(ctx) = common::gpu::context() else { return };
     let (device, queue) = (&ctx.device, &ctx.queue);
-    let src = shaders::assemble_with(&["common/types.wgsl", "common/kahan.wgsl"], KAHAN_TEST).unwrap();
+    let src = cdema::shaders::assemble_with(cdema::shaders::DEM, &["common/types.wgsl", "common/kahan.wgsl"], KAHAN_TEST).unwrap();
     let m = util::compile_source(device, "kahan test", &src).unwrap();
     let params = Params { one: 1.0, ..Default::default() };
     let pbuf = util::buffer_init(device, "params", bytemuck::bytes_of(&params), wgpu::BufferUsages::UNIFORM);

@@ -76,9 +76,9 @@ fn check(module: &naga::Module, layouter: &naga::proc::Layouter, name: &str, siz
 
 #[test]
 fn wgsl_twins_match_rust_layout() {
-    let src = shaders::assemble_with(&["common/types.wgsl"], "").unwrap();
+    let src = cdema::shaders::assemble_with(cdema::shaders::DEM, &["common/types.wgsl"], "").unwrap();
     let (module, _) = shaders::validate("common/types.wgsl", &src).unwrap();
-    let scan_src = shaders::assemble("common/scan.wgsl").unwrap();
+    let scan_src = cdema::shaders::assemble("common/scan.wgsl").unwrap();
     let (scan_module, _) = shaders::validate("common/scan.wgsl", &scan_src).unwrap();
     let structs = vec![
         fields!(PairParams { model, damping, clip, _pad0, kn, kt, damp, tdamp, friction, _pad1 }),

@@ -1,11 +1,13 @@
-//! Every `.wgsl` under `shaders/` parses and validates with naga's default capabilities, as
-//! the runtime assembles it (prelude + common files + kernel). No device needed. Fails when it
+//! Every `.wgsl` under `shaders/` (DEM, fluid, common) parses and validates with naga's
+//! default capabilities, as the runtime assembles it from the one registry
+//! (`cdema::shaders::MODULES`: preludes + included files + kernel). No device needed. Fails when it
 //! finds no shader, when a file on disk differs from the copy compiled into the crate, or when
 //! a file is neither a kernel module nor included by one.
 
 use std::path::{Path, PathBuf};
 
 use cdema::gpu::shaders;
+use cdema::shaders::{self as registry, MODULES};
 
 fn wgsl_files(dir: &Path, out: &mut Vec<PathBuf>) {
     for e in std::fs::read_dir(dir).expect("read shaders/") {
@@ -29,39 +31,18 @@ fn every_shader_validates_as_assembled() {
     for f in &files {
         let rel = f.strip_prefix(&root).unwrap().to_string_lossy().replace('\\', "/");
         let disk = std::fs::read_to_string(f).unwrap();
-        if let Some(name) = rel.strip_prefix("fluid/") {
-            // The water solver assembles its own modules (with its own constant prelude).
-            use cdema::fluid::gpu as fg;
-            match fg::FILES.iter().find(|x| x.path == name) {
-                Some(x) if x.source == disk => {}
-                Some(_) => failures.push(format!("{rel}: differs from the compiled-in copy (rebuild)")),
-                None => failures.push(format!("{rel}: not listed in cdema::fluid::gpu::FILES")),
-            }
-            let is_module = fg::MODULES.iter().any(|(m, _)| *m == name);
-            let included = fg::MODULES.iter().any(|(_, inc)| inc.contains(&name));
-            if !is_module && !included {
-                failures.push(format!("{rel}: neither a fluid kernel module nor included by one"));
-            }
-            if is_module {
-                match fg::assemble(name).and_then(|src| shaders::validate(&format!("shaders/{rel}"), &src)) {
-                    Ok((m, _)) => println!("ok  {rel}: {} entry points", m.entry_points.len()),
-                    Err(e) => failures.push(e.to_string()),
-                }
-            }
-            continue;
-        }
         match shaders::file(&rel) {
             Ok(src) if src == disk => {}
             Ok(_) => failures.push(format!("{rel}: differs from the compiled-in copy (rebuild)")),
             Err(_) => failures.push(format!("{rel}: not listed in cdema::gpu::shaders::FILES")),
         }
-        let is_module = shaders::MODULES.iter().any(|m| m.main == rel);
-        let included = shaders::MODULES.iter().any(|m| m.includes.contains(&rel.as_str()));
+        let is_module = MODULES.iter().any(|m| m.main == rel);
+        let included = MODULES.iter().any(|m| m.includes.contains(&rel.as_str()));
         if !is_module && !included {
             failures.push(format!("{rel}: neither a kernel module nor included by one"));
         }
         if is_module {
-            let src = shaders::assemble(&rel).unwrap();
+            let src = registry::assemble(&rel).unwrap();
             match shaders::validate(&format!("shaders/{rel}"), &src) {
                 Ok((m, _)) => {
                     assert!(!m.entry_points.is_empty(), "{rel}: no entry points");
@@ -76,9 +57,28 @@ fn every_shader_validates_as_assembled() {
 
 #[test]
 fn prelude_constants_come_from_types_rs() {
-    let p = shaders::prelude();
+    let p = cdema::dem::gpu::prelude();
     assert!(p.contains(&format!("const WG: u32 = {}u;", cdema::dem::types::WG)));
     assert!(p.contains(&format!("const NO_PARTNER: u32 = {}u;", u32::MAX)));
-    // Parses on its own.
-    shaders::validate("prelude", &p).unwrap();
+    let f = cdema::fluid::gpu::prelude();
+    assert!(f.contains(&format!("const WG_FLUID: u32 = {}u;", cdema::fluid::gpu::WG_FLUID)));
+    assert!(f.contains(&format!("const G_FLUID: u32 = {}u;", cdema::fluid::grid::G)));
+    // Each parses on its own, and the coupling set (DEM + fluid together) has no clashes.
+    for (name, pre) in [("dem", cdema::shaders::DEM), ("fluid", cdema::shaders::FLUID), ("coupling", cdema::shaders::COUPLING)] {
+        let src: String = pre.iter().map(|p| p()).collect();
+        shaders::validate(name, &src).unwrap();
+    }
+}
+
+/// A coupling module sees the DEM types and the fluid grid constants together.
+#[test]
+fn a_coupling_module_sees_dem_types_and_fluid_constants() {
+    let body = "@group(0) @binding(0) var<storage, read_write> out: array<u32>;
+                @compute @workgroup_size(WG_FLUID) fn main(@builtin(global_invocation_id) g: vec3<u32>) {
+                    let s = Sphere();
+    out[g.x] = G_FLUID + WG + s.ids.x;
+}
+";
+    let src = registry::assemble_with(cdema::shaders::COUPLING, &["common/types.wgsl"], body).unwrap();
+    shaders::validate("coupling probe", &src).unwrap_or_else(|e| panic!("{e}"));
 }

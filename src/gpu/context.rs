@@ -12,7 +12,6 @@
 //! by the CLI at start-up) turns that layer off where no Wayland display can be reached.
 
 use crate::error::{Error, Result};
-use crate::scene::Scene;
 
 /// An adapter with its device and queue.
 pub struct GpuContext {
@@ -141,14 +140,6 @@ impl GpuContext {
         Ok(GpuContext { instance, adapter, device, queue, timestamps })
     }
 
-    /// A context for `scene`: the adapter from the environment, with the scene checked
-    /// against its limits.
-    pub fn new_for(scene: &Scene) -> Result<GpuContext> {
-        let ctx = GpuContext::new()?;
-        check_limits(scene, &ctx.device.limits())?;
-        Ok(ctx)
-    }
-
     /// "name (backend, device type)".
     pub fn adapter_info(&self) -> String {
         describe(&self.adapter.get_info())
@@ -198,43 +189,4 @@ pub fn adapters_report() -> String {
         s.push_str("GL adapters: not probed (a Vulkan/Metal/DX12 adapter exists; WGPU_BACKEND=gl lists them)\n");
     }
     s
-}
-
-/// Every buffer of the GPU path against the adapter's limits: storage buffers against
-/// max_storage_buffer_binding_size and max_buffer_size, the scene uniform against
-/// max_uniform_buffer_binding_size. The error names the buffer and what to change.
-pub fn check_limits(scene: &Scene, limits: &wgpu::Limits) -> Result<()> {
-    let storage_limit = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
-    let mut sizes = crate::dem::setup::buffer_sizes(scene);
-    sizes.extend(crate::dem::gpu::extra_buffer_sizes(scene));
-    for (name, need) in sizes {
-        if need > storage_limit {
-            let fix = match name {
-                "nbr" | "nbr_new" | "hist" | "hist_new" | "inc" | "pair_out" => {
-                    "use fewer spheres or a lower neighbor.capacity".to_string()
-                }
-                "wall_hist" => "use fewer spheres or fewer walls".to_string(),
-                "cell_count" | "cell_start" | "block_sums" => {
-                    "shrink the domain box (fewer grid cells) or use larger spheres".to_string()
-                }
-                _ => "use fewer spheres".to_string(),
-            };
-            return Err(Error::Limits {
-                what: format!("GPU buffer `{name}`"),
-                need,
-                limit: storage_limit,
-                fix,
-            });
-        }
-    }
-    let su = std::mem::size_of::<crate::dem::types::SceneUniform>() as u64;
-    if su > limits.max_uniform_buffer_binding_size {
-        return Err(Error::Limits {
-            what: "GPU uniform `scene`".into(),
-            need: su,
-            limit: limits.max_uniform_buffer_binding_size,
-            fix: "this adapter is too small for the scene constants".into(),
-        });
-    }
-    Ok(())
 }

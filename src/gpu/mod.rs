@@ -1,10 +1,12 @@
-//! GPU plumbing shared by every part: adapter/device creation ([`context`]), WGSL assembly and
-//! validation ([`shaders`]), compute entries, buffers, readback and pass timing ([`util`]),
-//! and the prefix scan ([`scan`]). The DEM's GPU backend is [`crate::dem::gpu::GpuBackend`].
+//! GPU plumbing shared by every part, with no physics in it: adapter/device creation
+//! ([`context`]), WGSL files, module assembly and validation ([`shaders`]; the registry of
+//! modules and the parts' constant preludes are [`crate::shaders`]), compute entries, buffers,
+//! readback and pass timing ([`util`]), and the prefix scan ([`scan`]). The parts' GPU code
+//! lives with the parts: `crate::dem::gpu`, `crate::fluid::gpu`.
 
 pub mod context;
 pub mod scan;
 pub mod shaders;
 pub mod util;
 
-pub use context::{adapters_report, check_limits, quiet_headless_probe, GpuContext};
+pub use context::{adapters_report, quiet_headless_probe, GpuContext};

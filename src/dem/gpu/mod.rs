@@ -87,6 +87,45 @@ pub fn extra_buffer_sizes(scene: &Scene) -> Vec<(&'static str, u64)> {
     ]
 }
 
+/// Every buffer of the DEM GPU backend against the adapter's limits: storage buffers against
+/// max_storage_buffer_binding_size and max_buffer_size, the scene uniform against
+/// max_uniform_buffer_binding_size. The error names the buffer and what to change.
+pub fn check_limits(scene: &Scene, limits: &wgpu::Limits) -> Result<()> {
+    let storage_limit = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
+    let mut sizes = crate::dem::setup::buffer_sizes(scene);
+    sizes.extend(extra_buffer_sizes(scene));
+    for (name, need) in sizes {
+        if need > storage_limit {
+            let fix = match name {
+                "nbr" | "nbr_new" | "hist" | "hist_new" | "inc" | "pair_out" => {
+                    "use fewer spheres or a lower neighbor.capacity".to_string()
+                }
+                "wall_hist" => "use fewer spheres or fewer walls".to_string(),
+                "cell_count" | "cell_start" | "block_sums" => {
+                    "shrink the domain box (fewer grid cells) or use larger spheres".to_string()
+                }
+                _ => "use fewer spheres".to_string(),
+            };
+            return Err(Error::Limits {
+                what: format!("GPU buffer `{name}`"),
+                need,
+                limit: storage_limit,
+                fix,
+            });
+        }
+    }
+    let su = std::mem::size_of::<SceneUniform>() as u64;
+    if su > limits.max_uniform_buffer_binding_size {
+        return Err(Error::Limits {
+            what: "GPU uniform `scene`".into(),
+            need: su,
+            limit: limits.max_uniform_buffer_binding_size,
+            fix: "this adapter is too small for the scene constants".into(),
+        });
+    }
+    Ok(())
+}
+
 /// Every kernel of the DEM step, compiled once, bind groups built once.
 pub struct GpuPipelines {
     pub integrate: IntegrateKernel,
@@ -228,7 +267,7 @@ impl GpuBackend {
     /// the initial state, compiles every kernel and runs the priming pass (t = 0 forces).
     pub fn with_device(device: &wgpu::Device, queue: &wgpu::Queue, scene: &Scene) -> Result<GpuBackend> {
 
-        crate::gpu::check_limits(scene, &device.limits())?;
+        check_limits(scene, &device.limits())?;
         let init = initial_state(scene);
         let timestamps = device.features().contains(wgpu::Features::TIMESTAMP_QUERY);
         let timer = PassTimer::new(device, queue, timestamps, wgpu::QUERY_SET_MAX_QUERIES / 2);

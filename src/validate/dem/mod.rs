@@ -104,7 +104,7 @@ fn backend(ctx: &Ctx, scene: &Scene) -> Result<Box<dyn Backend>> {
     Ok(match ctx.target {
         Target::Cpu { threads } => Box::new(CpuBackend::new(scene, threads)?),
         Target::Gpu(g) => {
-            crate::gpu::check_limits(scene, &g.device.limits())?;
+            crate::dem::gpu::check_limits(scene, &g.device.limits())?;
             Box::new(GpuBackend::new(g, scene)?)
         }
     })
