@@ -14,14 +14,15 @@
 //! | [`case`] | JSON case files → validated [`scene::Scene`] (generators, CSV loader, time step rule) |
 //! | [`scene`] | the resolved scene every backend is built from |
 //! | [`dem`] | device layout ([`dem::types`]), contact laws, CPU backend, energy bookkeeping |
-//! | [`gpu`] | adapter/device creation, pipelines (built once), GPU buffers, the GPU backend |
+//! | [`gpu`] | physics-free GPU plumbing: adapter/device creation, WGSL files, assembly and naga validation, compute entries (pipelines and bind groups built once), buffers, readback, pass timing, the prefix scan; the DEM's GPU backend is [`dem::gpu`], the water's [`fluid::gpu`] |
+//! | [`shaders`] | the one shader registry: every kernel module (DEM, fluid, coupling) with the generated constant preludes (from [`gpu::scan`], [`dem::gpu`], [`fluid::gpu`]) and common files it lists |
 //! | [`backend`] | the `Backend` trait and `Snapshot` |
 //! | [`sim`] | the driver: advance, output cadence, energy checks, blow-up stop |
 //! | [`memory`] | host memory (`/proc/meminfo`, `CDEMA_MEMORY_LIMIT_BYTES`) against a case's estimate: `check` warns, `run` refuses (exit 2) unless `--force` |
 //! | [`output`] | series.csv, summary.json, VTK `.vtp` frames + `.pvd` collection |
 //! | [`reference`] | published reference tables (Martin & Moyce, Ghia, ten Cate), built in from `cases/validation/reference/` |
 //! | [`validate`] | `cdema validate`: the bundled validation cases (`cases/validation/`) run against their references, one table, `validation.md` / `validation.json` |
-//! | [`fluid`] | the free-surface water solver: CPU reference step and the same step on the GPU ([`fluid::gpu_step::GpuFluid`]); its passes in order and the buffers each reads and writes are in the [`fluid`] and [`fluid::gpu_step`] module docs; water-only cases run through `cdema run/check/compare` (a scene without water runs no fluid pass, a scene with only water no DEM pass) |
+//! | [`fluid`] | the free-surface water solver: CPU reference step and the same step on the GPU ([`fluid::gpu::GpuFluid`], shaped like the DEM's: buffer set [`fluid::gpu::FluidBuffers`] bound by name, one kernel struct per WGSL file); its passes in order and the buffers each reads and writes are in the [`fluid`], [`fluid::gpu::step`] and [`fluid::gpu::buffers`] module docs; water-only cases run through `cdema run/check/compare` (a scene without water runs no fluid pass, a scene with only water no DEM pass) |
 //!
 //! ## State (buffers; the CPU path holds the same arrays in `Vec`s)
 //! | buffer | type | size |

@@ -64,7 +64,9 @@ fn prelude_constants_come_from_types_rs() {
     assert!(f.contains(&format!("const WG_FLUID: u32 = {}u;", cdema::fluid::gpu::WG_FLUID)));
     assert!(f.contains(&format!("const G_FLUID: u32 = {}u;", cdema::fluid::grid::G)));
     // Each parses on its own, and the coupling set (DEM + fluid together) has no clashes.
-    for (name, pre) in [("dem", cdema::shaders::DEM), ("fluid", cdema::shaders::FLUID), ("coupling", cdema::shaders::COUPLING)] {
+    for (name, pre) in
+        [("dem", cdema::shaders::DEM), ("fluid", cdema::shaders::FLUID), ("coupling", cdema::shaders::COUPLING)]
+    {
         let src: String = pre.iter().map(|p| p()).collect();
         shaders::validate(name, &src).unwrap();
     }

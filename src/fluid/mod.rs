@@ -12,16 +12,7 @@
 //! | [`mg`] | geometric multigrid V-cycle + PCG for ∇·(Δt/ρ ∇p) = ∇·u* |
 //! | [`vof`] | THINC volume-of-fluid advection (conservative, split, Weymouth–Yue correction) |
 //! | [`vti`] | VTK `.vti` frames |
-//! | [`gpu_step`] | the whole step on the GPU ([`gpu::GpuFluid`]): the kernels below chained on device-resident buffers |
-//! | [`gpu`] | GPU twins: MG-PCG projection, THINC VOF (WGSL in `shaders/fluid/`) |
-//! | [`gpu_weights`] | GPU fine face weights 1/ρ_f |
-//! | [`gpu_smagorinsky`] | GPU Smagorinsky eddy viscosity and μ's ghosts |
-//! | [`gpu_stats`] | GPU water volume and max \|∇·u\| (deterministic reductions) |
-//! | [`gpu_momentum`] | GPU twin of the momentum predictor (ρ, μ, F(u), RK stage combination) |
-//! | [`gpu_divergence`] | GPU right-hand side −(h/τ)∇·u of the projection, into a device buffer |
-//! | [`gpu_correct`] | GPU face correction u −= (τ/h) w Δp of the projection |
-//! | [`gpu_fill_velocity`] | GPU velocity ghost fill (every side kind) |
-//! | [`gpu_speed`] | GPU max-speed reduction (deterministic, u32-ordered) for the CFL Δt |
+//! | [`gpu`] | the same step on the GPU ([`gpu::GpuFluid`], `gpu/step.rs`), in the DEM's shape: the buffer set bound by name ([`gpu::FluidBuffers`], `gpu/buffers.rs`), one pipeline-only kernel struct per `shaders/fluid/*.wgsl` file (momentum, VOF, ghost fills, weights, Smagorinsky, divergence, MG, PCG, correction, max speed, statistics), the test harness (`gpu/harness.rs`) |
 //!
 //! ## One fluid step (passes in order; buffers read → written)
 //! Fields: `u`, `v`, `w` face velocities; `phi` cell water fraction; `solid` α_s (static);
@@ -39,8 +30,10 @@
 //!    `mg-pcg` with τ = Δt/2 (rw `p`); `correct` (rw `u`).
 //! 7. statistics: max |u_c| (next Δt), water volume, max |∇·u|.
 //!
-//! The GPU step ([`gpu::GpuFluid`]) records the same passes in the same order (its module
-//! doc lists the submits, copies and device buffers); `docs/FLUID.md` has the measurements.
+//! The GPU step ([`gpu::GpuFluid`]) records the same passes in the same order: [`gpu::step`]
+//! lists the submits and copies, [`gpu::buffers`] the device buffers by name (fields `u0..2`,
+//! `phi`, `rho`, `mu`, `solid`, weights `w0..2`, the solver's `mg_*` / `pcg_*`);
+//! `docs/FLUID.md` has the measurements.
 
 // Stencil loops index several arrays with one triple, as the WGSL twins do.
 #![allow(clippy::needless_range_loop)]

@@ -110,11 +110,8 @@ pub fn assemble_spec(spec: &ModuleSpec) -> Result<String> {
 pub fn validate(name: &str, src: &str) -> Result<(naga::Module, naga::valid::ModuleInfo)> {
     let module = naga::front::wgsl::parse_str(src)
         .map_err(|e| Error::Gpu(format!("{name}: {}", e.emit_to_string_with_path(src, name))))?;
-    let info = naga::valid::Validator::new(
-        naga::valid::ValidationFlags::all(),
-        naga::valid::Capabilities::default(),
-    )
-    .validate(&module)
-    .map_err(|e| Error::Gpu(format!("{name}: {}", e.emit_to_string_with_path(src, name))))?;
+    let info = naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::default())
+        .validate(&module)
+        .map_err(|e| Error::Gpu(format!("{name}: {}", e.emit_to_string_with_path(src, name))))?;
     Ok((module, info))
 }

@@ -26,8 +26,8 @@
 
 use std::collections::BTreeMap;
 
-use super::{correct, divergence, faces, fill, fillu, momentum, smagorinsky, speed, stats, vof, weights};
 use super::pcg::{LevelParams, PcgParams};
+use super::{correct, divergence, faces, fill, fillu, momentum, smagorinsky, speed, stats, vof, weights};
 use crate::fluid::case::FluidSpec;
 use crate::fluid::grid::{Field, Grid};
 use crate::fluid::mg::Multigrid;

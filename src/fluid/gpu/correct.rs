@@ -66,7 +66,8 @@ impl CorrectKernel {
             }
             stages.push(util::entry_array(entries, "fluid correct")?);
         }
-        let entry: [[Entry; 3]; 2] = stages.try_into().map_err(|_| crate::error::Error::Gpu("fluid correct: stages".into()))?;
+        let entry: [[Entry; 3]; 2] =
+            stages.try_into().map_err(|_| crate::error::Error::Gpu("fluid correct: stages".into()))?;
         Ok(CorrectKernel { entry, faces: b.faces, max_dim: b.max_dim })
     }
 

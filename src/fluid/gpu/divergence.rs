@@ -53,7 +53,11 @@ impl DivergenceKernel {
             let map = [("dp", format!("divergence{s}")), ("b", "div".to_string())];
             entries.push(Entry::new(device, &m, "divergence", &b.bind(&map))?);
         }
-        Ok(DivergenceKernel { entry: util::entry_array(entries, "fluid divergence")?, cells: b.cells, max_dim: b.max_dim })
+        Ok(DivergenceKernel {
+            entry: util::entry_array(entries, "fluid divergence")?,
+            cells: b.cells,
+            max_dim: b.max_dim,
+        })
     }
 
     /// Record the divergence of RK stage `stage` (0 or 1).

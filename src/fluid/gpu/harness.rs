@@ -20,7 +20,8 @@ fn f32s(v: &[f64]) -> Vec<f32> {
 fn submit(ctx: &GpuContext, label: &str, body: impl FnOnce(&mut wgpu::ComputePass<'_>)) {
     let mut enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some(label) });
     {
-        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(label), timestamp_writes: None });
+        let mut pass =
+            enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(label), timestamp_writes: None });
         body(&mut pass);
     }
     ctx.queue.submit([enc.finish()]);
@@ -203,7 +204,11 @@ impl Projection {
         }
         ctx.queue.write_buffer(&s.b, 0, bytemuck::cast_slice(&f32s(b)));
         ctx.queue.write_buffer(&s.sol, 0, bytemuck::cast_slice(&f32s(x0)));
-        ctx.queue.write_buffer(s.get("pcg").ok_or_else(|| Error::Gpu("fluid GPU: no pcg block".into()))?, 0, bytemuck::bytes_of(&s.params));
+        ctx.queue.write_buffer(
+            s.get("pcg").ok_or_else(|| Error::Gpu("fluid GPU: no pcg block".into()))?,
+            0,
+            bytemuck::bytes_of(&s.params),
+        );
         let enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("fluid.pcg.start") });
         let stats = self.pcg.solve_recorded(&self.mg, ctx, s, enc, check_every, 0)?;
         let sol = util::read_pod::<f32>(&ctx.device, &ctx.queue, &s.sol, s.cells)?;

@@ -51,9 +51,31 @@ const _: () = assert!(size_of::<PcgParams>() == 32);
 
 /// Entry points of `pcg.wgsl`.
 const PCG_ENTRIES: &[&str] = &[
-    "apply_d", "apply_sol", "init_r", "dot_dq", "dot_rr", "dot_rz", "sum_r", "sum_z", "finish_rz",
-    "finish_dq", "finish_rr", "finish_bb", "finish_mean", "mean_sub_r", "mean_sub_z", "check0", "set_d",
-    "alpha", "update_xr", "check", "beta", "update_d", "start", "rebase", "total",
+    "apply_d",
+    "apply_sol",
+    "init_r",
+    "dot_dq",
+    "dot_rr",
+    "dot_rz",
+    "sum_r",
+    "sum_z",
+    "finish_rz",
+    "finish_dq",
+    "finish_rr",
+    "finish_bb",
+    "finish_mean",
+    "mean_sub_r",
+    "mean_sub_z",
+    "check0",
+    "set_d",
+    "alpha",
+    "update_xr",
+    "check",
+    "beta",
+    "update_d",
+    "start",
+    "rebase",
+    "total",
 ];
 
 /// The pipelines of `pcg.wgsl`, by entry-point name.
@@ -184,9 +206,8 @@ impl PcgKernel {
         let mut sc = self.read_scal(ctx, s, enc)?;
         let k = check_every.max(1);
         while sc[6] == 0.0 {
-            let mut enc = ctx
-                .device
-                .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("fluid.pcg.batch") });
+            let mut enc =
+                ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("fluid.pcg.batch") });
             {
                 let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                     label: Some("fluid.pcg.batch"),

@@ -31,7 +31,10 @@ pub fn params(grid: &Grid) -> [SpeedParams; 3] {
     let n = grid.n.map(|x| x as u32);
     [0, 1, 2].map(|c| {
         let d = grid.face_dims(c);
-        SpeedParams { n: [n[0], n[1], n[2], c as u32], fd: [d[0] as u32, d[1] as u32, d[2] as u32, (d[0] * d[1] * d[2]) as u32] }
+        SpeedParams {
+            n: [n[0], n[1], n[2], c as u32],
+            fd: [d[0] as u32, d[1] as u32, d[2] as u32, (d[0] * d[1] * d[2]) as u32],
+        }
     })
 }
 
