@@ -14,6 +14,7 @@ use cdema::fluid::case::{Boundaries, BoxRegion, FluidSpec};
 use cdema::fluid::gpu::smagorinsky::SmagParams;
 use cdema::fluid::gpu::stats::StatsParams;
 use cdema::fluid::gpu::weights::WeightParams;
+use cdema::fluid::gpu::harness::Kernels;
 use cdema::fluid::gpu::{check_limits, GpuFluid};
 use cdema::fluid::grid::Side;
 use cdema::fluid::{fluid_diff, CpuFluid, FluidDiff};
@@ -184,6 +185,40 @@ fn gpu_step_matches_cpu_on_3d_inflow_outflow_channel() {
     assert!(du < 1e-3, "u {du}");
     assert!(dphi < 5e-4, "phi {dphi}");
     assert!(dp < 1e-4, "p {dp}");
+}
+
+/// Updated-face masks re-derived on the device from `solid` (`weights.masks`) equal the host's
+/// `Grid::updated_mask` exactly (integers): the 2-D dam break (periodic y, no solid) and the
+/// 3-D channel with its sill; then the sill moves 4 cells downstream, the new α_s is written
+/// into `solid` on the device (what a coupling pass does) and the masks follow the host's for
+/// the moved sill.
+#[test]
+fn gpu_face_masks_from_solid_equal_host_masks() {
+    let Some(ctx) = context() else { return };
+    for spec in [dam_2d(), channel_3d()] {
+        let mut f = CpuFluid::new(&spec).unwrap();
+        let k = Kernels::new(&ctx, &f).unwrap();
+        let want = [0, 1, 2].map(|c| f.grid.updated_mask(c));
+        assert_eq!(k.masks(&ctx).unwrap(), want, "{:?}", f.grid.n);
+        if spec.solids.is_empty() {
+            continue;
+        }
+        let n = f.grid.n;
+        let old = f.grid.solid.clone();
+        for z in 0..n[2] {
+            for y in 0..n[1] {
+                for x in 0..n[0] {
+                    let c = f.grid.cell_index(x, y, z);
+                    f.grid.solid[c] = if x >= 4 { old[f.grid.cell_index(x - 4, y, z)] } else { 0.0 };
+                }
+            }
+        }
+        ctx.queue.write_buffer(&k.buffers.solid, 0, bytemuck::cast_slice(&f.grid.solid));
+        let moved = [0, 1, 2].map(|c| f.grid.updated_mask(c));
+        assert_ne!(moved, want, "the sill should have moved");
+        assert_eq!(k.masks(&ctx).unwrap(), moved, "masks after the sill moved");
+        println!("{n:?}: masks equal the host's, before and after moving the sill");
+    }
 }
 
 /// Smagorinsky LES (C_s = 0.2) on the GPU against the CPU, on the 2-D dam break and the 3-D

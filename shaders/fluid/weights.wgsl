@@ -6,10 +6,14 @@
 //!   to a blocked cell (α_s ≥ ½); periodic axes wrap (face n is face 0) and are 0 on a
 //!   one-cell periodic axis; boundary faces 1/ρ of the cell inside on an open outflow side,
 //!   0 on every other side kind (walls, lids, inflow: prescribed normal velocity).
+//! * `masks` (faces of component a; r `solid`; w `mask`): 1 on the faces the momentum step
+//!   updates (interior, not a periodic copy, between two open cells), else 0; twin of
+//!   `Grid::updated_mask`. For solids that move: rerun after `solid` changes (static solids
+//!   use the host's mask, equal to this).
 //! Invariant: afterwards the caller copies `wf` into the multigrid level-0 weights and
 //! rebuilds the coarse levels and diagonals.
 
-/// Twin of `fluid::gpu_weights::WeightParams`.
+/// Twin of `fluid::gpu::weights::WeightParams`.
 struct Weights {
     /// Cells per axis, .w = the face component a.
     n: vec4<u32>,
@@ -23,6 +27,7 @@ struct Weights {
 @group(0) @binding(1) var<storage, read> rho: array<f32>;
 @group(0) @binding(2) var<storage, read> solid: array<f32>;
 @group(0) @binding(3) var<storage, read_write> wf: array<f32>;
+@group(0) @binding(4) var<storage, read_write> mask: array<u32>;
 
 fn periodic(a: u32) -> bool {
     return (wp.flags.x & (1u << a)) != 0u;
@@ -89,4 +94,26 @@ fn weights(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroup
         v = 2.0 / (rho[cid(t)] + rho[cid(tm)]);
     }
     wf[id] = v;
+}
+
+@compute @workgroup_size(WG_FLUID)
+fn masks(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nw: vec3<u32>) {
+    let id = gid.x + gid.y * nw.x * WG_FLUID;
+    if id >= wp.fd.w {
+        return;
+    }
+    let a = wp.n.w;
+    let na = i32(wp.n[a]);
+    let t = vec3<i32>(vec3<u32>(id % wp.fd.x, (id / wp.fd.x) % wp.fd.y, id / (wp.fd.x * wp.fd.y)));
+    var lo = 1;
+    if periodic(a) {
+        lo = 0;
+    }
+    var tm = t;
+    tm[a] = t[a] - 1;
+    var m = 0u;
+    if t[a] >= lo && t[a] <= na - 1 && !blocked(t) && !blocked(tm) {
+        m = 1u;
+    }
+    mask[id] = m;
 }

@@ -153,6 +153,20 @@ impl Kernels {
         util::wait(&ctx.device)
     }
 
+    /// Zero `mask0..2`, rerun the mask passes on `solid` and read the masks back (compact faces).
+    pub fn masks(&self, ctx: &GpuContext) -> Result<[Vec<u32>; 3]> {
+        let b = &self.buffers;
+        for c in 0..3 {
+            ctx.queue.write_buffer(&b.mask[c], 0, bytemuck::cast_slice(&vec![0u32; b.faces[c] as usize]));
+        }
+        submit(ctx, "fluid.weights.masks", |p| self.pipelines.weights.dispatch_masks(p));
+        let mut out: [Vec<u32>; 3] = Default::default();
+        for c in 0..3 {
+            out[c] = util::read_pod::<u32>(&ctx.device, &ctx.queue, &b.mask[c], b.faces[c] as usize)?;
+        }
+        Ok(out)
+    }
+
     /// Advect φ (padded, as the CPU holds it) by face velocities `u` (ghosts filled) over `dt`
     /// in the sweep order of `step`; the padded φ after the step.
     pub fn advect(&self, ctx: &GpuContext, phi: &Field, u: &[Field; 3], dt: f64, step: u64) -> Result<Vec<f32>> {

@@ -29,9 +29,10 @@
 //! Solid cells: the set holds α_s once (`solid`); every kernel that needs it binds that buffer,
 //! and the `weights` pass re-derives the fine face weights from it and ρ every step, so a
 //! coupling kernel that writes `solid` between steps changes the projection's faces. The
-//! updated-face masks `mask0..2` (momentum, max speed) are still built on the host from the
-//! initial α_s ([`crate::fluid::grid::Grid::updated_mask`]): moving solids need a mask pass
-//! reading `solid` (not written yet).
+//! updated-face masks `mask0..2` (momentum, max speed) start as the host's
+//! ([`crate::fluid::grid::Grid::updated_mask`]); [`WeightsKernel::dispatch_masks`] re-derives
+//! them from `solid` on the device (the same bits for a static solid, so the step does not
+//! record it; a pass that moves solids records it after writing `solid`).
 
 pub mod buffers;
 pub mod correct;

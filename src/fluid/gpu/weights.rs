@@ -2,7 +2,10 @@
 //! weights 1/ρ_f (0 on closed and solid faces) from the padded cell densities `rho` written by
 //! `momentum.properties` and the solid fraction `solid`, into the compact face arrays `w0..2`
 //! (the layout the correction and the multigrid level 0 use); twin of `CpuFluid::set_weights`.
-//! Run every step, so the weights follow a `solid` field that a coupling pass rewrites.
+//! Run every step, so the weights follow a `solid` field that a coupling pass rewrites. The
+//! `masks` entry re-derives the updated-face masks `mask0..2` from `solid` (twin of
+//! `Grid::updated_mask`); the step does not record it (static solids: the host's masks are
+//! the same bits), a pass that moves solids records it after writing `solid`.
 
 use std::mem::size_of;
 
@@ -53,9 +56,10 @@ pub fn params(grid: &Grid) -> [WeightParams; 3] {
     })
 }
 
-/// `weights` per face component.
+/// `weights` and `masks` per face component.
 pub struct WeightsKernel {
     pub entry: [Entry; 3],
+    pub masks: [Entry; 3],
     faces: [u64; 3],
     max_dim: u32,
 }
@@ -64,17 +68,31 @@ impl WeightsKernel {
     pub fn new(device: &wgpu::Device, b: &FluidBuffers) -> Result<WeightsKernel> {
         let m = crate::shaders::compile(device, "fluid/weights.wgsl")?;
         let mut entries = Vec::new();
+        let mut masks = Vec::new();
         for c in 0..3 {
-            let map = [("wp", format!("weights{c}")), ("wf", format!("w{c}"))];
+            let map = [("wp", format!("weights{c}")), ("wf", format!("w{c}")), ("mask", format!("mask{c}"))];
             entries.push(Entry::new(device, &m, "weights", &b.bind(&map))?);
+            masks.push(Entry::new(device, &m, "masks", &b.bind(&map))?);
         }
-        Ok(WeightsKernel { entry: util::entry_array(entries, "fluid weights")?, faces: b.faces, max_dim: b.max_dim })
+        Ok(WeightsKernel {
+            entry: util::entry_array(entries, "fluid weights")?,
+            masks: util::entry_array(masks, "fluid weights.masks")?,
+            faces: b.faces,
+            max_dim: b.max_dim,
+        })
     }
 
     /// Record the three weight passes.
     pub fn dispatch(&self, pass: &mut wgpu::ComputePass<'_>) {
         for c in 0..3 {
             self.entry[c].dispatch(pass, groups(self.faces[c], self.max_dim));
+        }
+    }
+
+    /// Record the three mask passes (`mask0..2` from `solid`).
+    pub fn dispatch_masks(&self, pass: &mut wgpu::ComputePass<'_>) {
+        for c in 0..3 {
+            self.masks[c].dispatch(pass, groups(self.faces[c], self.max_dim));
         }
     }
 }
