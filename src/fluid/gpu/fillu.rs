@@ -25,7 +25,7 @@ pub struct FillUParams {
     pub n: [u32; 4],
     /// Side codes low, high, 0, 0.
     pub sides: [u32; 4],
-    /// velocity[c] low, high; depth low, high.
+    /// `velocity[c]` low, high; depth low, high (m/s, m).
     pub vel: [f32; 4],
     /// h, 0, 0, 0.
     pub par: [f32; 4],
