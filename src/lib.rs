@@ -157,6 +157,7 @@ pub mod fluid;
 pub mod gpu;
 pub mod memory;
 pub mod output;
+pub mod pool;
 pub mod reference;
 pub mod scene;
 pub mod sim;

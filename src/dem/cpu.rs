@@ -1,5 +1,5 @@
 //! CPU reference backend: the algorithm of the crate docs ("One step") in Rust, f32 state in
-//! the shared device layout, multi-threaded with `std::thread::scope`.
+//! the shared device layout, multi-threaded on the CPU path's persistent pool ([`crate::pool`]).
 //!
 //! Every pass writes only the entries its item owns (a body, a sphere, a sphere's own neighbour
 //! slots), so results are bit-identical for any thread count: threads only split index ranges.
@@ -11,15 +11,17 @@ use glam::{Quat, Vec3};
 
 use super::clump::{kick_torque, rotate_free};
 use super::law;
+use super::order::{permute, unpermute, Order};
 use super::setup::{initial_state, Grid};
 use super::types::*;
 use super::walls::wall_gap;
 use crate::backend::{Backend, ContactState, Snapshot};
 use crate::error::{Error, Result};
+use crate::pool::run_jobs;
 use crate::scene::Scene;
 
-/// Below this many items a pass runs on the calling thread (a spawn costs ~20 µs, more than
-/// the work; measured on the 2-core dev machine).
+/// Below this many items a pass runs on the calling thread (handing pieces to the pool's
+/// workers costs more than the work).
 const PAR_MIN: usize = 2048;
 
 #[inline(always)]
@@ -70,7 +72,7 @@ pub fn separation(si: &Sphere, sj: &Sphere) -> Vec3 {
     (v3(sj.pos_r) - v3(si.pos_r)) + (v3(sj.pos_lo) - v3(si.pos_lo))
 }
 
-/// An error flagged inside a pass: the lowest sphere index wins.
+/// An error flagged inside a pass: the lowest sphere index (case order) wins.
 #[derive(Clone, Copy, Debug)]
 struct Flag {
     kind: u32,
@@ -108,24 +110,6 @@ impl<'a, T> Pieces<'a, T> {
         self.rest = b;
         a
     }
-}
-
-/// Run the jobs: the last on this thread, the others on scoped threads; results in order.
-fn run_jobs<R: Send, F: FnOnce() -> R + Send>(mut jobs: Vec<F>) -> Vec<R> {
-    let last = match jobs.pop() {
-        Some(j) => j,
-        None => return Vec::new(),
-    };
-    std::thread::scope(|sc| {
-        let handles: Vec<_> = jobs.into_iter().map(|j| sc.spawn(j)).collect();
-        let r_last = last();
-        let mut out: Vec<R> = handles
-            .into_iter()
-            .map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
-            .collect();
-        out.push(r_last);
-        out
-    })
 }
 
 pub struct CpuBackend {
@@ -170,6 +154,9 @@ pub struct CpuBackend {
     rebuilds: u64,
     max_contacts: u32,
     max_neighbors: u32,
+    /// Memory order of bodies and spheres (cell order; every array above is in it) against
+    /// the case order that snapshots, contact states, errors and inputs speak.
+    order: Order,
     timings: Vec<(&'static str, f64)>,
 }
 
@@ -185,7 +172,9 @@ impl CpuBackend {
         } else {
             threads
         };
+        let order = Order::identity(init.bodies.len(), n);
         let mut b = CpuBackend {
+            order,
             scene_uniform: init.scene_uniform,
             params: init.params,
             cp: init.concrete,
@@ -241,7 +230,7 @@ impl CpuBackend {
     /// Set a sphere's wear accounts (tests, restarts): e.g. a fracture ratio γ_f is an
     /// abrasion account of γ_f / (β C_w / V).
     pub fn set_wear(&mut self, sphere: usize, w: Wear) {
-        self.wear[sphere] = w;
+        self.wear[self.order.sphere_int[sphere] as usize] = w;
     }
 
     /// The concrete constants in device layout.
@@ -262,8 +251,9 @@ impl CpuBackend {
         }
     }
 
+    /// The error of a flag (its sphere is a case index).
     fn flag_error(&self, f: Flag) -> Error {
-        let s = &self.spheres[f.sphere as usize];
+        let s = &self.spheres[self.order.sphere_int[f.sphere as usize] as usize];
         let p = s.position();
         match f.kind {
             ERR_OVERLAP => Error::BlowUp {
@@ -432,9 +422,54 @@ impl CpuBackend {
         run_jobs(jobs).into_iter().any(|m| m)
     }
 
-    /// Counting sort of spheres into cells, own lists (partners of higher index) with their
-    /// histories carried over, then the incoming lists.
+    /// Move bodies and spheres into cell order ([`Order::sort`]): every per-body and
+    /// per-sphere array follows, sphere indices inside the lists and bonds are renamed. Runs
+    /// just before a rebuild (the incoming lists and cells are then made anew).
+    fn reorder(&mut self) {
+        let mv = self.order.sort(&self.bodies, &self.grid, self.step);
+        let (sb, ss) = (&mv.bodies, &mv.spheres);
+        let rename = |j: u32| if j == NO_PARTNER { j } else { mv.sphere_new[j as usize] };
+        let mut bodies = permute(&self.bodies, 1, sb);
+        let mut first = 0u32;
+        for b in &mut bodies {
+            b.members[0] = first;
+            first += b.members[1];
+        }
+        self.bodies = bodies;
+        self.body_ft = permute(&self.body_ft, 1, sb);
+        let np = 2 * self.scene_uniform.n_passage as usize;
+        self.passage = permute(&self.passage, np, sb);
+        self.spheres = permute(&self.spheres, 1, ss);
+        self.offsets = permute(&self.offsets, 1, ss);
+        self.sphere_ft = permute(&self.sphere_ft, 1, ss);
+        self.sphere_old = permute(&self.sphere_old, 1, ss);
+        self.energy = permute(&self.energy, 1, ss);
+        self.wear = permute(&self.wear, 1, ss);
+        self.home = permute(&self.home, 1, ss);
+        self.pos_at_build = permute(&self.pos_at_build, 1, ss);
+        self.wall_hist = permute(&self.wall_hist, self.params.n_walls as usize, ss);
+        let cap = self.params.nbr_cap as usize;
+        self.nbr_count = permute(&self.nbr_count, 1, ss);
+        self.nbr = permute(&self.nbr, cap, ss).into_iter().map(rename).collect();
+        self.hist = permute(&self.hist, cap, ss);
+        let n = self.spheres.len();
+        let bcap = self.cp.bond_cap as usize;
+        let mut bond_inc = permute(&self.bond_inc[..n], 1, ss);
+        bond_inc.extend(permute(&self.bond_inc[n..], bcap, ss));
+        self.bond_inc = bond_inc;
+        for b in &mut self.bonds {
+            b.ids[0] = rename(b.ids[0]);
+            b.ids[1] = rename(b.ids[1]);
+        }
+    }
+
+    /// Re-sort into cell order when due ([`Order::due`]), counting sort of spheres into cells
+    /// (within a cell in case order), own lists (partners of higher case index) with their
+    /// histories carried over, then the incoming lists (owners in case order).
     fn rebuild(&mut self) -> Result<()> {
+        if self.order.due(self.step) {
+            self.reorder();
+        }
         let n = self.spheres.len();
         let grid = self.grid;
         let nc = grid.n_cells() as usize;
@@ -450,12 +485,14 @@ impl CpuBackend {
             counts[c + 1] += counts[c];
         }
         let mut cursor: Vec<u32> = counts[..nc].to_vec();
-        for (i, &c) in cell_of.iter().enumerate() {
-            self.sorted[cursor[c as usize] as usize] = i as u32;
-            cursor[c as usize] += 1;
+        for &i in &self.order.sphere_int {
+            let c = cell_of[i as usize] as usize;
+            self.sorted[cursor[c] as usize] = i;
+            cursor[c] += 1;
         }
         let cap = self.params.nbr_cap as usize;
         let skin = self.params.skin;
+        let case = &self.order.sphere_case;
         let spheres = &self.spheres;
         let cell_start = &self.cell_start;
         let sorted = &self.sorted;
@@ -488,7 +525,7 @@ impl CpuBackend {
                         for c in neighbour_cells(&grid, cc).filter(|_| active) {
                             for &j in &sorted[cell_start[c] as usize..cell_start[c + 1] as usize] {
                                 let sj = &spheres[j as usize];
-                                if (j as usize) <= i || sj.ids[0] == si.ids[0] || sj.ids[2] == 0 {
+                                if case[j as usize] <= case[i] || sj.ids[0] == si.ids[0] || sj.ids[2] == 0 {
                                     continue;
                                 }
                                 let d2 = separation(si, sj).length_squared();
@@ -520,8 +557,8 @@ impl CpuBackend {
                         }
                         cnt[li] = count as u32;
                         maxn = maxn.max(total);
-                        if total as usize > cap && flag.is_none() {
-                            flag = Some(Flag { kind: ERR_NEIGHBOR_OVERFLOW, sphere: i as u32 });
+                        if total as usize > cap {
+                            flag = merge(flag, Some(Flag { kind: ERR_NEIGHBOR_OVERFLOW, sphere: case[i] }));
                         }
                         pab[li] = si.pos_r;
                     }
@@ -534,14 +571,16 @@ impl CpuBackend {
             flag = merge(flag, f);
             self.max_neighbors = self.max_neighbors.max(m);
         }
-        // Incoming lists, owners ascending (serial: one pass over the own lists).
+        // Incoming lists, owners ascending in case order (serial: one pass over the own lists).
         self.inc_count.iter_mut().for_each(|c| *c = 0);
-        for i in 0..n {
+        for &i in &self.order.sphere_int {
+            let i = i as usize;
             for s in 0..self.nbr_count[i] as usize {
                 let j = self.nbr[i * cap + s] as usize;
                 let k = self.inc_count[j] as usize;
                 if k == cap {
-                    flag = merge(flag, Some(Flag { kind: ERR_INCOMING_OVERFLOW, sphere: j as u32 }));
+                    let sphere = self.order.sphere_case[j];
+                    flag = merge(flag, Some(Flag { kind: ERR_INCOMING_OVERFLOW, sphere }));
                     continue;
                 }
                 self.inc[j * cap + k] = (i * cap + s) as u32;
@@ -570,6 +609,7 @@ impl CpuBackend {
         let cp = &self.cp;
         let bonded = Bonded { cp, bonds: &self.bonds, inc: &self.bond_inc, n };
         let t_wall = (self.step as f32) * p.dt;
+        let case = &self.order.sphere_case;
         let rs = ranges(n, self.threads);
         let mut hist = Pieces::new(&mut self.hist, cap);
         let mut out = Pieces::new(&mut self.pair_out, cap);
@@ -611,8 +651,8 @@ impl CpuBackend {
                             t_wall,
                             prime,
                         );
-                        if flag.is_none() {
-                            flag = f.or(g);
+                        if let Some(x) = f.or(g) {
+                            flag = merge(flag, Some(Flag { kind: x.kind, sphere: case[i] }));
                         }
                     }
                     flag
@@ -768,6 +808,7 @@ impl CpuBackend {
         let su = &self.scene_uniform;
         let spheres = &self.spheres;
         let sphere_ft = &self.sphere_ft;
+        let case = &self.order.sphere_case;
         let rs = ranges(self.bodies.len(), self.threads);
         let mut bodies = Pieces::new(&mut self.bodies, 1);
         let mut body_ft = Pieces::new(&mut self.body_ft, 1);
@@ -804,8 +845,8 @@ impl CpuBackend {
                         put3(&mut bd.vel, v);
                         put3(&mut bd.omega, w);
                         put3(&mut bd.ang_mom, l);
-                        if flag.is_none() && !(x.is_finite() && v.is_finite() && w.is_finite()) {
-                            flag = Some(Flag { kind: ERR_NONFINITE, sphere: first as u32 });
+                        if !(x.is_finite() && v.is_finite() && w.is_finite()) {
+                            flag = merge(flag, Some(Flag { kind: ERR_NONFINITE, sphere: case[first] }));
                         }
                         for pl in &su.planes[..su.n_outflow as usize] {
                             if ((x - v3(pl.point)) + xl).dot(v3(pl.normal)) > 0.0 {
@@ -1193,26 +1234,43 @@ impl Backend for CpuBackend {
         }
         Ok(())
     }
+    /// The state in case order.
     fn snapshot(&mut self) -> Result<Snapshot> {
+        let (bc, sc) = (&self.order.body_case, &self.order.sphere_case);
+        let mut bodies = unpermute(&self.bodies, 1, bc);
+        for b in &mut bodies {
+            b.members[0] = sc[b.members[0] as usize];
+        }
+        let case_of = |j: u32| if j == NO_PARTNER { j } else { sc[j as usize] };
+        let mut bonds = self.bonds.clone();
+        for b in &mut bonds {
+            b.ids[0] = case_of(b.ids[0]);
+            b.ids[1] = case_of(b.ids[1]);
+        }
+        let np = 2 * self.scene_uniform.n_passage as usize;
         Ok(Snapshot {
             step: self.step,
-            bodies: self.bodies.clone(),
-            spheres: self.spheres.clone(),
-            energy: self.energy.clone(),
-            wall_hist: self.wall_hist.clone(),
-            passage: self.passage.clone(),
-            bonds: self.bonds.clone(),
-            wear: self.wear.clone(),
+            bodies,
+            spheres: unpermute(&self.spheres, 1, sc),
+            energy: unpermute(&self.energy, 1, sc),
+            wall_hist: unpermute(&self.wall_hist, self.params.n_walls as usize, sc),
+            passage: unpermute(&self.passage, np, bc),
+            bonds,
+            wear: unpermute(&self.wear, 1, sc),
             rebuilds: self.rebuilds,
             max_contacts: self.max_contacts,
             max_neighbors: self.max_neighbors,
         })
     }
+    /// The lists in case order (partners by case index).
     fn contact_state(&mut self) -> Result<ContactState> {
+        let sc = &self.order.sphere_case;
+        let cap = self.params.nbr_cap as usize;
+        let partners = unpermute(&self.nbr, cap, sc);
         Ok(ContactState {
-            counts: self.nbr_count.clone(),
-            partners: self.nbr.clone(),
-            hist: self.hist.clone(),
+            counts: unpermute(&self.nbr_count, 1, sc),
+            partners: partners.into_iter().map(|j| if j == NO_PARTNER { j } else { sc[j as usize] }).collect(),
+            hist: unpermute(&self.hist, cap, sc),
         })
     }
     fn timings(&self) -> Vec<(String, f64)> {

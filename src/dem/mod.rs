@@ -22,6 +22,7 @@ pub mod flow;
 pub mod gpu;
 pub mod grading;
 pub mod law;
+pub mod order;
 pub mod restitution;
 pub mod setup;
 pub mod types;

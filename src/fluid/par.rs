@@ -1,4 +1,5 @@
-//! Scoped-thread helpers for the CPU fluid step (the style of the DEM CPU backend).
+//! Parallel-loop helpers for the CPU fluid step, on the CPU path's persistent pool
+//! ([`crate::pool`]).
 //!
 //! Determinism for any thread count: a parallel loop writes disjoint pieces of its output with
 //! the same per-entry arithmetic as the serial loop, so where the pieces start does not matter;
@@ -8,7 +9,8 @@
 /// Entries per partial sum of a reduction (fixed: it defines the rounding of every sum).
 pub const CHUNK: usize = 4096;
 
-/// Below this many output entries a loop runs on the calling thread (spawning costs more).
+/// Below this many output entries a loop runs on the calling thread (handing pieces to the
+/// pool's workers costs more than the work).
 pub const PAR_MIN: usize = 4096;
 
 /// Split `0..n` into at most `threads` contiguous non-empty ranges of near-equal length.
@@ -28,26 +30,7 @@ pub fn threads_for(entries: usize, threads: usize) -> usize {
     }
 }
 
-/// Run the jobs: the last on this thread, the others on scoped threads; results in order.
-pub fn run_jobs<R: Send, F: FnOnce() -> R + Send>(mut jobs: Vec<F>) -> Vec<R> {
-    let last = match jobs.pop() {
-        Some(j) => j,
-        None => return Vec::new(),
-    };
-    if jobs.is_empty() {
-        return vec![last()];
-    }
-    std::thread::scope(|sc| {
-        let handles: Vec<_> = jobs.into_iter().map(|j| sc.spawn(j)).collect();
-        let r_last = last();
-        let mut out: Vec<R> = handles
-            .into_iter()
-            .map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
-            .collect();
-        out.push(r_last);
-        out
-    })
-}
+pub use crate::pool::run_jobs;
 
 /// Call `f(first_unit, piece)` on contiguous pieces of `out` made of whole units of `unit`
 /// entries (e.g. z-planes), on up to `threads` threads. `f` must give every entry of a piece

@@ -1,0 +1,144 @@
+//! The CPU backend's memory order of bodies and spheres: bodies sorted along a Z-order
+//! (Morton) curve of their grid cells, each body's member spheres kept contiguous and in their
+//! case order, so spheres that touch sit near each other in memory (issue 11: the gather's
+//! first read of a partner's pair entry through the incoming list took 17 % of a 10k-bed run
+//! in case order, and the cost per sphere-step grew 1.8× from 10k to 100k spheres).
+//!
+//! The order is internal: snapshots, contact states, errors and every input (`set_wear`) speak
+//! case indices, and the arithmetic does not see it. A pair's owner is the sphere with the
+//! lower *case* index, each own list visits cells z, y, x and within a cell the spheres in case
+//! order, and each incoming list is in ascending case order of its owners: every sum is taken
+//! in the same order as with no sorting, so a sorted run has the same bits as an unsorted one
+//! (and as any other thread count).
+
+use super::setup::Grid;
+use super::types::{Body, BODY_REMOVED};
+
+/// Steps between two re-sorts; a re-sort happens at the first neighbour-list rebuild that
+/// many steps after the last (LAMMPS' `atom_modify sort 1000`). The first sort is at t = 0.
+pub const SORT_EVERY: u64 = 1000;
+
+/// Internal ↔ case indices of spheres and bodies.
+#[derive(Clone, Debug)]
+pub struct Order {
+    /// Case index of each internal sphere.
+    pub sphere_case: Vec<u32>,
+    /// Internal index of each case sphere.
+    pub sphere_int: Vec<u32>,
+    /// Case index of each internal body.
+    pub body_case: Vec<u32>,
+    /// Step of the last sort (`None`: never sorted).
+    pub sorted_at: Option<u64>,
+}
+
+/// A new order: for each new position, the old internal index it takes its row from.
+pub struct Moves {
+    pub bodies: Vec<u32>,
+    pub spheres: Vec<u32>,
+    /// New internal index of each old internal sphere.
+    pub sphere_new: Vec<u32>,
+}
+
+impl Order {
+    /// The case order (identity).
+    pub fn identity(n_bodies: usize, n_spheres: usize) -> Order {
+        let id = |n: usize| (0..n as u32).collect::<Vec<u32>>();
+        Order { sphere_case: id(n_spheres), sphere_int: id(n_spheres), body_case: id(n_bodies), sorted_at: None }
+    }
+
+    /// Whether the rebuild at `step` re-sorts.
+    pub fn due(&self, step: u64) -> bool {
+        self.sorted_at.is_none_or(|s| step >= s + SORT_EVERY)
+    }
+
+    /// The Z-order of the bodies' cells (bodies that left go last; ties in case order), and
+    /// the index maps updated to it.
+    pub fn sort(&mut self, bodies: &[Body], grid: &Grid, step: u64) -> Moves {
+        let key = |k: usize| -> (u64, u32) {
+            let b = &bodies[k];
+            let m = if b.members[2] == BODY_REMOVED {
+                u64::MAX
+            } else {
+                morton(grid.coords([b.pos_mass[0], b.pos_mass[1], b.pos_mass[2]]))
+            };
+            (m, self.body_case[k])
+        };
+        let mut new_bodies: Vec<u32> = (0..bodies.len() as u32).collect();
+        new_bodies.sort_unstable_by_key(|&k| key(k as usize));
+        let n = self.sphere_case.len();
+        let mut spheres = Vec::with_capacity(n);
+        for &k in &new_bodies {
+            let b = &bodies[k as usize];
+            spheres.extend(b.members[0]..b.members[0] + b.members[1]);
+        }
+        debug_assert_eq!(spheres.len(), n, "the bodies' member ranges cover the spheres");
+        let mut sphere_new = vec![0u32; n];
+        for (new, &old) in spheres.iter().enumerate() {
+            sphere_new[old as usize] = new as u32;
+        }
+        self.body_case = new_bodies.iter().map(|&k| self.body_case[k as usize]).collect();
+        self.sphere_case = spheres.iter().map(|&k| self.sphere_case[k as usize]).collect();
+        for (int, &case) in self.sphere_case.iter().enumerate() {
+            self.sphere_int[case as usize] = int as u32;
+        }
+        self.sorted_at = Some(step);
+        Moves { bodies: new_bodies, spheres, sphere_new }
+    }
+}
+
+/// Interleaved bits of the cell coordinates (x lowest): cells close in space are close on the
+/// curve at every scale.
+fn morton(c: [i32; 3]) -> u64 {
+    fn spread(v: u32) -> u64 {
+        let mut x = (v as u64) & 0x1f_ffff;
+        x = (x | x << 32) & 0x1f_0000_0000_ffff;
+        x = (x | x << 16) & 0x1f_0000_ff00_00ff;
+        x = (x | x << 8) & 0x100f_00f0_0f00_f00f;
+        x = (x | x << 4) & 0x10c3_0c30_c30c_30c3;
+        x = (x | x << 2) & 0x1249_2492_4924_9249;
+        x
+    }
+    spread(c[0] as u32) | spread(c[1] as u32) << 1 | spread(c[2] as u32) << 2
+}
+
+/// `rows` re-ordered: new row r is old row `from[r]`, `stride` entries per row.
+pub fn permute<T: Copy>(rows: &[T], stride: usize, from: &[u32]) -> Vec<T> {
+    let mut out = Vec::with_capacity(rows.len());
+    for &k in from {
+        out.extend_from_slice(&rows[k as usize * stride..(k as usize + 1) * stride]);
+    }
+    out
+}
+
+/// The inverse of [`permute`] for case order: new row `int` of `rows` goes to row `case[int]`.
+pub fn unpermute<T: Copy + Default>(rows: &[T], stride: usize, case: &[u32]) -> Vec<T> {
+    let mut out = vec![T::default(); rows.len()];
+    for (int, &c) in case.iter().enumerate() {
+        out[c as usize * stride..(c as usize + 1) * stride].copy_from_slice(&rows[int * stride..(int + 1) * stride]);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn morton_interleaves_the_bits() {
+        assert_eq!(morton([1, 0, 0]), 1);
+        assert_eq!(morton([0, 1, 0]), 2);
+        assert_eq!(morton([0, 0, 1]), 4);
+        assert_eq!(morton([3, 3, 3]), 63);
+        // Bit 20 of each coordinate lands at 60, 61, 62.
+        assert_eq!(morton([1 << 20, 1 << 20, 1 << 20]), 7 << 60);
+    }
+
+    #[test]
+    fn unpermute_inverts_permute() {
+        let rows: Vec<u32> = (0..12).collect();
+        let from = [2u32, 0, 3, 1];
+        let p = permute(&rows, 3, &from);
+        assert_eq!(p, vec![6, 7, 8, 0, 1, 2, 9, 10, 11, 3, 4, 5]);
+        assert_eq!(unpermute(&p, 3, &from), rows);
+    }
+}
