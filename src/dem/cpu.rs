@@ -11,7 +11,7 @@ use glam::{Quat, Vec3};
 
 use super::clump::{kick_torque, rotate_free};
 use super::law;
-use super::order::{permute, unpermute, Order};
+use super::order::{permute, permute_lists, unpermute, Order};
 use super::setup::{initial_state, Grid};
 use super::types::*;
 use super::walls::wall_gap;
@@ -125,15 +125,19 @@ pub struct CpuBackend {
     body_ft: Vec<ForceTorque>,
     sphere_ft: Vec<ForceTorque>,
     sphere_old: Vec<SphereOld>,
-    /// Own neighbour lists (partners with a higher index): counts, then N × cap ids.
-    nbr_count: Vec<u32>,
+    /// Own neighbour lists (partners with a higher case index), packed: sphere i's partners
+    /// are `nbr[nbr_start[i]..nbr_start[i + 1]]` (at most `nbr_cap`), their histories and
+    /// pair results at the same places of `hist` and `pair_out`. Packed rather than the
+    /// device's N × cap slots: a pass touches only live entries, contiguous (issue 11: the
+    /// gather's read of a partner's slot through the incoming list was the hottest line).
+    nbr_start: Vec<u32>,
     nbr: Vec<u32>,
-    /// Incoming lists: for each sphere, the owner slots (owner·cap + slot) that name it,
-    /// ascending.
-    inc_count: Vec<u32>,
-    inc: Vec<u32>,
     hist: Vec<ContactHist>,
     pair_out: Vec<PairOut>,
+    /// Incoming lists, packed like the own lists: for each sphere, the `pair_out` places of
+    /// the pairs that name it as partner, owners in ascending case order.
+    inc_start: Vec<u32>,
+    inc: Vec<u32>,
     wall_hist: Vec<WallHist>,
     energy: Vec<SphereEnergy>,
     wear: Vec<Wear>,
@@ -165,7 +169,6 @@ impl CpuBackend {
     pub fn new(scene: &Scene, threads: usize) -> Result<CpuBackend> {
         let init = initial_state(scene);
         let n = init.spheres.len();
-        let cap = init.params.nbr_cap as usize;
         let nw = init.params.n_walls as usize;
         let threads = if threads == 0 {
             std::thread::available_parallelism().map(|x| x.get()).unwrap_or(1)
@@ -184,12 +187,12 @@ impl CpuBackend {
             body_ft: vec![ForceTorque::default(); init.bodies.len()],
             sphere_ft: vec![ForceTorque::default(); n],
             sphere_old: vec![SphereOld::default(); n],
-            nbr_count: vec![0; n],
-            nbr: vec![NO_PARTNER; n * cap],
-            inc_count: vec![0; n],
-            inc: vec![NO_PARTNER; n * cap],
-            hist: vec![ContactHist::default(); n * cap],
-            pair_out: vec![PairOut::default(); n * cap],
+            nbr_start: vec![0; n + 1],
+            nbr: Vec::new(),
+            hist: Vec::new(),
+            pair_out: Vec::new(),
+            inc_start: vec![0; n + 1],
+            inc: Vec::new(),
             wall_hist: vec![WallHist::default(); n * nw],
             energy: vec![SphereEnergy::default(); n],
             wear: vec![Wear::default(); n],
@@ -448,10 +451,10 @@ impl CpuBackend {
         self.home = permute(&self.home, 1, ss);
         self.pos_at_build = permute(&self.pos_at_build, 1, ss);
         self.wall_hist = permute(&self.wall_hist, self.params.n_walls as usize, ss);
-        let cap = self.params.nbr_cap as usize;
-        self.nbr_count = permute(&self.nbr_count, 1, ss);
-        self.nbr = permute(&self.nbr, cap, ss).into_iter().map(rename).collect();
-        self.hist = permute(&self.hist, cap, ss);
+        let (start, nbr) = permute_lists(&self.nbr_start, &self.nbr, ss);
+        self.nbr = nbr.into_iter().map(rename).collect();
+        self.hist = permute_lists(&self.nbr_start, &self.hist, ss).1;
+        self.nbr_start = start;
         let n = self.spheres.len();
         let bcap = self.cp.bond_cap as usize;
         let mut bond_inc = permute(&self.bond_inc[..n], 1, ss);
@@ -493,33 +496,24 @@ impl CpuBackend {
         let cap = self.params.nbr_cap as usize;
         let skin = self.params.skin;
         let case = &self.order.sphere_case;
+        let (cell_start, sorted) = (&self.cell_start, &self.sorted);
         let spheres = &self.spheres;
-        let cell_start = &self.cell_start;
-        let sorted = &self.sorted;
+        let (old_start, old_nbr, old_hist) = (&self.nbr_start, &self.nbr, &self.hist);
         let rs = ranges(n, self.threads);
-        let mut cnt = Pieces::new(&mut self.nbr_count, 1);
-        let mut nbr = Pieces::new(&mut self.nbr, cap);
-        let mut hist = Pieces::new(&mut self.hist, cap);
         let mut pab = Pieces::new(&mut self.pos_at_build, 1);
         let jobs: Vec<_> = rs
             .iter()
             .map(|&(a, b)| {
-                let (cnt, nb, hs, pab) =
-                    (cnt.take(b - a), nbr.take(b - a), hist.take(b - a), pab.take(b - a));
+                let pab = pab.take(b - a);
                 move || {
-                    let mut flag: Option<Flag> = None;
-                    let mut maxn = 0u32;
-                    let mut old_p = vec![0u32; cap];
-                    let mut old_h = vec![ContactHist::default(); cap];
+                    let mut out = Lists::default();
                     for li in 0..(b - a) {
                         let i = a + li;
                         let si = &spheres[i];
                         let ri = si.pos_r[3];
-                        let oc = cnt[li] as usize;
+                        let old = old_start[i] as usize..old_start[i + 1] as usize;
+                        let (old_p, old_h) = (&old_nbr[old.clone()], &old_hist[old]);
                         let active = si.ids[2] != 0;
-                        let slots = li * cap..(li + 1) * cap;
-                        old_p[..oc].copy_from_slice(&nb[slots.start..slots.start + oc]);
-                        old_h[..oc].copy_from_slice(&hs[slots.start..slots.start + oc]);
                         let cc = grid.coords([si.pos_r[0], si.pos_r[1], si.pos_r[2]]);
                         let (mut count, mut total) = (0usize, 0u32);
                         for c in neighbour_cells(&grid, cc).filter(|_| active) {
@@ -537,7 +531,7 @@ impl CpuBackend {
                                 if count == cap {
                                     continue;
                                 }
-                                let h = match old_p[..oc].iter().position(|&p| p == j) {
+                                let h = match old_p.iter().position(|&p| p == j) {
                                     Some(k) => old_h[k],
                                     // δ > 0 only at t = 0 (initial overlaps); priming sets the
                                     // force and normal.
@@ -546,47 +540,45 @@ impl CpuBackend {
                                         ..Default::default()
                                     },
                                 };
-                                nb[slots.start + count] = j;
-                                hs[slots.start + count] = h;
+                                out.nbr.push(j);
+                                out.hist.push(h);
                                 count += 1;
                             }
                         }
-                        for k in count..oc {
-                            nb[slots.start + k] = NO_PARTNER;
-                            hs[slots.start + k] = ContactHist::default();
-                        }
-                        cnt[li] = count as u32;
-                        maxn = maxn.max(total);
+                        out.count.push(count as u32);
+                        out.max_n = out.max_n.max(total);
                         if total as usize > cap {
-                            flag = merge(flag, Some(Flag { kind: ERR_NEIGHBOR_OVERFLOW, sphere: case[i] }));
+                            out.flag = merge(out.flag, Some(Flag { kind: ERR_NEIGHBOR_OVERFLOW, sphere: case[i] }));
                         }
                         pab[li] = si.pos_r;
                     }
-                    (flag, maxn)
+                    out
                 }
             })
             .collect();
         let mut flag = None;
-        for (f, m) in run_jobs(jobs) {
-            flag = merge(flag, f);
-            self.max_neighbors = self.max_neighbors.max(m);
-        }
-        // Incoming lists, owners ascending in case order (serial: one pass over the own lists).
-        self.inc_count.iter_mut().for_each(|c| *c = 0);
-        for &i in &self.order.sphere_int {
-            let i = i as usize;
-            for s in 0..self.nbr_count[i] as usize {
-                let j = self.nbr[i * cap + s] as usize;
-                let k = self.inc_count[j] as usize;
-                if k == cap {
-                    let sphere = self.order.sphere_case[j];
-                    flag = merge(flag, Some(Flag { kind: ERR_INCOMING_OVERFLOW, sphere }));
-                    continue;
-                }
-                self.inc[j * cap + k] = (i * cap + s) as u32;
-                self.inc_count[j] += 1;
+        let parts = run_jobs(jobs);
+        let total: usize = parts.iter().map(|l| l.nbr.len()).sum();
+        let (mut nbr, mut hist) = (Vec::with_capacity(total), Vec::with_capacity(total));
+        let mut k = 0u32;
+        self.nbr_start[0] = 0;
+        let mut i = 0;
+        for l in parts {
+            flag = merge(flag, l.flag);
+            self.max_neighbors = self.max_neighbors.max(l.max_n);
+            for c in l.count {
+                k += c;
+                i += 1;
+                self.nbr_start[i] = k;
             }
+            nbr.extend_from_slice(&l.nbr);
+            hist.extend_from_slice(&l.hist);
         }
+        self.nbr = nbr;
+        self.hist = hist;
+        self.pair_out.clear();
+        self.pair_out.resize(total, PairOut::default());
+        flag = merge(flag, self.incoming());
         self.rebuilds += 1;
         match flag {
             Some(f) => Err(self.flag_error(f)),
@@ -594,25 +586,53 @@ impl CpuBackend {
         }
     }
 
+    /// Incoming lists from the own lists, owners in ascending case order (serial: two passes
+    /// over the own lists); a sphere named by more than `nbr_cap` owners is flagged.
+    fn incoming(&mut self) -> Option<Flag> {
+        let n = self.spheres.len();
+        let cap = self.params.nbr_cap;
+        let start = &mut self.inc_start;
+        start.iter_mut().for_each(|c| *c = 0);
+        for &j in &self.nbr {
+            start[j as usize + 1] += 1;
+        }
+        let mut flag = None;
+        for j in 0..n {
+            if start[j + 1] > cap {
+                flag = merge(flag, Some(Flag { kind: ERR_INCOMING_OVERFLOW, sphere: self.order.sphere_case[j] }));
+            }
+            start[j + 1] += start[j];
+        }
+        let mut cursor: Vec<u32> = start[..n].to_vec();
+        self.inc.resize(self.nbr.len(), 0);
+        for &i in &self.order.sphere_int {
+            let i = i as usize;
+            for k in self.nbr_start[i]..self.nbr_start[i + 1] {
+                let j = self.nbr[k as usize] as usize;
+                self.inc[cursor[j] as usize] = k;
+                cursor[j] += 1;
+            }
+        }
+        flag
+    }
+
     /// Pair forces over own slots (each pair once) into `pair_out`; wall contacts into the
     /// sphere's own `sphere_ft` and `energy`.
     fn pair_pass(&mut self, prime: bool) -> Option<Flag> {
         let n = self.spheres.len();
         let p = self.params;
-        let cap = p.nbr_cap as usize;
         let nw = p.n_walls as usize;
         let su = &self.scene_uniform;
         let spheres = &self.spheres;
         let olds = &self.sphere_old;
-        let nbr_count = &self.nbr_count;
-        let nbr = &self.nbr;
+        let (start, nbr) = (&self.nbr_start, &self.nbr);
         let cp = &self.cp;
         let bonded = Bonded { cp, bonds: &self.bonds, inc: &self.bond_inc, n };
         let t_wall = (self.step as f32) * p.dt;
         let case = &self.order.sphere_case;
         let rs = ranges(n, self.threads);
-        let mut hist = Pieces::new(&mut self.hist, cap);
-        let mut out = Pieces::new(&mut self.pair_out, cap);
+        let mut hist = Pieces::new(&mut self.hist, 1);
+        let mut out = Pieces::new(&mut self.pair_out, 1);
         let mut wh = Pieces::new(&mut self.wall_hist, nw);
         let mut ft = Pieces::new(&mut self.sphere_ft, 1);
         let mut en = Pieces::new(&mut self.energy, 1);
@@ -620,13 +640,14 @@ impl CpuBackend {
             .iter()
             .map(|&(a, b)| {
                 let len = b - a;
+                let pairs = (start[b] - start[a]) as usize;
                 let (hs, po, wh, ft, en) =
-                    (hist.take(len), out.take(len), wh.take(len), ft.take(len), en.take(len));
+                    (hist.take(pairs), out.take(pairs), wh.take(len), ft.take(len), en.take(len));
                 move || {
                     let mut flag: Option<Flag> = None;
                     for li in 0..len {
                         let i = a + li;
-                        let own = li * cap..li * cap + nbr_count[i] as usize;
+                        let own = (start[i] - start[a]) as usize..(start[i + 1] - start[a]) as usize;
                         let f = pair_contacts(
                             i,
                             &p,
@@ -634,7 +655,7 @@ impl CpuBackend {
                             &bonded,
                             spheres,
                             olds,
-                            &nbr[i * cap..i * cap + nbr_count[i] as usize],
+                            &nbr[start[i] as usize..start[i + 1] as usize],
                             &mut hs[own.clone()],
                             &mut po[own],
                             prime,
@@ -666,9 +687,8 @@ impl CpuBackend {
     /// its wall contacts.
     fn gather_pass(&mut self) {
         let n = self.spheres.len();
-        let cap = self.params.nbr_cap as usize;
         let one = self.params.one;
-        let (nbr_count, inc_count, inc) = (&self.nbr_count, &self.inc_count, &self.inc);
+        let (nbr_start, inc_start, inc) = (&self.nbr_start, &self.inc_start, &self.inc);
         let pair_out = &self.pair_out;
         let rs = ranges(n, self.threads);
         let mut ft = Pieces::new(&mut self.sphere_ft, 1);
@@ -689,8 +709,10 @@ impl CpuBackend {
                         let mut n_pair = 0u32;
                         // Own slots (this sphere is the owner: abrasion bit 2), then incoming
                         // ones (the partner: bit 4).
-                        let own = pair_out[i * cap..i * cap + nbr_count[i] as usize].iter().map(|po| (po, 1.0f32, 2u32));
-                        let incoming = inc[i * cap..i * cap + inc_count[i] as usize]
+                        let own = pair_out[nbr_start[i] as usize..nbr_start[i + 1] as usize]
+                            .iter()
+                            .map(|po| (po, 1.0f32, 2u32));
+                        let incoming = inc[inc_start[i] as usize..inc_start[i + 1] as usize]
                             .iter()
                             .map(|&k| (&pair_out[k as usize], -1.0f32, 4u32));
                         for (po, sign, bit) in own.chain(incoming) {
@@ -897,6 +919,17 @@ pub fn rotate(q: Quat, l: Vec3, inertia: Vec3, dt: f32) -> (Quat, Vec3) {
 #[inline]
 pub fn omega_of(q: Quat, l: Vec3, inertia: Vec3) -> Vec3 {
     inv_inertia_world(q, inertia, l)
+}
+
+/// One range's share of a rebuild: own-list lengths, partners and histories of its spheres in
+/// order, the first flag and the most neighbours of a sphere.
+#[derive(Default)]
+struct Lists {
+    count: Vec<u32>,
+    nbr: Vec<u32>,
+    hist: Vec<ContactHist>,
+    flag: Option<Flag>,
+    max_n: u32,
 }
 
 /// Bond lookups for the pair pass.
@@ -1262,16 +1295,25 @@ impl Backend for CpuBackend {
             max_neighbors: self.max_neighbors,
         })
     }
-    /// The lists in case order (partners by case index).
+    /// The lists in the device layout (N × cap slots) and case order (partners by case index).
     fn contact_state(&mut self) -> Result<ContactState> {
         let sc = &self.order.sphere_case;
+        let n = self.spheres.len();
         let cap = self.params.nbr_cap as usize;
-        let partners = unpermute(&self.nbr, cap, sc);
-        Ok(ContactState {
-            counts: unpermute(&self.nbr_count, 1, sc),
-            partners: partners.into_iter().map(|j| if j == NO_PARTNER { j } else { sc[j as usize] }).collect(),
-            hist: unpermute(&self.hist, cap, sc),
-        })
+        let mut st = ContactState {
+            counts: vec![0; n],
+            partners: vec![NO_PARTNER; n * cap],
+            hist: vec![ContactHist::default(); n * cap],
+        };
+        for (i, &c) in sc.iter().enumerate() {
+            let (c, own) = (c as usize, self.nbr_start[i] as usize..self.nbr_start[i + 1] as usize);
+            st.counts[c] = own.len() as u32;
+            for (s, k) in own.enumerate() {
+                st.partners[c * cap + s] = sc[self.nbr[k] as usize];
+                st.hist[c * cap + s] = self.hist[k];
+            }
+        }
+        Ok(st)
     }
     fn timings(&self) -> Vec<(String, f64)> {
         self.timings.iter().map(|(k, v)| (k.to_string(), *v)).collect()

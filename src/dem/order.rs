@@ -110,6 +110,19 @@ pub fn permute<T: Copy>(rows: &[T], stride: usize, from: &[u32]) -> Vec<T> {
     out
 }
 
+/// Packed lists (row r is `items[start[r]..start[r + 1]]`) re-ordered like [`permute`]: the
+/// new starts and items.
+pub fn permute_lists<T: Copy>(start: &[u32], items: &[T], from: &[u32]) -> (Vec<u32>, Vec<T>) {
+    let mut new_start = Vec::with_capacity(start.len());
+    let mut out = Vec::with_capacity(items.len());
+    new_start.push(0);
+    for &k in from {
+        out.extend_from_slice(&items[start[k as usize] as usize..start[k as usize + 1] as usize]);
+        new_start.push(out.len() as u32);
+    }
+    (new_start, out)
+}
+
 /// The inverse of [`permute`] for case order: new row `int` of `rows` goes to row `case[int]`.
 pub fn unpermute<T: Copy + Default>(rows: &[T], stride: usize, case: &[u32]) -> Vec<T> {
     let mut out = vec![T::default(); rows.len()];
@@ -140,5 +153,14 @@ mod tests {
         let p = permute(&rows, 3, &from);
         assert_eq!(p, vec![6, 7, 8, 0, 1, 2, 9, 10, 11, 3, 4, 5]);
         assert_eq!(unpermute(&p, 3, &from), rows);
+    }
+
+    #[test]
+    fn packed_lists_move_whole_rows() {
+        // Rows [10], [], [20, 21], [30].
+        let (start, items) = ([0u32, 1, 1, 3, 4], [10u32, 20, 21, 30]);
+        let (s, v) = permute_lists(&start, &items, &[2, 3, 1, 0]);
+        assert_eq!(s, vec![0, 2, 3, 3, 4]);
+        assert_eq!(v, vec![20, 21, 30, 10]);
     }
 }
