@@ -139,6 +139,9 @@ pub struct CpuBackend {
     inc_start: Vec<u32>,
     inc: Vec<u32>,
     wall_hist: Vec<WallHist>,
+    /// Per sphere, bit w set when wall w's history is live (ξ_d[3] > 0 or NaN): the wall pass
+    /// reads a sphere's N_walls × 64 B of `wall_hist` only for walls it touches or remembers.
+    wall_live: Vec<u32>,
     energy: Vec<SphereEnergy>,
     wear: Vec<Wear>,
     bonds: Vec<Bond>,
@@ -194,6 +197,7 @@ impl CpuBackend {
             inc_start: vec![0; n + 1],
             inc: Vec::new(),
             wall_hist: vec![WallHist::default(); n * nw],
+            wall_live: vec![0; n],
             energy: vec![SphereEnergy::default(); n],
             wear: vec![Wear::default(); n],
             bond_out: vec![BondOut::default(); init.bonds.len()],
@@ -451,6 +455,7 @@ impl CpuBackend {
         self.home = permute(&self.home, 1, ss);
         self.pos_at_build = permute(&self.pos_at_build, 1, ss);
         self.wall_hist = permute(&self.wall_hist, self.params.n_walls as usize, ss);
+        self.wall_live = permute(&self.wall_live, 1, ss);
         let (start, nbr) = permute_lists(&self.nbr_start, &self.nbr, ss);
         self.nbr = nbr.into_iter().map(rename).collect();
         self.hist = permute_lists(&self.nbr_start, &self.hist, ss).1;
@@ -634,6 +639,7 @@ impl CpuBackend {
         let mut hist = Pieces::new(&mut self.hist, 1);
         let mut out = Pieces::new(&mut self.pair_out, 1);
         let mut wh = Pieces::new(&mut self.wall_hist, nw);
+        let mut live = Pieces::new(&mut self.wall_live, 1);
         let mut ft = Pieces::new(&mut self.sphere_ft, 1);
         let mut en = Pieces::new(&mut self.energy, 1);
         let jobs: Vec<_> = rs
@@ -641,8 +647,8 @@ impl CpuBackend {
             .map(|&(a, b)| {
                 let len = b - a;
                 let pairs = (start[b] - start[a]) as usize;
-                let (hs, po, wh, ft, en) =
-                    (hist.take(pairs), out.take(pairs), wh.take(len), ft.take(len), en.take(len));
+                let (hs, po, wh, live) = (hist.take(pairs), out.take(pairs), wh.take(len), live.take(len));
+                let (ft, en) = (ft.take(len), en.take(len));
                 move || {
                     let mut flag: Option<Flag> = None;
                     for li in 0..len {
@@ -667,6 +673,7 @@ impl CpuBackend {
                             &p,
                             su,
                             &mut wh[li * nw..(li + 1) * nw],
+                            &mut live[li],
                             &mut ft[li],
                             &mut en[li],
                             t_wall,
@@ -1194,6 +1201,7 @@ fn wall_contacts(
     p: &Params,
     su: &SceneUniform,
     wall_hist: &mut [WallHist],
+    live: &mut u32,
     ft: &mut ForceTorque,
     en: &mut SphereEnergy,
     t_wall: f32,
@@ -1211,9 +1219,10 @@ fn wall_contacts(
     let mut n_wall = 0u32;
     let mut flag = None;
     let walls = if si.ids[2] != 0 { p.n_walls as usize } else { 0 };
-    for (wall, wh) in su.walls[..walls].iter().zip(wall_hist.iter_mut()) {
+    for (w, (wall, wh)) in su.walls[..walls].iter().zip(wall_hist.iter_mut()).enumerate() {
         let gap = wall_gap(wall, xi, v3(si.pos_lo), ri, t_wall);
-        if gap.delta <= 0.0 && wh.xi_d[3] <= 0.0 {
+        // Bit w of `*live` is `!(wh.xi_d[3] <= 0)`: the same test without the memory read.
+        if gap.delta <= 0.0 && *live & (1 << w) == 0 {
             continue;
         }
         let mut h = ContactHist { xi_d: wh.xi_d, force: wh.force, normal: wh.normal };
@@ -1230,6 +1239,8 @@ fn wall_contacts(
         wh.xi_d = h.xi_d;
         wh.force = h.force;
         wh.normal = h.normal;
+        let remembers = h.xi_d[3] > 0.0 || h.xi_d[3].is_nan();
+        *live = (*live & !(1 << w)) | (remembers as u32) << w;
         let de = 0.5 * if prime { c.elastic } else { c.d_energy };
         kahan_add(&mut acc, de, p.one);
         let mut we = [wh.energy[0], wh.energy[1]];
