@@ -2,7 +2,9 @@
 //!
 //! 1. Sphere-steps per second on the settled bed of `cases/bed10k.json` (the shared benchmark
 //!    bed run as its CSV header specifies, 5000 steps) and on a 100k-sphere bed (the same bed
-//!    tiled 5 × 2), CPU path with 1 thread and with all cores, and the GPU path (adapter named).
+//!    tiled 5 × 2), CPU path with 1 and 2 threads (and all cores where more), and the GPU path
+//!    (adapter named); then the CPU path's scaling: cost per sphere-step at 100k against 10k
+//!    (goal ≤ 1.2×) and the 2-thread speed-up on each bed (goal ≥ 1.7×).
 //! 2. Speed against error: Chung & Ooi tests 1 (Hertz δ_max, F_max, t_c) and 3 (rebound ratio)
 //!    at 10, 20, 50 and 100 steps per contact, with the wall time of each.
 //! 3. Clump-steps per second: 10k and 100k three-sphere clumps settling in a box (randomly
@@ -16,7 +18,9 @@
 //!    so. Inputs: `benches/lammps/` (README there).
 //!
 //! `CDEMA_BENCH_SCALE` (default 1) multiplies the step counts, e.g. 0.02 for a CI smoke run.
-//! `CDEMA_BENCH_GPU=0` skips the GPU rows.
+//! `CDEMA_BENCH_GPU=0` skips the GPU rows. Arguments pick sections by name
+//! (`cargo bench --bench dem -- throughput`: `throughput`, `error`, `clumps`, `concrete`;
+//! none: all).
 
 use std::time::Instant;
 
@@ -163,16 +167,23 @@ fn throughput() {
     println!("| case | spheres | steps | backend | sphere-steps/s |");
     println!("|---|---|---|---|---|");
     let mut peer_rows = Vec::new();
+    // (bed, threads, cdema CPU sphere-steps/s) for the scaling table.
+    let mut cpu_rows: Vec<(String, usize, f64)> = Vec::new();
+    let mut counts = vec![1, 2];
+    if threads > 2 {
+        counts.push(threads);
+    }
     for (sc, base_steps, input) in
         [(bed.clone(), bed.steps, "in.bench_bed"), (tiled(&bed, 5, 2), 500, "in.bench_bed100k")]
     {
         let n = sc.spheres.len();
         let steps = ((base_steps as f64 * scale()) as u64).max(10);
         let mut rows = Vec::new();
-        for t in [1, threads] {
+        for &t in &counts {
             let mut b = CpuBackend::new(&sc, t).expect("cpu");
             let r = rate(&mut b, n, steps);
             rows.push((format!("cpu, {t} thread(s)"), r));
+            cpu_rows.push((sc.name.clone(), t, r));
             if on_path("lmp") && (t == 1 || on_path("mpirun")) {
                 match lammps_rate(&bed, input, steps, t) {
                     Ok(l) => {
@@ -182,9 +193,6 @@ fn throughput() {
                     Err(e) => println!("  (LAMMPS {t} rank(s) did not run: {e})"),
                 }
             }
-            if threads == 1 {
-                break;
-            }
         }
         if let Some((name, mut g)) = gpu(&sc) {
             rows.push((format!("gpu: {name}"), rate(g.as_mut(), n, steps)));
@@ -193,6 +201,7 @@ fn throughput() {
             println!("| {} | {n} | {steps} | {k} | {r:.3e} |", sc.name);
         }
     }
+    scaling(&cpu_rows, threads);
     println!();
     println!("## The CPU path beside LAMMPS (same beds, laws and steps; this run, this machine)");
     if peer_rows.is_empty() {
@@ -203,6 +212,37 @@ fn throughput() {
     println!("|---|---|---|---|---|");
     for (name, t, l, r) in peer_rows {
         println!("| {name} | {t} | {l:.3e} | {r:.3e} | {:.2} |", r / l);
+    }
+}
+
+/// The CPU path's scaling from the throughput rows (first bed: 10k, second: 100k).
+fn scaling(rows: &[(String, usize, f64)], cores: usize) {
+    let beds: Vec<&String> = rows.iter().map(|r| &r.0).fold(Vec::new(), |mut v, b| {
+        if !v.contains(&b) {
+            v.push(b);
+        }
+        v
+    });
+    let at = |bed: &String, t: usize| rows.iter().find(|r| &r.0 == bed && r.1 == t).map(|r| r.2);
+    println!();
+    println!("## CPU path scaling ({cores} core(s) on this machine)");
+    println!("| threads | {} / {} cost per sphere-step (goal ≤ 1.2) |", beds[1], beds[0]);
+    println!("|---|---|");
+    let mut ts: Vec<usize> = rows.iter().map(|r| r.1).collect();
+    ts.sort_unstable();
+    ts.dedup();
+    for t in ts {
+        if let (Some(a), Some(b)) = (at(beds[0], t), at(beds[1], t)) {
+            println!("| {t} | {:.2} |", a / b);
+        }
+    }
+    println!();
+    println!("| bed | 2 threads / 1 thread (goal ≥ 1.7) |");
+    println!("|---|---|");
+    for bed in &beds {
+        if let (Some(a), Some(b)) = (at(bed, 1), at(bed, 2)) {
+            println!("| {bed} | {:.2} |", b / a);
+        }
     }
 }
 
@@ -382,9 +422,19 @@ fn concrete() {
 }
 
 fn main() {
-    // `cargo bench` passes --bench; `cargo test --benches` passes nothing we need.
-    throughput();
-    speed_vs_error();
-    clumps();
-    concrete();
+    // `cargo bench` passes --bench; other arguments name the sections to run (none: all).
+    let picked: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with("--")).collect();
+    let run = |name: &str| picked.is_empty() || picked.iter().any(|p| p == name);
+    if run("throughput") {
+        throughput();
+    }
+    if run("error") {
+        speed_vs_error();
+    }
+    if run("clumps") {
+        clumps();
+    }
+    if run("concrete") {
+        concrete();
+    }
 }
