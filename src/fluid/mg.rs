@@ -128,10 +128,41 @@ impl Level {
         }
     }
 
+    /// Whether all six neighbours of cell (i, j, k) are inside the level (no wrap, every face
+    /// coupled): [`Level::offsum_inner`] applies.
+    #[inline(always)]
+    fn inner(&self, i: usize, j: usize, k: usize) -> bool {
+        let n = self.n;
+        i > 0 && j > 0 && k > 0 && i + 1 < n[0] && j + 1 < n[1] && k + 1 < n[2]
+    }
+
+    /// [`Level::offsum`] of an inner cell from its neighbours' values (x−, x+, y−, y+, z−, z+):
+    /// the same terms in the same order, without the per-face bounds and wrap logic (the
+    /// pressure solve is ~80 % of a water step; profile in the README).
+    #[inline(always)]
+    fn offsum_inner(&self, nb: [f64; 6], i: usize, j: usize, k: usize) -> f64 {
+        let n = self.n;
+        let fx = (k * n[1] + j) * (n[0] + 1) + i;
+        let fy = (k * (n[1] + 1) + j) * n[0] + i;
+        let fz = (k * n[1] + j) * n[0] + i;
+        let mut s = 0.0;
+        s += self.w[0][fx] * nb[0];
+        s += self.w[0][fx + 1] * nb[1];
+        s += self.w[1][fy] * nb[2];
+        s += self.w[1][fy + n[0]] * nb[3];
+        s += self.w[2][fz] * nb[4];
+        s += self.w[2][fz + n[0] * n[1]] * nb[5];
+        s
+    }
+
     /// Σ_f w_f p_nb(f) for cell (i, j, k) over coupled faces.
     #[inline(always)]
     fn offsum(&self, p: &[f64], i: usize, j: usize, k: usize) -> f64 {
         let n = self.n;
+        if self.inner(i, j, k) {
+            let (c, nx, nxy) = (fidx(n, i, j, k), n[0], n[0] * n[1]);
+            return self.offsum_inner([p[c - 1], p[c + 1], p[c - nx], p[c + nx], p[c - nxy], p[c + nxy]], i, j, k);
+        }
         let mut s = 0.0;
         let c = [i, j, k];
         for a in 0..3 {
@@ -181,6 +212,10 @@ impl Level {
     #[inline(always)]
     fn offsum_planes(&self, lo: &[f64], mid: &[f64], hi: &[f64], i: usize, j: usize, k: usize) -> f64 {
         let n = self.n;
+        if self.inner(i, j, k) {
+            let (m, nx) = (j * n[0] + i, n[0]);
+            return self.offsum_inner([mid[m - 1], mid[m + 1], mid[m - nx], mid[m + nx], lo[m], hi[m]], i, j, k);
+        }
         let mut s = 0.0;
         let c = [i, j, k];
         let at = |t: [usize; 3]| t[1] * n[0] + t[0];
