@@ -12,11 +12,16 @@
 //!    same resolutions beside cdema when `interFoam` is on PATH (`benches/openfoam/`: the case
 //!    is built from the dictionaries there; a notice otherwise).
 //!
+//! 3. Time to solution, CPU: the 3-D dam break of `cases/dam_break_3d.json` (64 × 32 × 32,
+//!    1000:1, CFL 0.5, to t = 0.1 s) on 1 and 2 threads (all cores too where more), wall s,
+//!    steps, and the 2-thread speed-up (issue 11's goal ≥ 1.7×). The interFoam side of this
+//!    comparison is not automated here yet (see the README's performance section).
+//!
 //! `CDEMA_BENCH_SMALL=1` shrinks the 3-D grids to 32³ / 64³ and drops the finest resolution of
 //! the speed-against-error tables (smoke run); `CDEMA_BENCH_GPU=0` skips the GPU rows;
 //! `CDEMA_BENCH_KEEP=1` keeps the interFoam case folders. Arguments pick tables by name:
-//! `cargo bench --bench fluid -- dam` runs only the dam break (`full`, `taylor`, `dam`; none:
-//! all).
+//! `cargo bench --bench fluid -- dam` runs only the dam break (`full`, `taylor`, `dam`,
+//! `solution`; none: all). `CDEMA_BENCH_SMALL=1` runs the time-to-solution case to 0.03 s.
 
 use std::time::Instant;
 
@@ -66,16 +71,50 @@ fn time_steps(mut step: impl FnMut() -> [u32; 2], steps: usize) -> (f64, f64) {
     (t0.elapsed().as_secs_f64() / steps as f64, its as f64 / (2 * steps) as f64)
 }
 
+/// CPU thread counts of the tables: 1, 2, and all cores where more.
+fn thread_counts() -> Vec<usize> {
+    let all = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let mut t = vec![1, 2];
+    if all > 2 {
+        t.push(all);
+    }
+    t
+}
+
+/// The 3-D dam break of `cases/dam_break_3d.json` to its end time on each thread count.
+fn time_to_solution_rows() {
+    let path = std::path::Path::new("cases/dam_break_3d.json");
+    let scene = cdema::case::load(path).expect("cases/dam_break_3d.json");
+    let mut spec = scene.fluid.expect("a water case");
+    if small() {
+        spec.time.end = 0.03;
+    }
+    println!(
+        "Time to solution, CPU: 3-D dam break {}×{}×{} to t = {} s (cases/dam_break_3d.json)",
+        spec.cells[0], spec.cells[1], spec.cells[2], spec.time.end
+    );
+    println!("| CPU threads | steps | wall s | s/step | speed-up over 1 thread |");
+    println!("|---|---|---|---|---|");
+    let mut one = None;
+    for t in thread_counts() {
+        let t0 = Instant::now();
+        let mut f = CpuFluid::new(&spec).expect("spec");
+        f.set_threads(t);
+        while f.t < spec.time.end * (1.0 - 1e-12) {
+            f.step().expect("CPU step");
+        }
+        let wall = t0.elapsed().as_secs_f64();
+        let base = *one.get_or_insert(wall);
+        println!("| {t} | {} | {wall:.2} | {:.4} | {:.2} |", f.step, wall / f.step as f64, base / wall);
+    }
+}
+
 fn full_step_rows(sizes: &[usize], ctx: Option<&GpuContext>) {
     println!("Full fluid step, 3-D dam break (air 1000:1, PCG to 1e-6)");
     if let Some(c) = ctx {
         println!("GPU: {}", c.adapter_info());
     }
-    let all = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let mut thread_counts = vec![1];
-    if all > 1 {
-        thread_counts.push(all);
-    }
+    let thread_counts = thread_counts();
     println!("| grid | CPU threads | CPU s/step | CPU cell-steps/s | CPU PCG its | speed-up | GPU s/step | GPU cell-steps/s | GPU PCG its | GPU/CPU |");
     println!("|---|---|---|---|---|---|---|---|---|---|");
     for &n in sizes {
@@ -321,6 +360,9 @@ fn main() {
     if want("taylor") {
         let tg: &[usize] = if small() { &[32, 64] } else { &[32, 64, 128] };
         taylor_green_rows(tg, ctx.as_ref());
+    }
+    if want("solution") {
+        time_to_solution_rows();
     }
     if want("dam") {
         let per_a: &[usize] = if small() { &[8, 16] } else { &[8, 16, 32] };
