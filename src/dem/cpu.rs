@@ -11,7 +11,7 @@ use glam::{Quat, Vec3};
 
 use super::clump::{kick_torque, rotate_free};
 use super::law;
-use super::order::{permute, permute_lists, unpermute, Order};
+use super::order::{permute, permute_lists, unpermute, Order, SORT_EVERY};
 use super::setup::{initial_state, Grid};
 use super::types::*;
 use super::walls::wall_gap;
@@ -170,6 +170,12 @@ pub struct CpuBackend {
 impl CpuBackend {
     /// `threads` = 0 means all available cores.
     pub fn new(scene: &Scene, threads: usize) -> Result<CpuBackend> {
+        Self::with_order(scene, threads, Some(SORT_EVERY))
+    }
+
+    /// [`CpuBackend::new`] re-sorting into cell order every `sort_every` steps (`None`: keep
+    /// the case order; the results are the same bits either way).
+    pub(crate) fn with_order(scene: &Scene, threads: usize, sort_every: Option<u64>) -> Result<CpuBackend> {
         let init = initial_state(scene);
         let n = init.spheres.len();
         let nw = init.params.n_walls as usize;
@@ -178,7 +184,7 @@ impl CpuBackend {
         } else {
             threads
         };
-        let order = Order::identity(init.bodies.len(), n);
+        let order = Order::identity(init.bodies.len(), n, sort_every);
         let mut b = CpuBackend {
             order,
             scene_uniform: init.scene_uniform,
@@ -232,6 +238,11 @@ impl CpuBackend {
 
     pub fn threads(&self) -> usize {
         self.threads
+    }
+
+    /// The memory order against the case order.
+    pub(crate) fn order(&self) -> &Order {
+        &self.order
     }
 
     /// Set a sphere's wear accounts (tests, restarts): e.g. a fracture ratio γ_f is an

@@ -29,6 +29,8 @@ pub struct Order {
     pub body_case: Vec<u32>,
     /// Step of the last sort (`None`: never sorted).
     pub sorted_at: Option<u64>,
+    /// Steps between sorts ([`SORT_EVERY`]); `None`: keep the case order (tests).
+    pub every: Option<u64>,
 }
 
 /// A new order: for each new position, the old internal index it takes its row from.
@@ -40,15 +42,15 @@ pub struct Moves {
 }
 
 impl Order {
-    /// The case order (identity).
-    pub fn identity(n_bodies: usize, n_spheres: usize) -> Order {
+    /// The case order (identity), re-sorted every `every` steps from the first rebuild on.
+    pub fn identity(n_bodies: usize, n_spheres: usize, every: Option<u64>) -> Order {
         let id = |n: usize| (0..n as u32).collect::<Vec<u32>>();
-        Order { sphere_case: id(n_spheres), sphere_int: id(n_spheres), body_case: id(n_bodies), sorted_at: None }
+        Order { sphere_case: id(n_spheres), sphere_int: id(n_spheres), body_case: id(n_bodies), sorted_at: None, every }
     }
 
     /// Whether the rebuild at `step` re-sorts.
     pub fn due(&self, step: u64) -> bool {
-        self.sorted_at.is_none_or(|s| step >= s + SORT_EVERY)
+        self.every.is_some_and(|e| self.sorted_at.is_none_or(|s| step >= s.saturating_add(e)))
     }
 
     /// The Z-order of the bodies' cells (bodies that left go last; ties in case order), and
@@ -135,6 +137,43 @@ pub fn unpermute<T: Copy + Default>(rows: &[T], stride: usize, case: &[u32]) -> 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::backend::Backend;
+    use crate::dem::cpu::CpuBackend;
+
+    /// The memory order is invisible: the bundled clump case (feeds, multi-sphere bodies,
+    /// many rebuilds) and the concrete case (bonds, wear) give the same bits, snapshots and
+    /// contact lists, sorted (at t = 0 and again after step 1000) and in case order. The
+    /// reference is the same backend without sorting, so any slip in the permutation, the
+    /// renaming or the summation order shows.
+    #[test]
+    fn sorted_runs_have_the_bits_of_unsorted_ones() {
+        fn bits<T: bytemuck::Pod>(v: &[T]) -> Vec<u8> {
+            bytemuck::cast_slice(v).to_vec()
+        }
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases");
+        for (name, steps) in [("gravel_box.json", 1300), ("concrete_rain.json", 1300)] {
+            let scene = crate::case::load(&dir.join(name)).unwrap();
+            let mut sorted = CpuBackend::new(&scene, 2).unwrap();
+            let mut plain = CpuBackend::with_order(&scene, 2, None).unwrap();
+            assert!(sorted.order().sphere_case.iter().enumerate().any(|(i, &c)| i as u32 != c), "{name}: no permutation");
+            sorted.advance(steps).unwrap();
+            plain.advance(steps).unwrap();
+            assert!(sorted.order().sorted_at.unwrap() >= SORT_EVERY, "{name}: no re-sort in {steps} steps");
+            let (a, b) = (sorted.snapshot().unwrap(), plain.snapshot().unwrap());
+            assert_eq!(bits(&a.bodies), bits(&b.bodies), "{name}: bodies");
+            assert_eq!(bits(&a.spheres), bits(&b.spheres), "{name}: spheres");
+            assert_eq!(bits(&a.energy), bits(&b.energy), "{name}: energy");
+            assert_eq!(bits(&a.wall_hist), bits(&b.wall_hist), "{name}: wall histories");
+            assert_eq!(a.passage, b.passage, "{name}: passages");
+            assert_eq!(bits(&a.bonds), bits(&b.bonds), "{name}: bonds");
+            assert_eq!(bits(&a.wear), bits(&b.wear), "{name}: wear");
+            assert_eq!((a.rebuilds, a.max_contacts, a.max_neighbors), (b.rebuilds, b.max_contacts, b.max_neighbors));
+            let (a, b) = (sorted.contact_state().unwrap(), plain.contact_state().unwrap());
+            assert_eq!(a.counts, b.counts, "{name}: list lengths");
+            assert_eq!(a.partners, b.partners, "{name}: partners");
+            assert_eq!(bits(&a.hist), bits(&b.hist), "{name}: histories");
+        }
+    }
 
     #[test]
     fn morton_interleaves_the_bits() {
