@@ -241,6 +241,7 @@ impl CpuBackend {
     }
 
     /// The memory order against the case order.
+    #[cfg(test)]
     pub(crate) fn order(&self) -> &Order {
         &self.order
     }
@@ -523,7 +524,7 @@ impl CpuBackend {
                 let pab = pab.take(b - a);
                 move || {
                     let mut out = Lists::default();
-                    for li in 0..(b - a) {
+                    for (li, at_build) in pab.iter_mut().enumerate() {
                         let i = a + li;
                         let si = &spheres[i];
                         let ri = si.pos_r[3];
@@ -566,7 +567,7 @@ impl CpuBackend {
                         if total as usize > cap {
                             out.flag = merge(out.flag, Some(Flag { kind: ERR_NEIGHBOR_OVERFLOW, sphere: case[i] }));
                         }
-                        pab[li] = si.pos_r;
+                        *at_build = si.pos_r;
                     }
                     out
                 }

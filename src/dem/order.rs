@@ -155,7 +155,10 @@ mod tests {
             let scene = crate::case::load(&dir.join(name)).unwrap();
             let mut sorted = CpuBackend::new(&scene, 2).unwrap();
             let mut plain = CpuBackend::with_order(&scene, 2, None).unwrap();
-            assert!(sorted.order().sphere_case.iter().enumerate().any(|(i, &c)| i as u32 != c), "{name}: no permutation");
+            assert!(
+                sorted.order().sphere_case.iter().enumerate().any(|(i, &c)| i as u32 != c),
+                "{name}: no permutation"
+            );
             sorted.advance(steps).unwrap();
             plain.advance(steps).unwrap();
             assert!(sorted.order().sorted_at.unwrap() >= SORT_EVERY, "{name}: no re-sort in {steps} steps");
