@@ -721,39 +721,30 @@ impl CpuBackend {
                     let mut maxc = 0u32;
                     for li in 0..(b - a) {
                         let i = a + li;
-                        let (mut f, mut t) = (v3(ft[li].force), v3(ft[li].torque));
                         let e = &mut en[li];
-                        let (mut acc, mut elastic) = (e.acc, e.elastic);
-                        let mut abr = wr[li].abrasion;
-                        let mut n_pair = 0u32;
-                        // Own slots (this sphere is the owner: abrasion bit 2), then incoming
-                        // ones (the partner: bit 4).
-                        let own = pair_out[nbr_start[i] as usize..nbr_start[i + 1] as usize]
-                            .iter()
-                            .map(|po| (po, 1.0f32, 2u32));
-                        let incoming = inc[inc_start[i] as usize..inc_start[i + 1] as usize]
-                            .iter()
-                            .map(|&k| (&pair_out[k as usize], -1.0f32, 4u32));
-                        for (po, sign, bit) in own.chain(incoming) {
-                            let flags = po.tj_on[3] as u32;
-                            if flags != 0 || po.f_de[3] != 0.0 {
-                                f += sign * v3(po.f_de);
-                                t += if sign > 0.0 { v3(po.ti_el) } else { v3(po.tj_on) };
-                                kahan_add(&mut acc, 0.5 * po.f_de[3], one);
-                                if flags & bit != 0 {
-                                    kahan_add(&mut abr, 0.5 * po.f_de[3], one);
-                                }
-                                elastic += 0.5 * po.ti_el[3];
-                                n_pair += flags & 1;
-                            }
+                        let mut sum = PairSum {
+                            f: v3(ft[li].force),
+                            t: v3(ft[li].torque),
+                            acc: e.acc,
+                            abr: wr[li].abrasion,
+                            elastic: e.elastic,
+                            n_pair: 0,
+                        };
+                        // Own slots (this sphere is the owner), then incoming ones (the
+                        // partner): two plain loops, the order of one chained loop.
+                        for po in &pair_out[nbr_start[i] as usize..nbr_start[i + 1] as usize] {
+                            sum.add::<true>(po, one);
                         }
-                        put3(&mut ft[li].force, f);
-                        put3(&mut ft[li].torque, t);
-                        e.acc = acc;
-                        e.elastic = elastic;
-                        e.contacts |= n_pair;
-                        wr[li].abrasion = abr;
-                        maxc = maxc.max(n_pair + (e.contacts >> 16));
+                        for &k in &inc[inc_start[i] as usize..inc_start[i + 1] as usize] {
+                            sum.add::<false>(&pair_out[k as usize], one);
+                        }
+                        put3(&mut ft[li].force, sum.f);
+                        put3(&mut ft[li].torque, sum.t);
+                        e.acc = sum.acc;
+                        e.elastic = sum.elastic;
+                        e.contacts |= sum.n_pair;
+                        wr[li].abrasion = sum.abr;
+                        maxc = maxc.max(sum.n_pair + (e.contacts >> 16));
                     }
                     maxc
                 }
@@ -938,6 +929,42 @@ pub fn rotate(q: Quat, l: Vec3, inertia: Vec3, dt: f32) -> (Quat, Vec3) {
 #[inline]
 pub fn omega_of(q: Quat, l: Vec3, inertia: Vec3) -> Vec3 {
     inv_inertia_world(q, inertia, l)
+}
+
+/// A sphere's running sums in the gather, on top of its wall contacts.
+struct PairSum {
+    f: Vec3,
+    t: Vec3,
+    acc: [f32; 2],
+    abr: [f32; 2],
+    elastic: f32,
+    n_pair: u32,
+}
+
+impl PairSum {
+    /// Add one pair result: as its owner (`OWNER`: +force, the owner's torque, abrasion bit 2)
+    /// or its partner (−force, the partner's torque, bit 4). Entries of pairs out of reach
+    /// with nothing to book are skipped.
+    #[inline(always)]
+    fn add<const OWNER: bool>(&mut self, po: &PairOut, one: f32) {
+        let flags = po.tj_on[3] as u32;
+        if flags != 0 || po.f_de[3] != 0.0 {
+            if OWNER {
+                self.f += v3(po.f_de);
+                self.t += v3(po.ti_el);
+            } else {
+                // f − x is f + (−x) in IEEE arithmetic: the bits of the former `f += −1 · x`.
+                self.f -= v3(po.f_de);
+                self.t += v3(po.tj_on);
+            }
+            kahan_add(&mut self.acc, 0.5 * po.f_de[3], one);
+            if flags & (if OWNER { 2 } else { 4 }) != 0 {
+                kahan_add(&mut self.abr, 0.5 * po.f_de[3], one);
+            }
+            self.elastic += 0.5 * po.ti_el[3];
+            self.n_pair += flags & 1;
+        }
+    }
 }
 
 /// One range's share of a rebuild: own-list lengths, partners and histories of its spheres in
