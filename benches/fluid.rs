@@ -14,8 +14,9 @@
 //!
 //! 3. Time to solution, CPU: the 3-D dam break of `cases/dam_break_3d.json` (64 × 32 × 32,
 //!    1000:1, CFL 0.5, to t = 0.1 s) on 1 and 2 threads (all cores too where more), wall s,
-//!    steps, and the 2-thread speed-up (issue 11's goal ≥ 1.7×). The interFoam side of this
-//!    comparison is not automated here yet (see the README's performance section).
+//!    steps, and the 2-thread speed-up (issue 11's goal ≥ 1.7×); beside it interFoam on the
+//!    same set-up (`benches/openfoam/dam3d/`, serial and on 2 MPI ranks when `mpirun` is on
+//!    PATH) when `interFoam` is on PATH, and the time ratio (goal: cdema ≥ 1.5× faster).
 //!
 //! `CDEMA_BENCH_SMALL=1` shrinks the 3-D grids to 32³ / 64³ and drops the finest resolution of
 //! the speed-against-error tables (smoke run); `CDEMA_BENCH_GPU=0` skips the GPU rows;
@@ -96,6 +97,7 @@ fn time_to_solution_rows() {
     println!("| CPU threads | steps | wall s | s/step | speed-up over 1 thread |");
     println!("|---|---|---|---|---|");
     let mut one = None;
+    let mut cdema_wall = Vec::new();
     for t in thread_counts() {
         let t0 = Instant::now();
         let mut f = CpuFluid::new(&spec).expect("spec");
@@ -106,6 +108,34 @@ fn time_to_solution_rows() {
         let wall = t0.elapsed().as_secs_f64();
         let base = *one.get_or_insert(wall);
         println!("| {t} | {} | {wall:.2} | {:.4} | {:.2} |", f.step, wall / f.step as f64, base / wall);
+        cdema_wall.push((t, wall));
+    }
+    if interfoam::find().is_none() {
+        println!("({})", interfoam::NOT_INSTALLED);
+        return;
+    }
+    println!();
+    println!("Beside interFoam (benches/openfoam/dam3d: the same grid, fluids and water block, maxCo 0.5; interFoam's top is open, cdema's a free-slip lid)");
+    println!("| threads / ranks | interFoam steps | interFoam wall s | cdema CPU wall s | interFoam / cdema (goal ≥ 1.5) |");
+    println!("|---|---|---|---|---|");
+    let mut build = String::new();
+    let has_mpirun = std::env::var_os("PATH")
+        .is_some_and(|p| std::env::split_paths(&p).any(|d| d.join("mpirun").is_file()));
+    for &(t, wall) in cdema_wall.iter().filter(|r| r.0 <= 2) {
+        if t > 1 && !has_mpirun {
+            println!("| {t} | (mpirun not on PATH) | | {wall:.2} | |");
+            continue;
+        }
+        match interfoam::run_dam3d(t, spec.time.end) {
+            Ok(r) => {
+                println!("| {t} | {} | {:.2} | {wall:.2} | {:.2} |", r.steps, r.wall_s, r.wall_s / wall);
+                build = r.build;
+            }
+            Err(e) => println!("| {t} | failed: {} | | {wall:.2} | |", e.replace('\n', " / ")),
+        }
+    }
+    if !build.is_empty() {
+        println!("(interFoam build: {build})");
     }
 }
 

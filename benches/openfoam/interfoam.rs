@@ -171,3 +171,86 @@ pub fn front_at(fronts: &[(f64, f64)], t: f64) -> f64 {
         None => fronts.last().map_or(f64::NAN, |f| f.1),
     }
 }
+
+/// The dictionaries of the 3-D dam break (in the repository).
+const DAM3D_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/benches/openfoam/dam3d");
+
+/// One interFoam run of the 3-D dam break.
+pub struct Run3d {
+    /// `Build  :` line of the log.
+    pub build: String,
+    /// Time steps (`Time = ` lines of the log).
+    pub steps: usize,
+    /// Wall time of the interFoam process (or of `mpirun`), s.
+    pub wall_s: f64,
+}
+
+/// `@ALPHA@` of `dam3d/0/alpha.water.template`: the cell count and the covered fraction of
+/// each of the 64 × 32 × 32 cells by the water block [0, 0.05715] × [0, W] × [0, 0.1143]
+/// (1-D overlaps multiplied, x fastest; the rule of cdema's `water_boxes`).
+fn dam3d_alpha() -> String {
+    let (nx, ny, nz) = (64usize, 32usize, 32usize);
+    let h = 0.2857 / 64.0;
+    let (wx, wy, wz) = (0.05715, ny as f64 * h, 0.1143);
+    let ov = |lo: f64, b: f64| ((lo + h).min(b) - lo.max(0.0)).max(0.0) / h;
+    let fx: Vec<f64> = (0..nx).map(|i| ov(i as f64 * h, wx)).collect();
+    let fy: Vec<f64> = (0..ny).map(|j| ov(j as f64 * h, wy)).collect();
+    let fz: Vec<f64> = (0..nz).map(|k| ov(k as f64 * h, wz)).collect();
+    let mut s = format!("{}\n(\n", nx * ny * nz);
+    for &z in &fz {
+        for &y in &fy {
+            for &x in &fx {
+                let v = x * y * z;
+                if v == 0.0 || v == 1.0 {
+                    s.push_str(&format!("{}\n", v as u32));
+                } else {
+                    s.push_str(&format!("{v:?}\n"));
+                }
+            }
+        }
+    }
+    s.push(')');
+    s
+}
+
+/// interFoam on the 3-D dam break of `cases/dam_break_3d.json` to `t_end` s, on `ranks` MPI
+/// ranks (2: `decomposePar`, then `mpirun -np 2 interFoam -parallel`).
+pub fn run_dam3d(ranks: usize, t_end: f64) -> Result<Run3d, String> {
+    let subs = [("@END@", format!("{t_end:?}")), ("@ALPHA@", dam3d_alpha())];
+    let case = std::env::temp_dir().join(format!("cdema-bench-interfoam3d-{}-np{ranks}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&case);
+    write_case(Path::new(DAM3D_DIR), &case, &subs)?;
+    let result = (|| {
+        run_tool("blockMesh", &case)?;
+        let t0;
+        let log = if ranks > 1 {
+            run_tool("decomposePar", &case)?;
+            t0 = Instant::now();
+            let np = ranks.to_string();
+            let o = command("mpirun", &case)
+                .args(["--allow-run-as-root", "--oversubscribe", "-np", &np, "interFoam", "-parallel"])
+                .output()
+                .map_err(|e| format!("mpirun: {e}"))?;
+            if !o.status.success() {
+                return Err(format!("mpirun interFoam failed ({}): {}", o.status, String::from_utf8_lossy(&o.stderr)));
+            }
+            String::from_utf8_lossy(&o.stdout).into_owned()
+        } else {
+            t0 = Instant::now();
+            run_tool("interFoam", &case)?
+        };
+        let wall_s = t0.elapsed().as_secs_f64();
+        let build = log
+            .lines()
+            .find_map(|l| l.strip_prefix("Build").map(|r| r.trim_start_matches([' ', ':']).trim().to_string()))
+            .unwrap_or_else(|| "unknown build".into());
+        let steps = log.lines().filter(|l| l.starts_with("Time = ")).count();
+        Ok(Run3d { build, steps, wall_s })
+    })();
+    if std::env::var("CDEMA_BENCH_KEEP").as_deref() == Ok("1") {
+        println!("(interFoam case kept in {})", case.display());
+    } else {
+        let _ = std::fs::remove_dir_all(&case);
+    }
+    result
+}
