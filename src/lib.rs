@@ -17,6 +17,7 @@
 //! | [`gpu`] | adapter/device creation, pipelines (built once), GPU buffers, the GPU backend |
 //! | [`backend`] | the `Backend` trait and `Snapshot` |
 //! | [`sim`] | the driver: advance, output cadence, energy checks, blow-up stop |
+//! | [`pool`] | the CPU path's persistent worker pool (DEM passes and water loops) |
 //! | [`memory`] | host memory (`/proc/meminfo`, `CDEMA_MEMORY_LIMIT_BYTES`) against a case's estimate: `check` warns, `run` refuses (exit 2) unless `--force` |
 //! | [`output`] | series.csv, summary.json, VTK `.vtp` frames + `.pvd` collection |
 //! | [`reference`] | published reference tables (Martin & Moyce, Ghia, ten Cate), built in from `cases/validation/reference/` |
@@ -24,6 +25,11 @@
 //! | [`fluid`] | the free-surface water solver: CPU reference step and the same step on the GPU ([`fluid::gpu_step::GpuFluid`]); its passes in order and the buffers each reads and writes are in the [`fluid`] and [`fluid::gpu_step`] module docs; water-only cases run through `cdema run/check/compare` (a scene without water runs no fluid pass, a scene with only water no DEM pass) |
 //!
 //! ## State (buffers; the CPU path holds the same arrays in `Vec`s)
+//! The CPU path packs `nbr`, `hist`, `pair_out` and `inc` (sphere i's entries at
+//! `start[i]..start[i + 1]`, no empty slots) and keeps bodies and spheres in cell (Z-order)
+//! order internally ([`dem::order`]); its snapshots and contact states are in this layout and
+//! the case order.
+//!
 //! | buffer | type | size |
 //! |---|---|---|
 //! | `bodies` | [`dem::types::Body`] (split position hi + lo, quaternion, v, ω, angular momentum L, inertia, members, state) | n_bodies |
@@ -142,7 +148,9 @@
 //! ## Determinism
 //! Cell lists are sorted by index, neighbour lists built in a fixed cell order, forces gathered
 //! per sphere: the same case on the same backend gives the same bits on every run; the CPU path
-//! gives the same bits for any thread count. The fluid's reductions (PCG dot products, water
+//! gives the same bits for any thread count (its parallel loops split index ranges by item and
+//! thread counts only and run on one persistent pool, [`pool`]), and its internal cell-order
+//! sort changes no bits (pair owners, list orders and sums follow case indices). The fluid's reductions (PCG dot products, water
 //! volume, max |∇·u|) are two-stage in a fixed order; its max-speed reduction takes `atomicMax`
 //! of u32 bit patterns of non-negative floats, which is order-independent.
 
