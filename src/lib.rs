@@ -18,6 +18,7 @@
 //! | [`shaders`] | the one shader registry: every kernel module (DEM, fluid, coupling) with the generated constant preludes (from [`gpu::scan`], [`dem::gpu`], [`fluid::gpu`]) and common files it lists |
 //! | [`backend`] | the `Backend` trait and `Snapshot` |
 //! | [`sim`] | the one driver of every kind of run: [`sim::run`] builds the scene's [`sim::Stepper`] (DEM: [`sim::DemStepper`] over a `Backend`; water: [`sim::WaterStepper`] over [`fluid::Solver`]) and drives it with one cadence of series rows, frames, progress line and summary.json (the order of one run is in its module doc); blow-up stops; `cdema compare`'s snapshot comparison |
+//! | [`pool`] | the CPU path's persistent worker pool (DEM passes and water loops) |
 //! | [`memory`] | host memory (`/proc/meminfo`, `CDEMA_MEMORY_LIMIT_BYTES`) against a case's estimate: `check` warns, `run` refuses (exit 2) unless `--force` |
 //! | [`output`] | series.csv, summary.json (typed: the driver's header, the DEM section, the `water` section), VTK `.vtp` frames + `.pvd` collection |
 //! | [`reference`] | published reference tables (Martin & Moyce, Ghia, ten Cate), built in from `cases/validation/reference/` |
@@ -25,6 +26,11 @@
 //! | [`fluid`] | the free-surface water solver: CPU reference step and the same step on the GPU ([`fluid::gpu::GpuFluid`], shaped like the DEM's: buffer set [`fluid::gpu::FluidBuffers`] bound by name, one kernel struct per WGSL file); its passes in order and the buffers each reads and writes are in the [`fluid`], [`fluid::gpu::step`] and [`fluid::gpu::buffers`] module docs; water-only cases run through `cdema run/check/compare` and the same driver as DEM cases (a scene without water runs no fluid pass, a scene with only water no DEM pass) |
 //!
 //! ## State (buffers; the CPU path holds the same arrays in `Vec`s)
+//! The CPU path packs `nbr`, `hist`, `pair_out` and `inc` (sphere i's entries at
+//! `start[i]..start[i + 1]`, no empty slots) and keeps bodies and spheres in cell (Z-order)
+//! order internally ([`dem::order`]); its snapshots and contact states are in this layout and
+//! the case order.
+//!
 //! | buffer | type | size |
 //! |---|---|---|
 //! | `bodies` | [`dem::types::Body`] (split position hi + lo, quaternion, v, ω, angular momentum L, inertia, members, state) | n_bodies |
@@ -143,7 +149,9 @@
 //! ## Determinism
 //! Cell lists are sorted by index, neighbour lists built in a fixed cell order, forces gathered
 //! per sphere: the same case on the same backend gives the same bits on every run; the CPU path
-//! gives the same bits for any thread count. The fluid's reductions (PCG dot products, water
+//! gives the same bits for any thread count (its parallel loops split index ranges by item and
+//! thread counts only and run on one persistent pool, [`pool`]), and its internal cell-order
+//! sort changes no bits (pair owners, list orders and sums follow case indices). The fluid's reductions (PCG dot products, water
 //! volume, max |∇·u|) are two-stage in a fixed order; its max-speed reduction takes `atomicMax`
 //! of u32 bit patterns of non-negative floats, which is order-independent.
 
@@ -158,6 +166,7 @@ pub mod fluid;
 pub mod gpu;
 pub mod memory;
 pub mod output;
+pub mod pool;
 pub mod reference;
 pub mod scene;
 pub mod shaders;

@@ -1,5 +1,5 @@
 //! CPU reference backend: the algorithm of the crate docs ("One step") in Rust, f32 state in
-//! the shared device layout, multi-threaded with `std::thread::scope`.
+//! the shared device layout, multi-threaded on the CPU path's persistent pool ([`crate::pool`]).
 //!
 //! Every pass writes only the entries its item owns (a body, a sphere, a sphere's own neighbour
 //! slots), so results are bit-identical for any thread count: threads only split index ranges.
@@ -11,15 +11,17 @@ use glam::{Quat, Vec3};
 
 use super::clump::{kick_torque, rotate_free};
 use super::law;
+use super::order::{permute, permute_lists, unpermute, Order, SORT_EVERY};
 use super::setup::{initial_state, Grid};
 use super::types::*;
 use super::walls::wall_gap;
 use crate::backend::{Backend, ContactState, Snapshot};
 use crate::error::{Error, Result};
+use crate::pool::run_jobs;
 use crate::scene::Scene;
 
-/// Below this many items a pass runs on the calling thread (a spawn costs ~20 µs, more than
-/// the work; measured on the 2-core dev machine).
+/// Below this many items a pass runs on the calling thread (handing pieces to the pool's
+/// workers costs more than the work).
 const PAR_MIN: usize = 2048;
 
 #[inline(always)]
@@ -70,7 +72,7 @@ pub fn separation(si: &Sphere, sj: &Sphere) -> Vec3 {
     (v3(sj.pos_r) - v3(si.pos_r)) + (v3(sj.pos_lo) - v3(si.pos_lo))
 }
 
-/// An error flagged inside a pass: the lowest sphere index wins.
+/// An error flagged inside a pass: the lowest sphere index (case order) wins.
 #[derive(Clone, Copy, Debug)]
 struct Flag {
     kind: u32,
@@ -110,24 +112,6 @@ impl<'a, T> Pieces<'a, T> {
     }
 }
 
-/// Run the jobs: the last on this thread, the others on scoped threads; results in order.
-fn run_jobs<R: Send, F: FnOnce() -> R + Send>(mut jobs: Vec<F>) -> Vec<R> {
-    let last = match jobs.pop() {
-        Some(j) => j,
-        None => return Vec::new(),
-    };
-    std::thread::scope(|sc| {
-        let handles: Vec<_> = jobs.into_iter().map(|j| sc.spawn(j)).collect();
-        let r_last = last();
-        let mut out: Vec<R> = handles
-            .into_iter()
-            .map(|h| h.join().unwrap_or_else(|p| std::panic::resume_unwind(p)))
-            .collect();
-        out.push(r_last);
-        out
-    })
-}
-
 pub struct CpuBackend {
     scene_uniform: SceneUniform,
     params: Params,
@@ -141,16 +125,23 @@ pub struct CpuBackend {
     body_ft: Vec<ForceTorque>,
     sphere_ft: Vec<ForceTorque>,
     sphere_old: Vec<SphereOld>,
-    /// Own neighbour lists (partners with a higher index): counts, then N × cap ids.
-    nbr_count: Vec<u32>,
+    /// Own neighbour lists (partners with a higher case index), packed: sphere i's partners
+    /// are `nbr[nbr_start[i]..nbr_start[i + 1]]` (at most `nbr_cap`), their histories and
+    /// pair results at the same places of `hist` and `pair_out`. Packed rather than the
+    /// device's N × cap slots: a pass touches only live entries, contiguous (issue 11: the
+    /// gather's read of a partner's slot through the incoming list was the hottest line).
+    nbr_start: Vec<u32>,
     nbr: Vec<u32>,
-    /// Incoming lists: for each sphere, the owner slots (owner·cap + slot) that name it,
-    /// ascending.
-    inc_count: Vec<u32>,
-    inc: Vec<u32>,
     hist: Vec<ContactHist>,
     pair_out: Vec<PairOut>,
+    /// Incoming lists, packed like the own lists: for each sphere, the `pair_out` places of
+    /// the pairs that name it as partner, owners in ascending case order.
+    inc_start: Vec<u32>,
+    inc: Vec<u32>,
     wall_hist: Vec<WallHist>,
+    /// Per sphere, bit w set when wall w's history is live (ξ_d[3] > 0 or NaN): the wall pass
+    /// reads a sphere's N_walls × 64 B of `wall_hist` only for walls it touches or remembers.
+    wall_live: Vec<u32>,
     energy: Vec<SphereEnergy>,
     wear: Vec<Wear>,
     bonds: Vec<Bond>,
@@ -170,22 +161,32 @@ pub struct CpuBackend {
     rebuilds: u64,
     max_contacts: u32,
     max_neighbors: u32,
+    /// Memory order of bodies and spheres (cell order; every array above is in it) against
+    /// the case order that snapshots, contact states, errors and inputs speak.
+    order: Order,
     timings: Vec<(&'static str, f64)>,
 }
 
 impl CpuBackend {
     /// `threads` = 0 means all available cores.
     pub fn new(scene: &Scene, threads: usize) -> Result<CpuBackend> {
+        Self::with_order(scene, threads, Some(SORT_EVERY))
+    }
+
+    /// [`CpuBackend::new`] re-sorting into cell order every `sort_every` steps (`None`: keep
+    /// the case order; the results are the same bits either way).
+    pub(crate) fn with_order(scene: &Scene, threads: usize, sort_every: Option<u64>) -> Result<CpuBackend> {
         let init = initial_state(scene);
         let n = init.spheres.len();
-        let cap = init.params.nbr_cap as usize;
         let nw = init.params.n_walls as usize;
         let threads = if threads == 0 {
             std::thread::available_parallelism().map(|x| x.get()).unwrap_or(1)
         } else {
             threads
         };
+        let order = Order::identity(init.bodies.len(), n, sort_every);
         let mut b = CpuBackend {
+            order,
             scene_uniform: init.scene_uniform,
             params: init.params,
             cp: init.concrete,
@@ -195,13 +196,14 @@ impl CpuBackend {
             body_ft: vec![ForceTorque::default(); init.bodies.len()],
             sphere_ft: vec![ForceTorque::default(); n],
             sphere_old: vec![SphereOld::default(); n],
-            nbr_count: vec![0; n],
-            nbr: vec![NO_PARTNER; n * cap],
-            inc_count: vec![0; n],
-            inc: vec![NO_PARTNER; n * cap],
-            hist: vec![ContactHist::default(); n * cap],
-            pair_out: vec![PairOut::default(); n * cap],
+            nbr_start: vec![0; n + 1],
+            nbr: Vec::new(),
+            hist: Vec::new(),
+            pair_out: Vec::new(),
+            inc_start: vec![0; n + 1],
+            inc: Vec::new(),
             wall_hist: vec![WallHist::default(); n * nw],
+            wall_live: vec![0; n],
             energy: vec![SphereEnergy::default(); n],
             wear: vec![Wear::default(); n],
             bond_out: vec![BondOut::default(); init.bonds.len()],
@@ -238,10 +240,16 @@ impl CpuBackend {
         self.threads
     }
 
+    /// The memory order against the case order.
+    #[cfg(test)]
+    pub(crate) fn order(&self) -> &Order {
+        &self.order
+    }
+
     /// Set a sphere's wear accounts (tests, restarts): e.g. a fracture ratio γ_f is an
     /// abrasion account of γ_f / (β C_w / V).
     pub fn set_wear(&mut self, sphere: usize, w: Wear) {
-        self.wear[sphere] = w;
+        self.wear[self.order.sphere_int[sphere] as usize] = w;
     }
 
     /// The concrete constants in device layout.
@@ -262,8 +270,9 @@ impl CpuBackend {
         }
     }
 
+    /// The error of a flag (its sphere is a case index).
     fn flag_error(&self, f: Flag) -> Error {
-        let s = &self.spheres[f.sphere as usize];
+        let s = &self.spheres[self.order.sphere_int[f.sphere as usize] as usize];
         let p = s.position();
         match f.kind {
             ERR_OVERLAP => Error::BlowUp {
@@ -432,9 +441,55 @@ impl CpuBackend {
         run_jobs(jobs).into_iter().any(|m| m)
     }
 
-    /// Counting sort of spheres into cells, own lists (partners of higher index) with their
-    /// histories carried over, then the incoming lists.
+    /// Move bodies and spheres into cell order ([`Order::sort`]): every per-body and
+    /// per-sphere array follows, sphere indices inside the lists and bonds are renamed. Runs
+    /// just before a rebuild (the incoming lists and cells are then made anew).
+    fn reorder(&mut self) {
+        let mv = self.order.sort(&self.bodies, &self.grid, self.step);
+        let (sb, ss) = (&mv.bodies, &mv.spheres);
+        let rename = |j: u32| if j == NO_PARTNER { j } else { mv.sphere_new[j as usize] };
+        let mut bodies = permute(&self.bodies, 1, sb);
+        let mut first = 0u32;
+        for b in &mut bodies {
+            b.members[0] = first;
+            first += b.members[1];
+        }
+        self.bodies = bodies;
+        self.body_ft = permute(&self.body_ft, 1, sb);
+        let np = 2 * self.scene_uniform.n_passage as usize;
+        self.passage = permute(&self.passage, np, sb);
+        self.spheres = permute(&self.spheres, 1, ss);
+        self.offsets = permute(&self.offsets, 1, ss);
+        self.sphere_ft = permute(&self.sphere_ft, 1, ss);
+        self.sphere_old = permute(&self.sphere_old, 1, ss);
+        self.energy = permute(&self.energy, 1, ss);
+        self.wear = permute(&self.wear, 1, ss);
+        self.home = permute(&self.home, 1, ss);
+        self.pos_at_build = permute(&self.pos_at_build, 1, ss);
+        self.wall_hist = permute(&self.wall_hist, self.params.n_walls as usize, ss);
+        self.wall_live = permute(&self.wall_live, 1, ss);
+        let (start, nbr) = permute_lists(&self.nbr_start, &self.nbr, ss);
+        self.nbr = nbr.into_iter().map(rename).collect();
+        self.hist = permute_lists(&self.nbr_start, &self.hist, ss).1;
+        self.nbr_start = start;
+        let n = self.spheres.len();
+        let bcap = self.cp.bond_cap as usize;
+        let mut bond_inc = permute(&self.bond_inc[..n], 1, ss);
+        bond_inc.extend(permute(&self.bond_inc[n..], bcap, ss));
+        self.bond_inc = bond_inc;
+        for b in &mut self.bonds {
+            b.ids[0] = rename(b.ids[0]);
+            b.ids[1] = rename(b.ids[1]);
+        }
+    }
+
+    /// Re-sort into cell order when due ([`Order::due`]), counting sort of spheres into cells
+    /// (within a cell in case order), own lists (partners of higher case index) with their
+    /// histories carried over, then the incoming lists (owners in case order).
     fn rebuild(&mut self) -> Result<()> {
+        if self.order.due(self.step) {
+            self.reorder();
+        }
         let n = self.spheres.len();
         let grid = self.grid;
         let nc = grid.n_cells() as usize;
@@ -450,45 +505,38 @@ impl CpuBackend {
             counts[c + 1] += counts[c];
         }
         let mut cursor: Vec<u32> = counts[..nc].to_vec();
-        for (i, &c) in cell_of.iter().enumerate() {
-            self.sorted[cursor[c as usize] as usize] = i as u32;
-            cursor[c as usize] += 1;
+        for &i in &self.order.sphere_int {
+            let c = cell_of[i as usize] as usize;
+            self.sorted[cursor[c] as usize] = i;
+            cursor[c] += 1;
         }
         let cap = self.params.nbr_cap as usize;
         let skin = self.params.skin;
+        let case = &self.order.sphere_case;
+        let (cell_start, sorted) = (&self.cell_start, &self.sorted);
         let spheres = &self.spheres;
-        let cell_start = &self.cell_start;
-        let sorted = &self.sorted;
+        let (old_start, old_nbr, old_hist) = (&self.nbr_start, &self.nbr, &self.hist);
         let rs = ranges(n, self.threads);
-        let mut cnt = Pieces::new(&mut self.nbr_count, 1);
-        let mut nbr = Pieces::new(&mut self.nbr, cap);
-        let mut hist = Pieces::new(&mut self.hist, cap);
         let mut pab = Pieces::new(&mut self.pos_at_build, 1);
         let jobs: Vec<_> = rs
             .iter()
             .map(|&(a, b)| {
-                let (cnt, nb, hs, pab) =
-                    (cnt.take(b - a), nbr.take(b - a), hist.take(b - a), pab.take(b - a));
+                let pab = pab.take(b - a);
                 move || {
-                    let mut flag: Option<Flag> = None;
-                    let mut maxn = 0u32;
-                    let mut old_p = vec![0u32; cap];
-                    let mut old_h = vec![ContactHist::default(); cap];
-                    for li in 0..(b - a) {
+                    let mut out = Lists::default();
+                    for (li, at_build) in pab.iter_mut().enumerate() {
                         let i = a + li;
                         let si = &spheres[i];
                         let ri = si.pos_r[3];
-                        let oc = cnt[li] as usize;
+                        let old = old_start[i] as usize..old_start[i + 1] as usize;
+                        let (old_p, old_h) = (&old_nbr[old.clone()], &old_hist[old]);
                         let active = si.ids[2] != 0;
-                        let slots = li * cap..(li + 1) * cap;
-                        old_p[..oc].copy_from_slice(&nb[slots.start..slots.start + oc]);
-                        old_h[..oc].copy_from_slice(&hs[slots.start..slots.start + oc]);
                         let cc = grid.coords([si.pos_r[0], si.pos_r[1], si.pos_r[2]]);
                         let (mut count, mut total) = (0usize, 0u32);
                         for c in neighbour_cells(&grid, cc).filter(|_| active) {
                             for &j in &sorted[cell_start[c] as usize..cell_start[c + 1] as usize] {
                                 let sj = &spheres[j as usize];
-                                if (j as usize) <= i || sj.ids[0] == si.ids[0] || sj.ids[2] == 0 {
+                                if case[j as usize] <= case[i] || sj.ids[0] == si.ids[0] || sj.ids[2] == 0 {
                                     continue;
                                 }
                                 let d2 = separation(si, sj).length_squared();
@@ -500,7 +548,7 @@ impl CpuBackend {
                                 if count == cap {
                                     continue;
                                 }
-                                let h = match old_p[..oc].iter().position(|&p| p == j) {
+                                let h = match old_p.iter().position(|&p| p == j) {
                                     Some(k) => old_h[k],
                                     // δ > 0 only at t = 0 (initial overlaps); priming sets the
                                     // force and normal.
@@ -509,45 +557,45 @@ impl CpuBackend {
                                         ..Default::default()
                                     },
                                 };
-                                nb[slots.start + count] = j;
-                                hs[slots.start + count] = h;
+                                out.nbr.push(j);
+                                out.hist.push(h);
                                 count += 1;
                             }
                         }
-                        for k in count..oc {
-                            nb[slots.start + k] = NO_PARTNER;
-                            hs[slots.start + k] = ContactHist::default();
+                        out.count.push(count as u32);
+                        out.max_n = out.max_n.max(total);
+                        if total as usize > cap {
+                            out.flag = merge(out.flag, Some(Flag { kind: ERR_NEIGHBOR_OVERFLOW, sphere: case[i] }));
                         }
-                        cnt[li] = count as u32;
-                        maxn = maxn.max(total);
-                        if total as usize > cap && flag.is_none() {
-                            flag = Some(Flag { kind: ERR_NEIGHBOR_OVERFLOW, sphere: i as u32 });
-                        }
-                        pab[li] = si.pos_r;
+                        *at_build = si.pos_r;
                     }
-                    (flag, maxn)
+                    out
                 }
             })
             .collect();
         let mut flag = None;
-        for (f, m) in run_jobs(jobs) {
-            flag = merge(flag, f);
-            self.max_neighbors = self.max_neighbors.max(m);
-        }
-        // Incoming lists, owners ascending (serial: one pass over the own lists).
-        self.inc_count.iter_mut().for_each(|c| *c = 0);
-        for i in 0..n {
-            for s in 0..self.nbr_count[i] as usize {
-                let j = self.nbr[i * cap + s] as usize;
-                let k = self.inc_count[j] as usize;
-                if k == cap {
-                    flag = merge(flag, Some(Flag { kind: ERR_INCOMING_OVERFLOW, sphere: j as u32 }));
-                    continue;
-                }
-                self.inc[j * cap + k] = (i * cap + s) as u32;
-                self.inc_count[j] += 1;
+        let parts = run_jobs(jobs);
+        let total: usize = parts.iter().map(|l| l.nbr.len()).sum();
+        let (mut nbr, mut hist) = (Vec::with_capacity(total), Vec::with_capacity(total));
+        let mut k = 0u32;
+        self.nbr_start[0] = 0;
+        let mut i = 0;
+        for l in parts {
+            flag = merge(flag, l.flag);
+            self.max_neighbors = self.max_neighbors.max(l.max_n);
+            for c in l.count {
+                k += c;
+                i += 1;
+                self.nbr_start[i] = k;
             }
+            nbr.extend_from_slice(&l.nbr);
+            hist.extend_from_slice(&l.hist);
         }
+        self.nbr = nbr;
+        self.hist = hist;
+        self.pair_out.clear();
+        self.pair_out.resize(total, PairOut::default());
+        flag = merge(flag, self.incoming());
         self.rebuilds += 1;
         match flag {
             Some(f) => Err(self.flag_error(f)),
@@ -555,38 +603,69 @@ impl CpuBackend {
         }
     }
 
+    /// Incoming lists from the own lists, owners in ascending case order (serial: two passes
+    /// over the own lists); a sphere named by more than `nbr_cap` owners is flagged.
+    fn incoming(&mut self) -> Option<Flag> {
+        let n = self.spheres.len();
+        let cap = self.params.nbr_cap;
+        let start = &mut self.inc_start;
+        start.iter_mut().for_each(|c| *c = 0);
+        for &j in &self.nbr {
+            start[j as usize + 1] += 1;
+        }
+        let mut flag = None;
+        for j in 0..n {
+            if start[j + 1] > cap {
+                flag = merge(flag, Some(Flag { kind: ERR_INCOMING_OVERFLOW, sphere: self.order.sphere_case[j] }));
+            }
+            start[j + 1] += start[j];
+        }
+        let mut cursor: Vec<u32> = start[..n].to_vec();
+        self.inc.resize(self.nbr.len(), 0);
+        for &i in &self.order.sphere_int {
+            let i = i as usize;
+            for k in self.nbr_start[i]..self.nbr_start[i + 1] {
+                let j = self.nbr[k as usize] as usize;
+                self.inc[cursor[j] as usize] = k;
+                cursor[j] += 1;
+            }
+        }
+        flag
+    }
+
     /// Pair forces over own slots (each pair once) into `pair_out`; wall contacts into the
     /// sphere's own `sphere_ft` and `energy`.
     fn pair_pass(&mut self, prime: bool) -> Option<Flag> {
         let n = self.spheres.len();
         let p = self.params;
-        let cap = p.nbr_cap as usize;
         let nw = p.n_walls as usize;
         let su = &self.scene_uniform;
         let spheres = &self.spheres;
         let olds = &self.sphere_old;
-        let nbr_count = &self.nbr_count;
-        let nbr = &self.nbr;
+        let (start, nbr) = (&self.nbr_start, &self.nbr);
         let cp = &self.cp;
         let bonded = Bonded { cp, bonds: &self.bonds, inc: &self.bond_inc, n };
         let t_wall = (self.step as f32) * p.dt;
+        let case = &self.order.sphere_case;
         let rs = ranges(n, self.threads);
-        let mut hist = Pieces::new(&mut self.hist, cap);
-        let mut out = Pieces::new(&mut self.pair_out, cap);
+        let mut hist = Pieces::new(&mut self.hist, 1);
+        let mut out = Pieces::new(&mut self.pair_out, 1);
         let mut wh = Pieces::new(&mut self.wall_hist, nw);
+        let mut live = Pieces::new(&mut self.wall_live, 1);
         let mut ft = Pieces::new(&mut self.sphere_ft, 1);
         let mut en = Pieces::new(&mut self.energy, 1);
         let jobs: Vec<_> = rs
             .iter()
             .map(|&(a, b)| {
                 let len = b - a;
-                let (hs, po, wh, ft, en) =
-                    (hist.take(len), out.take(len), wh.take(len), ft.take(len), en.take(len));
+                let pairs = (start[b] - start[a]) as usize;
+                let (hs, po, wh, live) = (hist.take(pairs), out.take(pairs), wh.take(len), live.take(len));
+                let (ft, en) = (ft.take(len), en.take(len));
                 move || {
                     let mut flag: Option<Flag> = None;
                     for li in 0..len {
                         let i = a + li;
-                        let own = li * cap..li * cap + nbr_count[i] as usize;
+                        let own = (start[i] - start[a]) as usize..(start[i + 1] - start[a]) as usize;
                         let f = pair_contacts(
                             i,
                             &p,
@@ -594,7 +673,7 @@ impl CpuBackend {
                             &bonded,
                             spheres,
                             olds,
-                            &nbr[i * cap..i * cap + nbr_count[i] as usize],
+                            &nbr[start[i] as usize..start[i + 1] as usize],
                             &mut hs[own.clone()],
                             &mut po[own],
                             prime,
@@ -606,13 +685,14 @@ impl CpuBackend {
                             &p,
                             su,
                             &mut wh[li * nw..(li + 1) * nw],
+                            &mut live[li],
                             &mut ft[li],
                             &mut en[li],
                             t_wall,
                             prime,
                         );
-                        if flag.is_none() {
-                            flag = f.or(g);
+                        if let Some(x) = f.or(g) {
+                            flag = merge(flag, Some(Flag { kind: x.kind, sphere: case[i] }));
                         }
                     }
                     flag
@@ -626,9 +706,8 @@ impl CpuBackend {
     /// its wall contacts.
     fn gather_pass(&mut self) {
         let n = self.spheres.len();
-        let cap = self.params.nbr_cap as usize;
         let one = self.params.one;
-        let (nbr_count, inc_count, inc) = (&self.nbr_count, &self.inc_count, &self.inc);
+        let (nbr_start, inc_start, inc) = (&self.nbr_start, &self.inc_start, &self.inc);
         let pair_out = &self.pair_out;
         let rs = ranges(n, self.threads);
         let mut ft = Pieces::new(&mut self.sphere_ft, 1);
@@ -642,37 +721,30 @@ impl CpuBackend {
                     let mut maxc = 0u32;
                     for li in 0..(b - a) {
                         let i = a + li;
-                        let (mut f, mut t) = (v3(ft[li].force), v3(ft[li].torque));
                         let e = &mut en[li];
-                        let (mut acc, mut elastic) = (e.acc, e.elastic);
-                        let mut abr = wr[li].abrasion;
-                        let mut n_pair = 0u32;
-                        // Own slots (this sphere is the owner: abrasion bit 2), then incoming
-                        // ones (the partner: bit 4).
-                        let own = pair_out[i * cap..i * cap + nbr_count[i] as usize].iter().map(|po| (po, 1.0f32, 2u32));
-                        let incoming = inc[i * cap..i * cap + inc_count[i] as usize]
-                            .iter()
-                            .map(|&k| (&pair_out[k as usize], -1.0f32, 4u32));
-                        for (po, sign, bit) in own.chain(incoming) {
-                            let flags = po.tj_on[3] as u32;
-                            if flags != 0 || po.f_de[3] != 0.0 {
-                                f += sign * v3(po.f_de);
-                                t += if sign > 0.0 { v3(po.ti_el) } else { v3(po.tj_on) };
-                                kahan_add(&mut acc, 0.5 * po.f_de[3], one);
-                                if flags & bit != 0 {
-                                    kahan_add(&mut abr, 0.5 * po.f_de[3], one);
-                                }
-                                elastic += 0.5 * po.ti_el[3];
-                                n_pair += flags & 1;
-                            }
+                        let mut sum = PairSum {
+                            f: v3(ft[li].force),
+                            t: v3(ft[li].torque),
+                            acc: e.acc,
+                            abr: wr[li].abrasion,
+                            elastic: e.elastic,
+                            n_pair: 0,
+                        };
+                        // Own slots (this sphere is the owner), then incoming ones (the
+                        // partner): two plain loops, the order of one chained loop.
+                        for po in &pair_out[nbr_start[i] as usize..nbr_start[i + 1] as usize] {
+                            sum.add::<true>(po, one);
                         }
-                        put3(&mut ft[li].force, f);
-                        put3(&mut ft[li].torque, t);
-                        e.acc = acc;
-                        e.elastic = elastic;
-                        e.contacts |= n_pair;
-                        wr[li].abrasion = abr;
-                        maxc = maxc.max(n_pair + (e.contacts >> 16));
+                        for &k in &inc[inc_start[i] as usize..inc_start[i + 1] as usize] {
+                            sum.add::<false>(&pair_out[k as usize], one);
+                        }
+                        put3(&mut ft[li].force, sum.f);
+                        put3(&mut ft[li].torque, sum.t);
+                        e.acc = sum.acc;
+                        e.elastic = sum.elastic;
+                        e.contacts |= sum.n_pair;
+                        wr[li].abrasion = sum.abr;
+                        maxc = maxc.max(sum.n_pair + (e.contacts >> 16));
                     }
                     maxc
                 }
@@ -768,6 +840,7 @@ impl CpuBackend {
         let su = &self.scene_uniform;
         let spheres = &self.spheres;
         let sphere_ft = &self.sphere_ft;
+        let case = &self.order.sphere_case;
         let rs = ranges(self.bodies.len(), self.threads);
         let mut bodies = Pieces::new(&mut self.bodies, 1);
         let mut body_ft = Pieces::new(&mut self.body_ft, 1);
@@ -804,8 +877,8 @@ impl CpuBackend {
                         put3(&mut bd.vel, v);
                         put3(&mut bd.omega, w);
                         put3(&mut bd.ang_mom, l);
-                        if flag.is_none() && !(x.is_finite() && v.is_finite() && w.is_finite()) {
-                            flag = Some(Flag { kind: ERR_NONFINITE, sphere: first as u32 });
+                        if !(x.is_finite() && v.is_finite() && w.is_finite()) {
+                            flag = merge(flag, Some(Flag { kind: ERR_NONFINITE, sphere: case[first] }));
                         }
                         for pl in &su.planes[..su.n_outflow as usize] {
                             if ((x - v3(pl.point)) + xl).dot(v3(pl.normal)) > 0.0 {
@@ -856,6 +929,53 @@ pub fn rotate(q: Quat, l: Vec3, inertia: Vec3, dt: f32) -> (Quat, Vec3) {
 #[inline]
 pub fn omega_of(q: Quat, l: Vec3, inertia: Vec3) -> Vec3 {
     inv_inertia_world(q, inertia, l)
+}
+
+/// A sphere's running sums in the gather, on top of its wall contacts.
+struct PairSum {
+    f: Vec3,
+    t: Vec3,
+    acc: [f32; 2],
+    abr: [f32; 2],
+    elastic: f32,
+    n_pair: u32,
+}
+
+impl PairSum {
+    /// Add one pair result: as its owner (`OWNER`: +force, the owner's torque, abrasion bit 2)
+    /// or its partner (−force, the partner's torque, bit 4). Entries of pairs out of reach
+    /// with nothing to book are skipped.
+    #[inline(always)]
+    fn add<const OWNER: bool>(&mut self, po: &PairOut, one: f32) {
+        let flags = po.tj_on[3] as u32;
+        if flags != 0 || po.f_de[3] != 0.0 {
+            if OWNER {
+                self.f += v3(po.f_de);
+                self.t += v3(po.ti_el);
+            } else {
+                // f − x is f + (−x) in IEEE arithmetic: the bits of the former `f += −1 · x`.
+                self.f -= v3(po.f_de);
+                self.t += v3(po.tj_on);
+            }
+            kahan_add(&mut self.acc, 0.5 * po.f_de[3], one);
+            if flags & (if OWNER { 2 } else { 4 }) != 0 {
+                kahan_add(&mut self.abr, 0.5 * po.f_de[3], one);
+            }
+            self.elastic += 0.5 * po.ti_el[3];
+            self.n_pair += flags & 1;
+        }
+    }
+}
+
+/// One range's share of a rebuild: own-list lengths, partners and histories of its spheres in
+/// order, the first flag and the most neighbours of a sphere.
+#[derive(Default)]
+struct Lists {
+    count: Vec<u32>,
+    nbr: Vec<u32>,
+    hist: Vec<ContactHist>,
+    flag: Option<Flag>,
+    max_n: u32,
 }
 
 /// Bond lookups for the pair pass.
@@ -1120,6 +1240,7 @@ fn wall_contacts(
     p: &Params,
     su: &SceneUniform,
     wall_hist: &mut [WallHist],
+    live: &mut u32,
     ft: &mut ForceTorque,
     en: &mut SphereEnergy,
     t_wall: f32,
@@ -1137,9 +1258,10 @@ fn wall_contacts(
     let mut n_wall = 0u32;
     let mut flag = None;
     let walls = if si.ids[2] != 0 { p.n_walls as usize } else { 0 };
-    for (wall, wh) in su.walls[..walls].iter().zip(wall_hist.iter_mut()) {
+    for (w, (wall, wh)) in su.walls[..walls].iter().zip(wall_hist.iter_mut()).enumerate() {
         let gap = wall_gap(wall, xi, v3(si.pos_lo), ri, t_wall);
-        if gap.delta <= 0.0 && wh.xi_d[3] <= 0.0 {
+        // Bit w of `*live` is `!(wh.xi_d[3] <= 0)`: the same test without the memory read.
+        if gap.delta <= 0.0 && *live & (1 << w) == 0 {
             continue;
         }
         let mut h = ContactHist { xi_d: wh.xi_d, force: wh.force, normal: wh.normal };
@@ -1156,6 +1278,8 @@ fn wall_contacts(
         wh.xi_d = h.xi_d;
         wh.force = h.force;
         wh.normal = h.normal;
+        let remembers = h.xi_d[3] > 0.0 || h.xi_d[3].is_nan();
+        *live = (*live & !(1 << w)) | (remembers as u32) << w;
         let de = 0.5 * if prime { c.elastic } else { c.d_energy };
         kahan_add(&mut acc, de, p.one);
         let mut we = [wh.energy[0], wh.energy[1]];
@@ -1193,27 +1317,53 @@ impl Backend for CpuBackend {
         }
         Ok(())
     }
+    /// The state in case order.
     fn snapshot(&mut self) -> Result<Snapshot> {
+        let (bc, sc) = (&self.order.body_case, &self.order.sphere_case);
+        let mut bodies = unpermute(&self.bodies, 1, bc);
+        for b in &mut bodies {
+            b.members[0] = sc[b.members[0] as usize];
+        }
+        let case_of = |j: u32| if j == NO_PARTNER { j } else { sc[j as usize] };
+        let mut bonds = self.bonds.clone();
+        for b in &mut bonds {
+            b.ids[0] = case_of(b.ids[0]);
+            b.ids[1] = case_of(b.ids[1]);
+        }
+        let np = 2 * self.scene_uniform.n_passage as usize;
         Ok(Snapshot {
             step: self.step,
-            bodies: self.bodies.clone(),
-            spheres: self.spheres.clone(),
-            energy: self.energy.clone(),
-            wall_hist: self.wall_hist.clone(),
-            passage: self.passage.clone(),
-            bonds: self.bonds.clone(),
-            wear: self.wear.clone(),
+            bodies,
+            spheres: unpermute(&self.spheres, 1, sc),
+            energy: unpermute(&self.energy, 1, sc),
+            wall_hist: unpermute(&self.wall_hist, self.params.n_walls as usize, sc),
+            passage: unpermute(&self.passage, np, bc),
+            bonds,
+            wear: unpermute(&self.wear, 1, sc),
             rebuilds: self.rebuilds,
             max_contacts: self.max_contacts,
             max_neighbors: self.max_neighbors,
         })
     }
+    /// The lists in the device layout (N × cap slots) and case order (partners by case index).
     fn contact_state(&mut self) -> Result<ContactState> {
-        Ok(ContactState {
-            counts: self.nbr_count.clone(),
-            partners: self.nbr.clone(),
-            hist: self.hist.clone(),
-        })
+        let sc = &self.order.sphere_case;
+        let n = self.spheres.len();
+        let cap = self.params.nbr_cap as usize;
+        let mut st = ContactState {
+            counts: vec![0; n],
+            partners: vec![NO_PARTNER; n * cap],
+            hist: vec![ContactHist::default(); n * cap],
+        };
+        for (i, &c) in sc.iter().enumerate() {
+            let (c, own) = (c as usize, self.nbr_start[i] as usize..self.nbr_start[i + 1] as usize);
+            st.counts[c] = own.len() as u32;
+            for (s, k) in own.enumerate() {
+                st.partners[c * cap + s] = sc[self.nbr[k] as usize];
+                st.hist[c * cap + s] = self.hist[k];
+            }
+        }
+        Ok(st)
     }
     fn timings(&self) -> Vec<(String, f64)> {
         self.timings.iter().map(|(k, v)| (k.to_string(), *v)).collect()
