@@ -14,7 +14,7 @@ use super::law;
 use super::setup::{initial_state, Grid};
 use super::types::*;
 use super::walls::wall_gap;
-use crate::backend::{Backend, ContactState, Snapshot};
+use crate::backend::{Backend, ContactState, ExternalForces, Snapshot};
 use crate::error::{Error, Result};
 use crate::scene::Scene;
 
@@ -171,6 +171,11 @@ pub struct CpuBackend {
     max_contacts: u32,
     max_neighbors: u32,
     timings: Vec<(&'static str, f64)>,
+    /// External force and torque per body ([`ExternalForces::set_external`]); empty until the
+    /// first call, so a DEM-only run does the arithmetic it always did.
+    ext: Vec<ForceTorque>,
+    /// Work of `ext` per body, compensated f32 pair (J).
+    ext_work: Vec<[f32; 2]>,
 }
 
 impl CpuBackend {
@@ -229,6 +234,8 @@ impl CpuBackend {
                 ("bonds.forces+gather", 0.0),
                 ("integrate.gather_kick", 0.0),
             ],
+            ext: Vec::new(),
+            ext_work: Vec::new(),
         };
         b.prime()?;
         Ok(b)
@@ -332,6 +339,7 @@ impl CpuBackend {
         let su = &self.scene_uniform;
         let np = su.n_passage as usize;
         let body_ft = &self.body_ft;
+        let ext = &self.ext;
         let offsets = &self.offsets;
         let pos_at_build = &self.pos_at_build;
         let rs = ranges(self.bodies.len(), self.threads);
@@ -368,11 +376,11 @@ impl CpuBackend {
                             }
                             _ => continue,
                         }
-                        let ft = &body_ft[a + k];
+                        let (force, torque) = with_external(&body_ft[a + k], ext.get(a + k));
                         let m = bd.pos_mass[3];
-                        let v = v3(bd.vel) + (v3(ft.force) / m + g) * half;
+                        let v = v3(bd.vel) + (force / m + g) * half;
                         let q0 = Quat::from_array(bd.quat);
-                        let l = kick_torque(v3(bd.ang_mom), v3(ft.torque), dt);
+                        let l = kick_torque(v3(bd.ang_mom), torque, dt);
                         let x_old = (v3(bd.pos_mass), v3(bd.pos_lo));
                         let dx = v * dt;
                         for c in 0..3 {
@@ -768,13 +776,16 @@ impl CpuBackend {
         let su = &self.scene_uniform;
         let spheres = &self.spheres;
         let sphere_ft = &self.sphere_ft;
+        let ext = &self.ext;
         let rs = ranges(self.bodies.len(), self.threads);
         let mut bodies = Pieces::new(&mut self.bodies, 1);
         let mut body_ft = Pieces::new(&mut self.body_ft, 1);
+        let mut ext_work = Pieces::new(&mut self.ext_work, 1);
         let jobs: Vec<_> = rs
             .iter()
             .map(|&(a, b)| {
                 let (bs, fs) = (bodies.take(b - a), body_ft.take(b - a));
+                let ew = if ext.is_empty() { &mut [][..] } else { ext_work.take(b - a) };
                 move || {
                     let mut flag: Option<Flag> = None;
                     let mut left = false;
@@ -797,6 +808,12 @@ impl CpuBackend {
                         if prime {
                             continue;
                         }
+                        if let Some(e) = ext.get(a + k) {
+                            // v, ω are the half-step values here: F·x and T·θ of the step.
+                            let w = (v3(e.force).dot(v3(bd.vel)) + v3(e.torque).dot(v3(bd.omega))) * p.dt;
+                            kahan_add(&mut ew[k], w, p.one);
+                        }
+                        let (f, t) = with_external(&fs[k], ext.get(a + k));
                         let m = bd.pos_mass[3];
                         let v = v3(bd.vel) + (f / m + g) * half;
                         let l = kick_torque(v3(bd.ang_mom), t, p.dt);
@@ -836,6 +853,16 @@ impl CpuBackend {
             }
         }
         flag
+    }
+}
+
+/// Force and torque of one half-kick: the contact and bond sums `ft` plus the external load
+/// `ext` when one was set (none: `ft` itself, the same bits as without coupling).
+#[inline(always)]
+fn with_external(ft: &ForceTorque, ext: Option<&ForceTorque>) -> (Vec3, Vec3) {
+    match ext {
+        Some(e) => (v3(ft.force) + v3(e.force), v3(ft.torque) + v3(e.torque)),
+        None => (v3(ft.force), v3(ft.torque)),
     }
 }
 
@@ -1178,6 +1205,29 @@ fn wall_contacts(
     en.elastic = elastic;
     en.contacts = n_wall << 16;
     flag
+}
+
+impl ExternalForces for CpuBackend {
+    fn set_external(&mut self, ext: &[ForceTorque]) -> Result<()> {
+        if ext.len() != self.bodies.len() {
+            return Err(Error::Other(format!(
+                "set_external: {} loads for {} bodies (one per body is needed)",
+                ext.len(),
+                self.bodies.len()
+            )));
+        }
+        if self.ext_work.is_empty() {
+            self.ext_work = vec![[0.0; 2]; ext.len()];
+        }
+        self.ext.clear();
+        self.ext.extend_from_slice(ext);
+        Ok(())
+    }
+    fn external_work(&mut self) -> Result<Vec<f64>> {
+        let mut w: Vec<f64> = self.ext_work.iter().map(|&a| kahan_value(a)).collect();
+        w.resize(self.bodies.len(), 0.0);
+        Ok(w)
+    }
 }
 
 impl Backend for CpuBackend {
