@@ -57,6 +57,51 @@ pub struct CpuFluid {
     threads: usize,
     /// Speed bound of [`CpuFluid::check_speed`], m/s, fixed at the first check.
     speed_bound: Option<f64>,
+    /// Particle cells of a coupled step ([`CpuFluid::set_particles`]); `None` in a water-only
+    /// run, whose properties are then the water–air mixture alone (the same bits as without
+    /// coupling).
+    particles: Option<ParticleCells>,
+}
+
+/// Particle solid fraction and density per cell for the mixture properties of a coupled step
+/// (docs/COUPLING.md §3), in the padded layout of [`Field`] (ghosts: periodic axes wrap, other
+/// axes repeat the nearest interior cell).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ParticleCells {
+    /// α_p per padded cell.
+    pub alpha: Vec<f64>,
+    /// ρ_p per padded cell, kg/m³.
+    pub rho_p: Vec<f64>,
+}
+
+impl ParticleCells {
+    /// Padded fields from compact (x fastest) `alpha`, `rho_p` on `grid`.
+    pub fn from_compact(grid: &Grid, alpha: &[f64], rho_p: &[f64]) -> ParticleCells {
+        let shape = Field::new(grid.n);
+        let np = shape.np;
+        let g = G as isize;
+        let mut out = ParticleCells { alpha: vec![0.0; shape.data.len()], rho_p: vec![0.0; shape.data.len()] };
+        for pk in 0..np[2] as isize {
+            for pj in 0..np[1] as isize {
+                for pi in 0..np[0] as isize {
+                    let t = [pi - g, pj - g, pk - g];
+                    let c = [0, 1, 2].map(|a| {
+                        let n = grid.n[a] as isize;
+                        if grid.periodic(a) {
+                            t[a].rem_euclid(n)
+                        } else {
+                            t[a].clamp(0, n - 1)
+                        }
+                    });
+                    let ci = grid.cell_index(c[0] as usize, c[1] as usize, c[2] as usize);
+                    let id = shape.id(t[0], t[1], t[2]);
+                    out.alpha[id] = alpha[ci];
+                    out.rho_p[id] = rho_p[ci];
+                }
+            }
+        }
+        out
+    }
 }
 
 /// Fraction of cell `[lo, lo+h]³` covered by box `b`.
@@ -201,6 +246,7 @@ impl CpuFluid {
             single_phase,
             threads: 1,
             speed_bound: None,
+            particles: None,
         };
         let v0 = spec.initial_velocity;
         f.set_velocity(|c, _| v0[c]);
@@ -424,7 +470,44 @@ impl CpuFluid {
         Ok(())
     }
 
+    /// Particle cells for the properties of the next steps (`None`: water only).
+    pub fn set_particles(&mut self, p: Option<ParticleCells>) {
+        self.particles = p;
+    }
+
+    /// The particle cells in use.
+    pub fn particles(&self) -> Option<&ParticleCells> {
+        self.particles.as_ref()
+    }
+
+    /// φ ← min(φ, 1 − α_p) in every cell (ghosts refilled): water only in the non-solid part
+    /// (the start of a coupled run: the bodies displace the water boxes' water).
+    pub fn displace_water(&mut self, p: &ParticleCells) {
+        for (f, &a) in self.phi.data.iter_mut().zip(&p.alpha) {
+            *f = f.min(1.0 - a);
+        }
+        self.fill_phi();
+    }
+
+    /// Mixture density and viscosity of a cell with water fraction `phi` (of the whole cell),
+    /// particle fraction `alpha` of density `rho_p` (docs/COUPLING.md §3): water in the
+    /// non-solid part, ρ = α ρ_p + min(φ, 1 − α) ρ_w + max(0, 1 − α − φ) ρ_a; μ of the
+    /// non-solid part's water fraction φ' = φ/(1 − α) (1 inside a body: μ_w).
+    #[inline]
+    pub fn mixture(&self, phi: f64, alpha: f64, rho_p: f64) -> (f64, f64) {
+        let (w, a) = (self.spec.water, self.spec.air);
+        let alpha = alpha.clamp(0.0, 1.0);
+        let free = 1.0 - alpha;
+        let water = phi.clamp(0.0, free);
+        let rho = alpha * rho_p + water * w.density + (free - water) * a.density;
+        let fw = if free > 1e-9 { (water / free).clamp(0.0, 1.0) } else { 1.0 };
+        (rho, fw * w.viscosity + (1.0 - fw) * a.viscosity)
+    }
+
     fn update_properties(&mut self) {
+        if self.particles.is_some() {
+            return self.update_mixture_properties();
+        }
         let (w, a) = (self.spec.water, self.spec.air);
         let phi = &self.phi.data;
         par::for_units(&mut self.rho.data, 1, self.threads, |s, piece| {
@@ -437,6 +520,17 @@ impl CpuFluid {
                 *m = f.clamp(0.0, 1.0) * w.viscosity + (1.0 - f.clamp(0.0, 1.0)) * a.viscosity;
             }
         });
+    }
+
+    /// [`CpuFluid::update_properties`] with particles: [`CpuFluid::mixture`] per padded cell.
+    fn update_mixture_properties(&mut self) {
+        let Some(p) = self.particles.take() else { return };
+        for i in 0..self.rho.data.len() {
+            let (r, m) = self.mixture(self.phi.data[i], p.alpha[i], p.rho_p[i]);
+            self.rho.data[i] = r;
+            self.mu.data[i] = m;
+        }
+        self.particles = Some(p);
     }
 
     /// μ + ρ(C_s h)²|S| at cell centres from velocities `u` (ghosts filled).
@@ -705,6 +799,12 @@ impl CpuFluid {
         let speed = self.max_speed();
         let dt = cap_to_end(self.stable_dt_for(speed), self.spec.time.end - self.t);
         self.check_fixed_dt(dt, speed, self.step, self.t)?;
+        self.step_dt(dt, speed)
+    }
+
+    /// Advance one step of `dt` (s) chosen by the caller (the coupled step fits it to the DEM
+    /// sub-steps); `speed` = the max face speeds it was chosen from (for the speed guard).
+    pub fn step_dt(&mut self, dt: f64, speed: [f64; 3]) -> Result<StepStats> {
         let mut st = StepStats { dt, ..Default::default() };
         if !self.single_phase {
             st.vof_clamp = vof::advect_threads(
