@@ -3,4 +3,6 @@
 //! | module | role |
 //! |---|---|
 //! | [`fraction`] | α_p, owner body and ρ_p per water cell from the spheres |
+//! | [`rigid`] | impose the bodies' rigid motion on the faces, reduce the field's momenta, the hydrodynamic load |
 pub mod fraction;
+pub mod rigid;

@@ -1,0 +1,330 @@
+//! Rigid projection of the bodies on the water's face velocities (docs/COUPLING.md §2, §4):
+//! `impose` writes the DEM bodies' rigid motion into the faces they cover, `reduce` measures
+//! the momentum and angular momentum the field holds on those faces, [`rigid_velocity`] turns
+//! them into the rigid motion with the same momenta, and [`hydro_force`] into the load the DEM
+//! holds over its sub-steps.
+//!
+//! Face weights: a face of component c between cells L = t − e_c and R = t gets for body b
+//! a_b = ½ α_p(L)[owner(L) = b] + ½ α_p(R)[owner(R) = b]; only faces the fluid step updates
+//! ([`Grid::face_updated`]) take part (walls and blocked faces keep their boundary values).
+//! Loops run over faces in index order per component, serially: the sums are deterministic.
+
+use glam::{DQuat, DVec3};
+
+use super::fraction::{image, Fraction, NO_OWNER};
+use crate::dem::types::{Body, ForceTorque, BODY_ACTIVE};
+use crate::fluid::cpu::CpuFluid;
+use crate::fluid::grid::{fill_velocity, Grid};
+
+/// The rigid motion of one body as the water sees it.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RigidMotion {
+    /// Centre of mass X, m.
+    pub position: [f64; 3],
+    /// Velocity U, m/s.
+    pub velocity: [f64; 3],
+    /// Angular velocity ω (world frame), rad/s.
+    pub omega: [f64; 3],
+}
+
+impl RigidMotion {
+    /// The motion of a DEM body (split position summed in f64).
+    pub fn of(b: &Body) -> RigidMotion {
+        RigidMotion {
+            position: b.position(),
+            velocity: [0, 1, 2].map(|k| b.vel[k] as f64),
+            omega: [0, 1, 2].map(|k| b.omega[k] as f64),
+        }
+    }
+}
+
+/// Field moments of one body (docs/COUPLING.md AMENDMENT 1 §3): the 6×6 matrix K of the rigid
+/// motions on the body's faces and the right-hand side [Σ w u_c e_c; Σ w u_c (r × e_c)], with
+/// w = a_b ρ_f h³ (kg).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct BodyMoments {
+    /// K, row-major; K[0..3][0..3] = diag(M_c), kg.
+    pub k: [[f64; 6]; 6],
+    /// Momentum (kg m/s) and angular momentum about X (kg m²/s) of the field.
+    pub rhs: [f64; 6],
+    /// Faces with a_b > 0.
+    pub faces: u32,
+}
+
+/// Position of face `t` of component `c` (m).
+#[inline]
+fn face_pos(grid: &Grid, c: usize, t: [isize; 3]) -> [f64; 3] {
+    let mut x = grid.center(t[0], t[1], t[2]);
+    x[c] -= 0.5 * grid.h;
+    x
+}
+
+/// Compact index of cell `t` (periodic axes wrap; None outside a non-periodic side).
+#[inline]
+fn cell(grid: &Grid, t: [isize; 3]) -> Option<usize> {
+    let mut c = [0usize; 3];
+    for a in 0..3 {
+        let n = grid.n[a] as isize;
+        let x = if grid.periodic(a) { t[a].rem_euclid(n) } else { t[a] };
+        if x < 0 || x >= n {
+            return None;
+        }
+        c[a] = x as usize;
+    }
+    Some(grid.cell_index(c[0], c[1], c[2]))
+}
+
+/// The (body, a_b) pairs of face `t` of component `c`: at most two, the low cell's owner
+/// first; one entry with both halves when both cells belong to the same body.
+#[inline]
+pub fn face_weights(grid: &Grid, frac: &Fraction, c: usize, t: [isize; 3]) -> [(u32, f64); 2] {
+    let mut tl = t;
+    tl[c] -= 1;
+    let side = |x: Option<usize>| match x {
+        Some(i) if frac.owner[i] != NO_OWNER => (frac.owner[i], 0.5 * frac.alpha[i]),
+        _ => (NO_OWNER, 0.0),
+    };
+    let (l, r) = (side(cell(grid, tl)), side(cell(grid, t)));
+    if l.0 == r.0 {
+        [(l.0, l.1 + r.1), (NO_OWNER, 0.0)]
+    } else {
+        [l, r]
+    }
+}
+
+/// r = x_f − X (nearest image on periodic axes), m.
+#[inline]
+fn arm(grid: &Grid, x: [f64; 3], centre: [f64; 3]) -> DVec3 {
+    let d = [0, 1, 2].map(|a| image(x[a] - centre[a], grid.periodic(a), grid.n[a] as f64 * grid.h));
+    DVec3::from_array(d)
+}
+
+/// Component `c` of the rigid velocity U + ω × r of `m` at `x`.
+#[inline]
+fn rigid_at(grid: &Grid, m: &RigidMotion, x: [f64; 3], c: usize) -> f64 {
+    let r = arm(grid, x, m.position);
+    let v = DVec3::from_array(m.velocity) + DVec3::from_array(m.omega).cross(r);
+    v.to_array()[c]
+}
+
+/// Visit every updated face with a body weight: `f(component, triple, padded id, weights)`.
+fn for_body_faces(fl: &CpuFluid, frac: &Fraction, mut f: impl FnMut(usize, [isize; 3], usize, [(u32, f64); 2])) {
+    let g = &fl.grid;
+    for c in 0..3 {
+        let d = g.face_dims(c);
+        for k in 0..d[2] as isize {
+            for j in 0..d[1] as isize {
+                for i in 0..d[0] as isize {
+                    let t = [i, j, k];
+                    let w = face_weights(g, frac, c, t);
+                    if w[0].1 <= 0.0 && w[1].1 <= 0.0 {
+                        continue;
+                    }
+                    if !g.face_updated(c, t) {
+                        continue;
+                    }
+                    f(c, t, fl.u[c].id(i, j, k), w);
+                }
+            }
+        }
+    }
+}
+
+/// `impose`: on every updated face with body weights,
+/// u ← (1 − a_L − a_R) u + a_L (U_L + ω_L × r_L)_c + a_R (U_R + ω_R × r_R)_c; ghosts refilled.
+/// `bodies` indexed by body (the owners in `frac`).
+pub fn impose(fl: &mut CpuFluid, frac: &Fraction, bodies: &[RigidMotion]) {
+    let mut writes: Vec<(usize, usize, f64)> = Vec::new();
+    {
+        let g = &fl.grid;
+        let u = &fl.u;
+        for_body_faces(fl, frac, |c, t, id, w| {
+            let x = face_pos(g, c, t);
+            let mut v = u[c].data[id];
+            let mut keep = 1.0;
+            let mut add = 0.0;
+            for &(b, a) in &w {
+                if b == NO_OWNER || a <= 0.0 {
+                    continue;
+                }
+                if let Some(m) = bodies.get(b as usize) {
+                    keep -= a;
+                    add += a * rigid_at(g, m, x, c);
+                }
+            }
+            v = keep.max(0.0) * v + add;
+            writes.push((c, id, v));
+        });
+    }
+    for (c, id, v) in writes {
+        fl.u[c].data[id] = v;
+    }
+    fill_velocity(&fl.grid, &mut fl.u);
+}
+
+/// `reduce`: the field moments of every body (index = body) over its updated faces, with the
+/// face mixture density ρ_f = (ρ_L + ρ_R)/2 of the last fluid step's properties.
+pub fn reduce(fl: &CpuFluid, frac: &Fraction, bodies: &[RigidMotion]) -> Vec<BodyMoments> {
+    let g = &fl.grid;
+    let h3 = g.h.powi(3);
+    let mut out = vec![BodyMoments::default(); bodies.len()];
+    for_body_faces(fl, frac, |c, t, id, w| {
+        let x = face_pos(g, c, t);
+        let uc = fl.u[c].data[id];
+        let rc = fl.rho.id(t[0], t[1], t[2]);
+        let rho_f = 0.5 * (fl.rho.data[rc] + fl.rho.data[rc - fl.rho.stride(c)]);
+        let mut e = DVec3::ZERO;
+        e[c] = 1.0;
+        for &(b, a) in &w {
+            if b == NO_OWNER || a <= 0.0 {
+                continue;
+            }
+            let Some((m, o)) = bodies.get(b as usize).zip(out.get_mut(b as usize)) else { continue };
+            let wt = a * rho_f * h3;
+            let rxe = arm(g, x, m.position).cross(e).to_array();
+            o.k[c][c] += wt;
+            for j in 0..3 {
+                o.k[c][3 + j] += wt * rxe[j];
+                o.k[3 + j][c] += wt * rxe[j];
+                for l in 0..3 {
+                    o.k[3 + j][3 + l] += wt * rxe[j] * rxe[l];
+                }
+                o.rhs[3 + j] += wt * uc * rxe[j];
+            }
+            o.rhs[c] += wt * uc;
+            o.faces += 1;
+        }
+    });
+    out
+}
+
+/// The rigid motion (U, ω) with the field's momenta: K [U; ω] = rhs, by Gaussian elimination
+/// with partial pivoting. `None` when a pivot falls below 1e-12 of the trace (a body with no
+/// or too few faces).
+pub fn rigid_velocity(m: &BodyMoments) -> Option<([f64; 3], [f64; 3])> {
+    let mut a = m.k;
+    let mut b = m.rhs;
+    let trace: f64 = (0..6).map(|i| a[i][i].abs()).sum();
+    if !(trace > 0.0) {
+        return None;
+    }
+    for col in 0..6 {
+        let piv = (col..6).max_by(|&x, &y| a[x][col].abs().total_cmp(&a[y][col].abs()))?;
+        if a[piv][col].abs() <= 1e-12 * trace {
+            return None;
+        }
+        a.swap(col, piv);
+        b.swap(col, piv);
+        for row in col + 1..6 {
+            let f = a[row][col] / a[col][col];
+            if f != 0.0 {
+                for k in col..6 {
+                    a[row][k] -= f * a[col][k];
+                }
+                b[row] -= f * b[col];
+            }
+        }
+    }
+    let mut x = [0.0; 6];
+    for row in (0..6).rev() {
+        let s: f64 = (row + 1..6).map(|k| a[row][k] * x[k]).sum();
+        x[row] = (b[row] - s) / a[row][row];
+    }
+    Some(([x[0], x[1], x[2]], [x[3], x[4], x[5]]))
+}
+
+/// The hydrodynamic load per DEM body (docs/COUPLING.md §4 step 4 with AMENDMENT 1 §3):
+/// F_h = M (Ũ − Uⁿ)/Δt − M g, T_h = I_w (ω̃ − ωⁿ)/Δt, where (Ũ, ω̃) is the rigid motion of
+/// the field after the fluid step ([`rigid_velocity`] of `moments`), Uⁿ, ωⁿ the DEM body's
+/// (the motion `impose` used) and I_w = R diag(I) Rᵀ. Inactive bodies and bodies without
+/// a rigid motion get no load. `gravity` m/s², `dt` s.
+pub fn hydro_force(bodies: &[Body], moments: &[BodyMoments], dt: f64, gravity: [f64; 3]) -> Vec<ForceTorque> {
+    bodies
+        .iter()
+        .zip(moments)
+        .map(|(b, m)| {
+            if b.members[2] != BODY_ACTIVE {
+                return ForceTorque::default();
+            }
+            let Some((uu, ww)) = rigid_velocity(m) else { return ForceTorque::default() };
+            let mass = b.pos_mass[3] as f64;
+            let v0 = DVec3::new(b.vel[0] as f64, b.vel[1] as f64, b.vel[2] as f64);
+            let w0 = DVec3::new(b.omega[0] as f64, b.omega[1] as f64, b.omega[2] as f64);
+            let f = mass * (DVec3::from_array(uu) - v0) / dt - mass * DVec3::from_array(gravity);
+            let q = DQuat::from_xyzw(b.quat[0] as f64, b.quat[1] as f64, b.quat[2] as f64, b.quat[3] as f64);
+            let inertia = DVec3::new(b.inertia[0] as f64, b.inertia[1] as f64, b.inertia[2] as f64);
+            let dw = (DVec3::from_array(ww) - w0) / dt;
+            let t = q * (inertia * (q.inverse() * dw));
+            ForceTorque {
+                force: [f.x as f32, f.y as f32, f.z as f32, 0.0],
+                torque: [t.x as f32, t.y as f32, t.z as f32, 0.0],
+            }
+        })
+        .collect()
+}
+
+/// Field momentum Σ ρ_f u_c h³ per component over the updated faces (kg m/s): with the bodies
+/// inside it, the one-fluid momentum the coupling conserves (docs/COUPLING.md, momentum).
+pub fn field_momentum(fl: &CpuFluid) -> [f64; 3] {
+    let g = &fl.grid;
+    let h3 = g.h.powi(3);
+    let mut p = [0.0; 3];
+    for (c, pc) in p.iter_mut().enumerate() {
+        let d = g.face_dims(c);
+        for k in 0..d[2] as isize {
+            for j in 0..d[1] as isize {
+                for i in 0..d[0] as isize {
+                    if !g.face_updated(c, [i, j, k]) {
+                        continue;
+                    }
+                    let rc = fl.rho.id(i, j, k);
+                    let rho_f = 0.5 * (fl.rho.data[rc] + fl.rho.data[rc - fl.rho.stride(c)]);
+                    *pc += rho_f * fl.u[c].at(i, j, k) * h3;
+                }
+            }
+        }
+    }
+    p
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// K of a rigid motion applied to its own field returns that motion: build K and rhs from
+    /// faces of a synthetic body (random weights, arms) with u = (U + ω × r)_c, solve.
+    #[test]
+    fn rigid_velocity_inverts_the_moments_of_a_rigid_field() {
+        let (uu, ww) = (DVec3::new(0.3, -0.1, 0.2), DVec3::new(1.5, -2.0, 0.7));
+        let mut m = BodyMoments::default();
+        let mut s = 12345u64;
+        let mut rnd = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for n in 0..600 {
+            let c = n % 3;
+            let r = DVec3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * 0.02;
+            let wt = rnd();
+            let mut e = DVec3::ZERO;
+            e[c] = 1.0;
+            let rxe = r.cross(e).to_array();
+            let uc = (uu + ww.cross(r))[c];
+            m.k[c][c] += wt;
+            for j in 0..3 {
+                m.k[c][3 + j] += wt * rxe[j];
+                m.k[3 + j][c] += wt * rxe[j];
+                for l in 0..3 {
+                    m.k[3 + j][3 + l] += wt * rxe[j] * rxe[l];
+                }
+                m.rhs[3 + j] += wt * uc * rxe[j];
+            }
+            m.rhs[c] += wt * uc;
+        }
+        let (u, w) = rigid_velocity(&m).unwrap();
+        for k in 0..3 {
+            assert!((u[k] - uu[k]).abs() < 1e-12 && (w[k] - ww[k]).abs() < 1e-9, "{u:?} {w:?}");
+        }
+        assert!(rigid_velocity(&BodyMoments::default()).is_none());
+    }
+}
