@@ -403,8 +403,62 @@ fn run_water(a: &RunArgs, scene: &Scene, spec: &cdema::fluid::FluidSpec) -> Resu
     Ok(ExitCode::SUCCESS)
 }
 
+/// A coupled case (water + DEM bodies), CPU reference only: the smallest dispatch until the
+/// driver in `sim` takes coupled runs (it will call `CpuCoupled::new/step/run_to`). Writes
+/// `coupled_series.csv` (time, steps, water volume, each body's centre and velocity).
+fn run_coupled(a: &RunArgs, scene: &Scene) -> Result<ExitCode> {
+    if matches!(a.backend, BackendChoice::Gpu) {
+        return Err(cdema::Error::case(
+            &a.case,
+            "--backend",
+            "the coupled step runs on the CPU reference path for now: use --backend cpu (or auto)",
+        ));
+    }
+    let mut scene = scene.clone();
+    if let (Some(t), Some(f)) = (a.until, scene.fluid.as_mut()) {
+        f.time.end = t;
+    }
+    let out_dir = a.out.clone().unwrap_or_else(|| sim::default_out_dir(&scene));
+    std::fs::create_dir_all(&out_dir).map_err(|e| cdema::Error::io(&out_dir, e))?;
+    let mut c = cdema::coupling::CpuCoupled::new(&scene, threads_or_all(a.threads))?;
+    let end = c.fluid.spec.time.end;
+    eprintln!("cdema: {} (coupled: {} bodies, water grid {:?}, until t = {end:.3e} s) on cpu", scene.name, scene.bodies.len(), c.fluid.spec.cells);
+    let mut csv = String::from("time_s,steps,water_volume_m3");
+    for b in 0..scene.bodies.len() {
+        csv.push_str(&format!(",b{b}_x,b{b}_y,b{b}_z,b{b}_vx,b{b}_vy,b{b}_vz"));
+    }
+    csv.push('\n');
+    let every = c.fluid.spec.output.every.unwrap_or(end / 100.0).max(0.0);
+    let mut next = 0.0;
+    let v0 = c.water_volume();
+    loop {
+        if c.time() >= next - 1e-12 || c.time() >= end - 1e-12 * end.max(1.0) {
+            let s = c.snapshot()?;
+            csv.push_str(&format!("{:.9e},{},{:.9e}", c.time(), c.steps(), c.water_volume()));
+            for b in &s.bodies {
+                let x = b.position();
+                csv.push_str(&format!(",{:.7e},{:.7e},{:.7e},{:.7e},{:.7e},{:.7e}", x[0], x[1], x[2], b.vel[0], b.vel[1], b.vel[2]));
+            }
+            csv.push('\n');
+            next += every;
+        }
+        if c.time() >= end - 1e-12 * end.max(1.0) {
+            break;
+        }
+        c.step()?;
+    }
+    let path = out_dir.join("coupled_series.csv");
+    std::fs::write(&path, csv).map_err(|e| cdema::Error::io(&path, e))?;
+    println!("coupled    {} steps to t = {:.6e} s, water volume change {:.3e} (relative)", c.steps(), c.time(), (c.water_volume() - v0).abs() / v0.max(1e-300));
+    println!("output     {}", path.display());
+    Ok(ExitCode::SUCCESS)
+}
+
 fn cmd_run(a: RunArgs) -> Result<ExitCode> {
     let scene = case::load(&a.case)?;
+    if scene.coupling.is_some() {
+        return run_coupled(&a, &scene);
+    }
     if let Some(spec) = &scene.fluid {
         // the water step's Δt is adaptive: `--until` sets the end time; a step count has no
         // end time to map to

@@ -230,6 +230,9 @@ pub struct Scene {
     /// Water (a water-only case: the DEM parts are empty and run no pass; the coupling with
     /// gravel and concrete is not implemented yet).
     pub fluid: Option<crate::fluid::FluidSpec>,
+    /// How the water sees the bodies when the case has both `fluid` and DEM parts (a coupled
+    /// case, [`crate::coupling`]); `None` otherwise.
+    pub coupling: Option<crate::coupling::CouplingSpec>,
 }
 
 impl Scene {
@@ -277,6 +280,7 @@ impl Scene {
             beta: 1.0,
             concrete: None,
             fluid: None,
+            coupling: None,
         }
     }
 

@@ -74,6 +74,9 @@ pub fn parse_str(text: &str, path: &Path) -> Result<Scene> {
     if let Some(scene) = water_only(text, path)? {
         return Ok(scene);
     }
+    if let Some(scene) = coupled(text, path)? {
+        return Ok(scene);
+    }
     let case: CaseFile = serde_json::from_str(text).map_err(|e| serde_error(text, path, e))?;
     Resolver {
         file: path,
@@ -94,14 +97,9 @@ fn water_only(text: &str, path: &Path) -> Result<Option<Scene>> {
     };
     let Some(obj) = v.as_object() else { return Ok(None) };
     let Some(fluid) = obj.get("fluid") else { return Ok(None) };
-    for k in obj.keys() {
-        if !["name", "units", "description", "fluid"].contains(&k.as_str()) {
-            return Err(Error::case(
-                path,
-                k.as_str(),
-                "a case with `fluid` is water-only for now (the water–gravel–concrete coupling is                  not implemented yet): expected only `name`, `units`, `description` and `fluid`",
-            ));
-        }
+    if obj.keys().any(|k| !["name", "units", "description", "fluid"].contains(&k.as_str())) {
+        // Water and DEM parts: a coupled case.
+        return Ok(None);
     }
     if obj.get("description").is_some_and(|d| !d.is_string()) {
         return Err(Error::case(path, "description", "must be a string (free text)"));
@@ -117,6 +115,45 @@ fn water_only(text: &str, path: &Path) -> Result<Option<Scene>> {
     scene.gravity = spec.gravity;
     scene.steps = 0;
     scene.fluid = Some(spec);
+    Ok(Some(scene))
+}
+
+/// A case with `fluid` and DEM parts (`domain`, `materials`, bodies, ...) is a coupled case:
+/// the DEM part resolves as any DEM case, `fluid` as a water-only case's, and `coupling`
+/// ([`crate::coupling::CouplingSpec`], default when absent) says how the water sees the
+/// bodies; [`crate::coupling::case::check_scene`] then checks the two together. A `coupling`
+/// section without `fluid` is an error. Returns `None` for other cases.
+fn coupled(text: &str, path: &Path) -> Result<Option<Scene>> {
+    let mut v: serde_json::Value = match serde_json::from_str(text) {
+        Ok(v) => v,
+        Err(_) => return Ok(None),
+    };
+    let Some(obj) = v.as_object_mut() else { return Ok(None) };
+    let fluid = obj.remove("fluid");
+    let coupling = obj.remove("coupling");
+    if fluid.is_some() {
+        if obj.get("description").is_some_and(|d| !d.is_string()) {
+            return Err(Error::case(path, "description", "must be a string (free text)"));
+        }
+        obj.remove("description");
+    }
+    let Some(fluid) = fluid else {
+        if coupling.is_some() {
+            return Err(Error::case(path, "coupling", "a `coupling` section needs a `fluid` section (the water grid): add `fluid` or remove `coupling`"));
+        }
+        return Ok(None);
+    };
+    let spec = crate::fluid::FluidSpec::from_json(path, &fluid.to_string())?;
+    let coupling = match &coupling {
+        Some(c) => crate::coupling::case::parse(path, c)?,
+        None => crate::coupling::CouplingSpec::default(),
+    };
+    let rest = serde_json::to_string_pretty(&v).map_err(|e| Error::Other(e.to_string()))?;
+    let case: CaseFile = serde_json::from_str(&rest).map_err(|e| serde_error(&rest, path, e))?;
+    let mut scene = Resolver { file: path, si: case.units == Units::Si }.resolve(case)?;
+    scene.fluid = Some(spec);
+    scene.coupling = Some(coupling);
+    crate::coupling::case::check_scene(&scene)?;
     Ok(Some(scene))
 }
 
@@ -1041,6 +1078,7 @@ impl<'a> Resolver<'a> {
                 bond_capacity: b.bond_capacity,
             }),
             fluid: None,
+            coupling: None,
         })
     }
 

@@ -4,5 +4,233 @@
 //! |---|---|
 //! | [`fraction`] | α_p, owner body and ρ_p per water cell from the spheres |
 //! | [`rigid`] | impose the bodies' rigid motion on the faces, reduce the field's momenta, the hydrodynamic load |
+//! | [`case`] | the `coupling` section of a case ([`CouplingSpec`]) and the checks of a coupled scene |
+//!
+//! ## One coupled step ([`CpuCoupled::step`]; passes in order, buffers read → written)
+//! 0. `time_step` (r fluid `u`, DEM `bodies`): the fluid's stable Δt for the face speeds and
+//!    the body speeds |U_c| + |ω| r_max, n_sub = max(1, ⌊Δt_f / dt_DEM⌋) (≤ the DEM steps left
+//!    to the end time), Δt = n_sub dt_DEM.
+//! 1. `fraction` (r DEM `spheres`, `bodies`, `wear` → w `alpha`, `owner`, `rho_p`) at tⁿ;
+//!    the fluid's particle cells (padded α_p, ρ_p) from it.
+//! 2. `impose` (r `alpha`, `owner`, DEM `bodies` → rw fluid `u`, ghosts).
+//! 3. the fluid step with Δt ([`crate::fluid::cpu::CpuFluid::step_dt`]; properties take α_p,
+//!    ρ_p) → u*.
+//! 4. `reduce` (r `u`, `rho`, `alpha`, `owner` → per-body moments) and `hydro_force`
+//!    (→ per-body (F_h, T_h)).
+//! 5. `dem_substeps`: `set_external(F_h, T_h)` and n_sub DEM steps (contacts, bonds, walls).
+//! 6. energy: the DEM books the work of (F_h, T_h) per body ([`crate::backend::ExternalForces`]).
+
+pub mod case;
 pub mod fraction;
 pub mod rigid;
+
+pub use case::CouplingSpec;
+
+use crate::backend::{Backend, ExternalForces, Snapshot};
+use crate::dem::cpu::{fracture_ratio, CpuBackend};
+use crate::dem::types::{ForceTorque, BODY_ACTIVE};
+use crate::error::{Error, Result};
+use crate::fluid::cpu::{ParticleCells, StepStats};
+use crate::fluid::CpuFluid;
+use crate::scene::Scene;
+use fraction::{Fraction, SolidSphere};
+use rigid::{BodyMoments, RigidMotion};
+
+/// What one coupled step did.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct CoupledStats {
+    /// Fluid step Δt = n_sub dt_DEM, s.
+    pub dt: f64,
+    /// DEM sub-steps in it.
+    pub n_sub: u64,
+    /// The fluid step's statistics.
+    pub fluid: StepStats,
+    /// Hydrodynamic load held over the sub-steps, per body.
+    pub hydro: Vec<ForceTorque>,
+}
+
+/// The coupled water + DEM simulation on the CPU reference path.
+pub struct CpuCoupled {
+    /// The water (its `t` is the coupled time).
+    pub fluid: CpuFluid,
+    /// The DEM bodies.
+    pub dem: CpuBackend,
+    scene: Scene,
+    spec: CouplingSpec,
+    frac: Fraction,
+    /// Body densities M / V, kg/m³.
+    density: Vec<f64>,
+    steps: u64,
+    last: CoupledStats,
+}
+
+impl CpuCoupled {
+    /// A coupled run of `scene` (needs `fluid` and `coupling`; the case checks of
+    /// [`case::check_scene`] apply), `threads` CPU threads for both parts (0: all cores).
+    /// The water is displaced by the bodies at t = 0 (φ ← min(φ, 1 − α_p)).
+    pub fn new(scene: &Scene, threads: usize) -> Result<CpuCoupled> {
+        let spec = scene.coupling.clone().ok_or_else(|| {
+            Error::case(&scene.source, "coupling", "a coupled run needs a `coupling` section (and `fluid`)")
+        })?;
+        let fspec = scene.fluid.as_ref().ok_or_else(|| {
+            Error::case(&scene.source, "fluid", "a coupled run needs a `fluid` section (the water grid)")
+        })?;
+        case::check_scene(scene)?;
+        let mut fluid = CpuFluid::new(fspec)?;
+        let dem = CpuBackend::new(scene, threads)?;
+        fluid.set_threads(dem.threads());
+        let density = scene.bodies.iter().map(|b| if b.volume > 0.0 { b.mass / b.volume } else { 0.0 }).collect();
+        let mut c = CpuCoupled {
+            fluid,
+            dem,
+            scene: scene.clone(),
+            spec,
+            frac: Fraction::default(),
+            density,
+            steps: 0,
+            last: CoupledStats::default(),
+        };
+        let snap = c.dem.snapshot()?;
+        c.fraction(&snap);
+        if let Some(p) = c.fluid.particles().cloned() {
+            c.fluid.displace_water(&p);
+        }
+        Ok(c)
+    }
+
+    /// Coupled time, s.
+    pub fn time(&self) -> f64 {
+        self.fluid.t
+    }
+    /// Coupled steps done.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+    /// The last step's statistics.
+    pub fn stats(&self) -> &CoupledStats {
+        &self.last
+    }
+    /// The scene it runs.
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+    /// The coupling parameters.
+    pub fn spec(&self) -> &CouplingSpec {
+        &self.spec
+    }
+    /// α_p, owner, ρ_p of the last `fraction` pass.
+    pub fn fraction_cells(&self) -> &Fraction {
+        &self.frac
+    }
+    /// DEM state (bodies, spheres, accounts).
+    pub fn snapshot(&mut self) -> Result<Snapshot> {
+        self.dem.snapshot()
+    }
+    /// Water volume Σ φ h³ (m³): what the VOF conserves (the bodies carry φ ≈ 0 inside).
+    pub fn water_volume(&self) -> f64 {
+        self.fluid.water_volume()
+    }
+
+    /// One coupled step (module doc, steps 0–6).
+    pub fn step(&mut self) -> Result<&CoupledStats> {
+        let snap = self.dem.snapshot()?;
+        let (dt, n_sub, speed) = self.time_step(&snap);
+        self.fraction(&snap);
+        let motions: Vec<RigidMotion> = snap.bodies.iter().map(RigidMotion::of).collect();
+        self.impose(&motions);
+        let fst = self.fluid.step_dt(dt, speed)?;
+        let moments = self.reduce(&motions);
+        let hydro = rigid::hydro_force(&snap.bodies, &moments, dt, self.scene.gravity);
+        self.dem_substeps(&hydro, n_sub)?;
+        self.steps += 1;
+        self.last = CoupledStats { dt, n_sub, fluid: fst, hydro };
+        Ok(&self.last)
+    }
+
+    /// Step until the fluid's end time or `t_end` (s), whichever is earlier.
+    pub fn run_to(&mut self, t_end: f64) -> Result<()> {
+        let end = t_end.min(self.fluid.spec.time.end);
+        while self.time() < end - 1e-12 * end.abs().max(1.0) {
+            self.step()?;
+        }
+        Ok(())
+    }
+
+    /// Step 0: (Δt, n_sub, face speeds with the bodies') — see the module doc.
+    pub fn time_step(&self, snap: &Snapshot) -> (f64, u64, [f64; 3]) {
+        let mut speed = self.fluid.max_speed();
+        for (b, init) in snap.bodies.iter().zip(&self.scene.bodies) {
+            if b.members[2] != BODY_ACTIVE {
+                continue;
+            }
+            let reach = (init.first_sphere..init.first_sphere + init.sphere_count)
+                .map(|s| {
+                    let o = self.scene.spheres[s].offset;
+                    (o[0] * o[0] + o[1] * o[1] + o[2] * o[2]).sqrt() + self.scene.spheres[s].radius
+                })
+                .fold(0.0, f64::max);
+            let w = (0..3).map(|k| (b.omega[k] as f64).powi(2)).sum::<f64>().sqrt();
+            for (c, sp) in speed.iter_mut().enumerate() {
+                *sp = sp.max((b.vel[c] as f64).abs() + w * reach);
+            }
+        }
+        let dt_dem = self.scene.time.dt;
+        let dt_f = self.fluid.stable_dt_for(speed);
+        let mut n = ((dt_f / dt_dem).floor() as u64).max(1);
+        let left = self.fluid.spec.time.end - self.fluid.t;
+        if left > 0.0 {
+            n = n.min(((left / dt_dem).ceil() as u64).max(1));
+        }
+        (n as f64 * dt_dem, n, speed)
+    }
+
+    /// Step 1: α_p, owner, ρ_p from the DEM state; the fluid's particle cells.
+    pub fn fraction(&mut self, snap: &Snapshot) {
+        let spheres = self.water_spheres(snap);
+        self.frac = fraction::fraction(&self.fluid.grid, &spheres, &self.density, self.spec.subsamples);
+        let cells = ParticleCells::from_compact(&self.fluid.grid, &self.frac.alpha, &self.frac.rho_p);
+        self.fluid.set_particles(Some(cells));
+    }
+
+    /// The spheres as the water sees them: active bodies only; a concrete sphere with radius
+    /// (1 − γ_f) r.
+    pub fn water_spheres(&self, snap: &Snapshot) -> Vec<SolidSphere> {
+        let cp = self.dem.concrete_params();
+        let concrete = self.scene.concrete.is_some();
+        snap.spheres
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| s.ids[2] != 0)
+            .map(|(i, s)| {
+                let mut r = s.pos_r[3] as f64;
+                if concrete && s.ids[1] == cp.material {
+                    if let Some(w) = snap.wear.get(i) {
+                        r *= 1.0 - fracture_ratio(&cp, w) as f64;
+                    }
+                }
+                SolidSphere { centre: s.position(), radius: r, body: s.ids[0] }
+            })
+            .collect()
+    }
+
+    /// Step 2: the bodies' rigid motion into the faces they cover.
+    pub fn impose(&mut self, motions: &[RigidMotion]) {
+        rigid::impose(&mut self.fluid, &self.frac, motions);
+    }
+
+    /// Step 4a: the field's momenta per body after the fluid step.
+    pub fn reduce(&self, motions: &[RigidMotion]) -> Vec<BodyMoments> {
+        rigid::reduce(&self.fluid, &self.frac, motions)
+    }
+
+    /// Step 5: the load held over `n_sub` DEM steps.
+    pub fn dem_substeps(&mut self, hydro: &[ForceTorque], n_sub: u64) -> Result<()> {
+        self.dem.set_external(hydro)?;
+        self.dem.advance(n_sub)
+    }
+
+    /// Work of the hydrodynamic loads on each body since t = 0, J.
+    pub fn hydro_work(&mut self) -> Result<Vec<f64>> {
+        self.dem.external_work()
+    }
+}

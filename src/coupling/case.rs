@@ -1,0 +1,122 @@
+//! The `coupling` section of a case (docs/CASE_FORMAT.md, "Coupled cases") and the checks a
+//! scene with both water and DEM bodies must pass. Errors name the case file, the JSON field
+//! and the fix (CLI exit 2).
+
+use serde::{Deserialize, Serialize};
+
+use super::fraction::DEFAULT_SUBSAMPLES;
+use crate::error::{Error, Result};
+use crate::fluid::grid::Side;
+use crate::scene::Scene;
+
+fn subsamples() -> u32 {
+    DEFAULT_SUBSAMPLES
+}
+
+/// `"coupling": {...}`: how the water sees the DEM bodies.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CouplingSpec {
+    /// Sub-points per cell edge of the solid-fraction quadrature (s³ per cell), 1–16.
+    /// Default 4 (one-sphere volume error 3.5e-3 at d/h = 4, 2.4e-4 at d/h = 16).
+    #[serde(default = "subsamples")]
+    pub subsamples: u32,
+    /// Allow water cells coarser than the smallest sphere (h > d_min). Default false: the
+    /// method resolves each particle on the grid and needs cells finer than the particles.
+    #[serde(default)]
+    pub allow_coarse_cells: bool,
+}
+
+impl Default for CouplingSpec {
+    fn default() -> Self {
+        CouplingSpec { subsamples: DEFAULT_SUBSAMPLES, allow_coarse_cells: false }
+    }
+}
+
+/// Parse the `coupling` value of a case.
+pub fn parse(file: &std::path::Path, v: &serde_json::Value) -> Result<CouplingSpec> {
+    let spec: CouplingSpec = serde_json::from_value(v.clone())
+        .map_err(|e| Error::case(file, "coupling", format!("{e} (fields: subsamples, allow_coarse_cells)")))?;
+    if !(1..=16).contains(&spec.subsamples) {
+        return Err(Error::case(
+            file,
+            "coupling.subsamples",
+            format!("{} is out of range: use 1 to 16 sub-points per cell edge (default 4)", spec.subsamples),
+        ));
+    }
+    Ok(spec)
+}
+
+/// The checks of a coupled scene: gravity the same in both parts, no Smagorinsky, every sphere
+/// inside the water grid (periodic axes excepted), cells finer than the smallest sphere unless
+/// `coupling.allow_coarse_cells`.
+pub fn check_scene(scene: &Scene) -> Result<()> {
+    let file = &scene.source;
+    let (Some(f), Some(c)) = (&scene.fluid, &scene.coupling) else { return Ok(()) };
+    if (0..3).any(|k| (f.gravity[k] - scene.gravity[k]).abs() > 1e-12 * (1.0 + scene.gravity[k].abs())) {
+        return Err(Error::case(
+            file,
+            "fluid.gravity",
+            format!(
+                "{:?} differs from the DEM's gravity {:?}: give the same vector in both (or leave fluid.gravity out \
+                 to take the default and set `gravity` to it)",
+                f.gravity, scene.gravity
+            ),
+        ));
+    }
+    if f.smagorinsky.is_some() {
+        return Err(Error::case(
+            file,
+            "fluid.smagorinsky",
+            "the eddy viscosity is not coupled with the bodies yet: remove fluid.smagorinsky in a coupled case",
+        ));
+    }
+    let lo = f.origin;
+    let hi = [0, 1, 2].map(|k| lo[k] + f.cells[k] as f64 * f.cell_size);
+    let sides = f.boundaries.sides();
+    for (b, body) in scene.bodies.iter().enumerate().filter(|(_, b)| b.insert_step == 0) {
+        let q = body.orientation;
+        let q = glam::DQuat::from_xyzw(q[0], q[1], q[2], q[3]).normalize();
+        for s in body.first_sphere..body.first_sphere + body.sphere_count {
+            let sp = &scene.spheres[s];
+            let x = (glam::DVec3::from(body.position) + q * glam::DVec3::from(sp.offset)).to_array();
+            for k in 0..3 {
+                if sides[k][0] == Side::Periodic {
+                    continue;
+                }
+                if x[k] - sp.radius < lo[k] || x[k] + sp.radius > hi[k] {
+                    return Err(Error::case(
+                        file,
+                        "fluid.cells",
+                        format!(
+                            "body {b} (sphere {s} at ({:.4e}, {:.4e}, {:.4e}) m, radius {:.3e} m) reaches outside the \
+                             water grid [{:.4e}, {:.4e}] m along {}: enlarge fluid.cells or move fluid.origin so the \
+                             grid holds every body, or move the body",
+                            x[0],
+                            x[1],
+                            x[2],
+                            sp.radius,
+                            lo[k],
+                            hi[k],
+                            ["x", "y", "z"][k]
+                        ),
+                    ));
+                }
+            }
+        }
+    }
+    let d_min = 2.0 * scene.min_radius();
+    if !c.allow_coarse_cells && d_min.is_finite() && f.cell_size > d_min {
+        return Err(Error::case(
+            file,
+            "fluid.cell_size",
+            format!(
+                "{:.4e} m is coarser than the smallest sphere (diameter {:.4e} m): the coupling resolves each \
+                 particle on the water grid and needs cells finer than the particles (d/h ≥ 4 is advised); use \
+                 fluid.cell_size ≤ {:.4e} m, or set coupling.allow_coarse_cells = true to run anyway",
+                f.cell_size, d_min, d_min
+            ),
+        ));
+    }
+    Ok(())
+}
