@@ -50,3 +50,62 @@ fn constant_external_force_gives_closed_form_velocity_and_booked_work() {
     // The wrong number of loads is refused.
     assert!(b.set_external(&[]).is_err());
 }
+
+use cdema::coupling::rigid::{self, RigidMotion};
+use cdema::coupling::CpuCoupled;
+use std::path::PathBuf;
+
+fn case_path(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("cases").join(name)
+}
+
+fn load(name: &str) -> Scene {
+    cdema::case::load(&case_path(name)).unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+/// Body 0's centre and velocity.
+fn body0(c: &mut CpuCoupled) -> ([f64; 3], [f64; 3]) {
+    let s = c.snapshot().unwrap();
+    (s.bodies[0].position(), [0, 1, 2].map(|k| s.bodies[0].vel[k] as f64))
+}
+
+fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
+    (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt()
+}
+
+/// Archimedes (cases/validation/coupled_archimedes.json): a sphere held at rest (the DEM is
+/// not stepped: `impose` writes U = 0 every step) in a closed box of water, d/h = 8. The
+/// coupled step measures the load of a FREE body over the step, F_h = ρ_w g V − m_a a, with
+/// a = (ρ_w − ρ_s) V g / (ρ_s V + m_a) the acceleration it would take (m_a = C_m ρ_w V,
+/// C_m = ½ for a sphere in unbounded potential flow: the flow's response over one step from
+/// rest is inviscid). At ρ_s/ρ_w = 1.02 that reaction is 0.66 % of ρ_w g V; the reference is
+/// ρ_w g V (1 + C_m (ρ_s − ρ_w)/(ρ_s + C_m ρ_w)) and the tolerance the 1 % (the
+/// confinement of the box, 4 d wide, raises C_m by a few per cent of itself: < 0.05 % here).
+#[test]
+fn archimedes_held_sphere_feels_rho_w_g_v() {
+    let sc = load("validation/coupled_archimedes.json");
+    let mut c = CpuCoupled::new(&sc, 0).unwrap();
+    let rho_w = c.fluid.spec.water.density;
+    let r = sc.spheres[0].radius;
+    let v = 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+    let rho_s = sc.bodies[0].mass / v;
+    let g = 9.81;
+    let cm = 0.5;
+    let expect = rho_w * g * v * (1.0 + cm * (rho_s - rho_w) / (rho_s + cm * rho_w));
+    let snap = c.snapshot().unwrap();
+    let mut fz = Vec::new();
+    for _ in 0..3 {
+        let (dt, _, speed) = c.time_step(&snap);
+        c.fraction(&snap);
+        let held: Vec<RigidMotion> = snap.bodies.iter().map(RigidMotion::of).collect();
+        c.impose(&held);
+        c.fluid.step_dt(dt, speed).unwrap();
+        let m = c.reduce(&held);
+        let f = rigid::hydro_force(&snap.bodies, &m, dt, sc.gravity);
+        fz.push(f[0].force[2] as f64);
+        eprintln!("held sphere: F_z = {:.6e} N, reference {expect:.6e} N (ρ_w g V = {:.6e} N), error {:+.3e}", fz.last().unwrap(), rho_w * g * v, fz.last().unwrap() / expect - 1.0);
+    }
+    for f in fz {
+        assert!((f / expect - 1.0).abs() < 0.01, "F_z {f:e} vs {expect:e}");
+    }
+}
