@@ -12,9 +12,13 @@
 //!    to the end time), Δt = n_sub dt_DEM.
 //! 1. `fraction` (r DEM `spheres`, `bodies`, `wear` → w `alpha`, `owner`, `rho_p`) at tⁿ;
 //!    the fluid's particle cells (padded α_p, ρ_p) from it.
-//! 2. `impose` (r `alpha`, `owner`, DEM `bodies` → rw fluid `u`, ghosts).
-//! 3. the fluid step with Δt ([`crate::fluid::cpu::CpuFluid::step_dt`]; properties take α_p,
-//!    ρ_p) → u*.
+//! 2. `impose` (r `alpha`, `owner`, DEM `bodies` → rw fluid `u`, ghosts), then
+//!    `project_velocity` (properties and weights from φⁿ, α_p; MG-PCG into `p1`; rw `u`): the
+//!    imposed field made solenoidal ([`crate::fluid::cpu::CpuFluid::project_velocity`]).
+//! 3. the fluid step with Δt: `vof.advect` with that field (r `u`, rw `phi`: the bodies carry
+//!    their φ ≈ 0 with them; [`crate::fluid::cpu::CpuFluid::advect_vof`]), then
+//!    [`crate::fluid::cpu::CpuFluid::step_flow`] (properties with α_p, ρ_p, weights, RK2
+//!    predictor + projections) → u*.
 //! 4. `reduce` (r `u`, `rho`, `alpha`, `owner` → per-body moments) and `hydro_force`
 //!    (→ per-body (F_h, T_h)).
 //! 5. `dem_substeps`: `set_external(F_h, T_h)` and n_sub DEM steps (contacts, bonds, walls).
@@ -137,8 +141,7 @@ impl CpuCoupled {
         let (dt, n_sub, speed) = self.time_step(&snap);
         self.fraction(&snap);
         let motions: Vec<RigidMotion> = snap.bodies.iter().map(RigidMotion::of).collect();
-        self.impose(&motions);
-        let fst = self.fluid.step_dt(dt, speed)?;
+        let fst = self.fluid_step(&motions, dt, speed)?;
         let moments = self.reduce(&motions);
         let hydro = rigid::hydro_force(&snap.bodies, &moments, dt, self.scene.gravity);
         self.dem_substeps(&hydro, n_sub)?;
@@ -216,6 +219,15 @@ impl CpuCoupled {
     /// Step 2: the bodies' rigid motion into the faces they cover.
     pub fn impose(&mut self, motions: &[RigidMotion]) {
         rigid::impose(&mut self.fluid, &self.frac, motions);
+    }
+
+    /// Steps 2–3: `impose` the motions, project the imposed field, move φ with it, then the
+    /// flow part of the fluid step (Δt `dt` s, `speed` the face speeds Δt was chosen from).
+    pub fn fluid_step(&mut self, motions: &[RigidMotion], dt: f64, speed: [f64; 3]) -> Result<StepStats> {
+        self.impose(motions);
+        self.fluid.project_velocity(dt);
+        let clamp = self.fluid.advect_vof(dt);
+        self.fluid.step_flow(dt, speed, clamp)
     }
 
     /// Step 4a: the field's momenta per body after the fluid step.

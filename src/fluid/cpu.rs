@@ -805,18 +805,38 @@ impl CpuFluid {
     /// Advance one step of `dt` (s) chosen by the caller (the coupled step fits it to the DEM
     /// sub-steps); `speed` = the max face speeds it was chosen from (for the speed guard).
     pub fn step_dt(&mut self, dt: f64, speed: [f64; 3]) -> Result<StepStats> {
-        let mut st = StepStats { dt, ..Default::default() };
-        if !self.single_phase {
-            st.vof_clamp = vof::advect_threads(
-                &self.grid,
-                &mut self.phi,
-                &self.u,
-                dt,
-                self.step,
-                self.spec.advection.thinc_beta,
-                self.threads,
-            );
+        let clamp = self.advect_vof(dt);
+        self.step_flow(dt, speed, clamp)
+    }
+
+    /// Project the current `u` (P_τ with τ = `dt`, s) with the properties of the current φ and
+    /// particle cells: the coupled step makes the imposed field solenoidal with it before the
+    /// VOF moves φ (the VOF's divergence correction keeps the water volume only for ∇·u = 0).
+    /// Uses the stage-1 buffers (`u1` as scratch, `p1` as warm start and result).
+    pub fn project_velocity(&mut self, dt: f64) -> SolveStats {
+        self.update_properties();
+        self.set_weights();
+        std::mem::swap(&mut self.u, &mut self.u1);
+        let st = self.project(1, dt);
+        std::mem::swap(&mut self.u, &mut self.u1);
+        st
+    }
+
+    /// The VOF part of a step of `dt` (s): φ advected by the current `u` (nothing with a single
+    /// phase). Returns the largest clamp of φ into [0, 1].
+    pub fn advect_vof(&mut self, dt: f64) -> f64 {
+        if self.single_phase {
+            return 0.0;
         }
+        vof::advect_threads(&self.grid, &mut self.phi, &self.u, dt, self.step, self.spec.advection.thinc_beta, self.threads)
+    }
+
+    /// The rest of a step of `dt` after [`CpuFluid::advect_vof`]: properties, weights, the two
+    /// projected RK stages, time and checks (`vof_clamp` goes into the statistics). The coupled
+    /// step imposes the bodies between the two, so that φ moves with the solenoidal velocity of
+    /// the last projection.
+    pub fn step_flow(&mut self, dt: f64, speed: [f64; 3], vof_clamp: f64) -> Result<StepStats> {
+        let mut st = StepStats { dt, vof_clamp, ..Default::default() };
         self.update_properties();
         self.set_weights();
         // stage 1
