@@ -6,7 +6,8 @@
 //! spheres, grading curves, sediment feed, outflow and passage counting); bonded concrete with
 //! energy-driven fracture ratios and abrasion-depth maps (abraded volume per lattice-column
 //! area, `output::abrasion`). The water solver runs water-only
-//! cases on both backends; it is not yet coupled to the DEM (see README "Roadmap").
+//! cases on both backends; water and DEM bodies are coupled by the rigid projection on the CPU
+//! reference path ([`coupling`], docs/COUPLING.md).
 //!
 //! ## Parts
 //! | module | role |
@@ -21,6 +22,7 @@
 //! | [`output`] | series.csv, summary.json, VTK `.vtp` frames + `.pvd` collection |
 //! | [`reference`] | published reference tables (Martin & Moyce, Ghia, ten Cate), built in from `cases/validation/reference/` |
 //! | [`validate`] | `cdema validate`: the bundled validation cases (`cases/validation/`) run against their references, one table, `validation.md` / `validation.json` |
+//! | [`coupling`] | water + DEM bodies (APM rigid projection, docs/COUPLING.md): [`coupling::fraction`] (α_p, owner, ρ_p per water cell), [`coupling::rigid`] (impose, reduce, hydrodynamic load), [`coupling::CpuCoupled`] (the coupled step on the CPU; its passes and the buffers each reads and writes are in the [`coupling`] module doc); DEM loads through [`backend::ExternalForces`] |
 //! | [`fluid`] | the free-surface water solver: CPU reference step and the same step on the GPU ([`fluid::gpu_step::GpuFluid`]); its passes in order and the buffers each reads and writes are in the [`fluid`] and [`fluid::gpu_step`] module docs; water-only cases run through `cdema run/check/compare` (a scene without water runs no fluid pass, a scene with only water no DEM pass) |
 //!
 //! ## State (buffers; the CPU path holds the same arrays in `Vec`s)
@@ -138,6 +140,17 @@
 //! reported `dissipated` = Σ accounts − elastic. The priming pass books each contact's initial
 //! spring energy into the accounts (½ each side), so `dissipated` starts at 0 for a bed that
 //! starts with overlaps.
+//!
+//! ## Coupled step (a case with water and bodies; [`coupling::CpuCoupled::step`])
+//! | pass | reads | writes |
+//! |---|---|---|
+//! | `time_step` | fluid `u`, DEM `bodies` | Δt = n_sub dt_DEM |
+//! | `fraction` | DEM `spheres`, `bodies`, `wear` | `alpha`, `owner`, `rho_p` (per water cell) |
+//! | `impose` | `alpha`, `owner`, DEM `bodies` | fluid `u` (body faces, ghosts) |
+//! | `project_velocity` | `phi`, `alpha`, `rho_p`, `u` | `rho`, `mu`, MG weights, `p1`, `u` |
+//! | fluid step (VOF, properties, RK2 + projections) | `u`, `phi`, `alpha`, `rho_p` | `phi`, `rho`, `mu`, `u`, `p`, `p1` |
+//! | `reduce` + `hydro_force` | `u`, `rho`, `alpha`, `owner`, DEM `bodies` | per-body (F_h, T_h) |
+//! | `dem_substeps` | (F_h, T_h) | DEM `ext` (held load), then the DEM step above n_sub times, `ext_work` |
 //!
 //! ## Determinism
 //! Cell lists are sorted by index, neighbour lists built in a fixed cell order, forces gathered

@@ -227,8 +227,8 @@ pub struct Scene {
     pub beta: f64,
     /// Bonded concrete, when the case has any.
     pub concrete: Option<Concrete>,
-    /// Water (a water-only case: the DEM parts are empty and run no pass; the coupling with
-    /// gravel and concrete is not implemented yet).
+    /// Water: alone in a water-only case (the DEM parts are empty and run no pass), or with
+    /// the bodies in a coupled case (`coupling` is then `Some`).
     pub fluid: Option<crate::fluid::FluidSpec>,
     /// How the water sees the bodies when the case has both `fluid` and DEM parts (a coupled
     /// case, [`crate::coupling`]); `None` otherwise.

@@ -212,9 +212,10 @@ fn ten_cate_e1_reduced_terminal_velocity() {
 }
 
 /// Doubling the DEM sub-steps (DEM Δt halved, the fluid Δt the same) changes the settling
-/// velocity of the reduced E1 at t = 0.3 s by under 0.5 % (the bound): the load is
-/// held over the sub-steps, so only the contact-free kick–drift rounding and the end-time fit
-/// of Δt = n_sub dt_DEM differ.
+/// velocity of the reduced E1 at t = 0.3 s by under 0.5 % (the bound). Measured 1.5e-3
+/// (DEM steps 33450 → 66900). For a held load without contacts KDK is exact in exact
+/// arithmetic, so the difference is the f32 DEM state fed back through the coupling; it was not
+/// isolated further (docs/COUPLING.md).
 #[test]
 fn doubling_dem_substeps_changes_settling_velocity_by_under_half_a_percent() {
     let mut sc = load("validation/settling_sphere_reduced.json");
@@ -224,14 +225,16 @@ fn doubling_dem_substeps_changes_settling_velocity_by_under_half_a_percent() {
         let mut c = CpuCoupled::new(sc, 0).unwrap();
         c.run_to(end).unwrap();
         let (_, v) = body0(&mut c);
-        (v[2], c.stats().n_sub, c.time())
+        (v[2], c.snapshot().unwrap().step, c.time())
     };
     let (v1, n1, t1) = run(&sc);
     sc.time.dt *= 0.5;
     let (v2, n2, t2) = run(&sc);
     let rel = (v2 / v1 - 1.0).abs();
-    eprintln!("sub-steps {n1} → {n2}: v_z {v1:.6e} → {v2:.6e} m/s (t {t1:.6} / {t2:.6} s), change {rel:.3e}");
-    assert!(n2 >= 2 * n1 - 1, "sub-steps did not double: {n1} → {n2}");
+    eprintln!("DEM steps {n1} → {n2}: v_z {v1:.6e} → {v2:.6e} m/s (t {t1:.6} / {t2:.6} s), change {rel:.3e}");
+    // The fluid Δt is a whole number of DEM steps, so the count doubles within one step per
+    // fluid step.
+    assert!(n2 as f64 > 1.8 * n1 as f64, "DEM steps did not double: {n1} → {n2}");
     assert!(rel < 5e-3, "settling velocity changed by {rel:e}");
 }
 

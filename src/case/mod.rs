@@ -87,9 +87,8 @@ pub fn parse_str(text: &str, path: &Path) -> Result<Scene> {
 
 /// A case with a top-level `fluid` section is a water-only case: `name`, `units`, an optional
 /// `description` (free text, e.g. what a validation case's run function does with it) and `fluid`
-/// ([`crate::fluid::FluidSpec`], documented in docs/FLUID.md) and nothing else, since the
-/// coupling of water with gravel and concrete is not implemented yet. Returns `None` for DEM
-/// cases.
+/// ([`crate::fluid::FluidSpec`], documented in docs/FLUID.md) and nothing else. Returns `None`
+/// for DEM cases and for coupled ones (`fluid` with DEM parts: [`coupled`]).
 fn water_only(text: &str, path: &Path) -> Result<Option<Scene>> {
     let v: serde_json::Value = match serde_json::from_str(text) {
         Ok(v) => v,

@@ -218,8 +218,9 @@ pub fn rigid_velocity(m: &BodyMoments) -> Option<([f64; 3], [f64; 3])> {
         for row in col + 1..6 {
             let f = a[row][col] / a[col][col];
             if f != 0.0 {
-                for k in col..6 {
-                    a[row][k] -= f * a[col][k];
+                let pivot_row = a[col];
+                for (x, p) in a[row][col..].iter_mut().zip(&pivot_row[col..]) {
+                    *x -= f * p;
                 }
                 b[row] -= f * b[col];
             }
