@@ -102,7 +102,12 @@ fn archimedes_held_sphere_feels_rho_w_g_v() {
         let m = c.reduce(&held);
         let f = rigid::hydro_force(&snap.bodies, &m, dt, sc.gravity);
         fz.push(f[0].force[2] as f64);
-        eprintln!("held sphere: F_z = {:.6e} N, reference {expect:.6e} N (ρ_w g V = {:.6e} N), error {:+.3e}", fz.last().unwrap(), rho_w * g * v, fz.last().unwrap() / expect - 1.0);
+        eprintln!(
+            "held sphere: F_z = {:.6e} N, reference {expect:.6e} N (ρ_w g V = {:.6e} N), error {:+.3e}",
+            fz.last().unwrap(),
+            rho_w * g * v,
+            fz.last().unwrap() / expect - 1.0
+        );
     }
     for f in fz {
         assert!((f / expect - 1.0).abs() < 0.01, "F_z {f:e} vs {expect:e}");
@@ -124,7 +129,12 @@ fn neutrally_buoyant_sphere_stays_within_a_hundredth_of_its_diameter() {
     let (x1, _) = body0(&mut c);
     let drift = dist(x0, x1);
     let dv = (c.water_volume() - v0).abs() / v0;
-    eprintln!("neutral sphere: drift {:.3e} d after {} steps to t = {:.3} s; water volume change {dv:.2e}", drift / d, c.steps(), c.time());
+    eprintln!(
+        "neutral sphere: drift {:.3e} d after {} steps to t = {:.3} s; water volume change {dv:.2e}",
+        drift / d,
+        c.steps(),
+        c.time()
+    );
     assert!(drift < 0.01 * d, "drift {drift:e} m ≥ 0.01 d");
     // THINC is conservative for a solenoidal field (the coupled step projects the imposed
     // field before the VOF): measured 4.9e-16; bound 1e-9 (the PCG tolerance 1e-6 on ∇·u
@@ -143,7 +153,12 @@ fn sphere_resting_on_the_floor_under_water_stays_put() {
     let (x0, _) = body0(&mut c);
     c.run_to(0.5).unwrap();
     let (x1, v1) = body0(&mut c);
-    eprintln!("resting sphere: moved {:.3e} d, |v| = {:.3e} m/s after {} steps", dist(x0, x1) / d, dist(v1, [0.0; 3]), c.steps());
+    eprintln!(
+        "resting sphere: moved {:.3e} d, |v| = {:.3e} m/s after {} steps",
+        dist(x0, x1) / d,
+        dist(v1, [0.0; 3]),
+        c.steps()
+    );
     assert!(dist(x0, x1) < 0.01 * d);
 }
 
@@ -173,7 +188,10 @@ fn periodic_box_momentum_over_1000_steps() {
         worst = worst.max(err);
         if n % 250 == 249 {
             let (_, v) = body0(&mut c);
-            eprintln!("periodic: step {} field momentum {pf:?} (after step 1 {p0:?}), body v {v:?}, rel. change {err:.3e}", n + 1);
+            eprintln!(
+                "periodic: step {} field momentum {pf:?} (after step 1 {p0:?}), body v {v:?}, rel. change {err:.3e}",
+                n + 1
+            );
         }
     }
     eprintln!("periodic: worst relative momentum change over 1000 steps {worst:.3e} (scale M|U0| = {scale:.3e})");
@@ -207,7 +225,10 @@ fn ten_cate_e1_reduced_terminal_velocity() {
     for (t, u) in hist.iter().step_by(20) {
         eprintln!("ten Cate E1 reduced: t = {t:.3} s, u = {u:.5} m/s");
     }
-    eprintln!("ten Cate E1 reduced: u_max = {u_max:.5} m/s vs u_inf = {u_inf} m/s: error {err:+.3e} ({} steps)", c.steps());
+    eprintln!(
+        "ten Cate E1 reduced: u_max = {u_max:.5} m/s vs u_inf = {u_inf} m/s: error {err:+.3e} ({} steps)",
+        c.steps()
+    );
     assert!(err.abs() < 0.08, "terminal velocity error {err:e}");
 }
 

@@ -141,11 +141,7 @@ pub fn fraction(grid: &Grid, spheres: &[SolidSphere], body_density: &[f64], subs
                     continue;
                 }
                 sums.clear();
-                let lo = [
-                    grid.origin[0] + i as f64 * h,
-                    grid.origin[1] + j as f64 * h,
-                    grid.origin[2] + k as f64 * h,
-                ];
+                let lo = [grid.origin[0] + i as f64 * h, grid.origin[1] + j as f64 * h, grid.origin[2] + k as f64 * h];
                 let mut total = 0.0;
                 for sz in 0..s {
                     for sy in 0..s {
@@ -159,8 +155,7 @@ pub fn fraction(grid: &Grid, spheres: &[SolidSphere], body_density: &[f64], subs
                             let mut body = NO_OWNER;
                             for &si in list {
                                 let sp = &spheres[si as usize];
-                                let d2: f64 =
-                                    (0..3).map(|a| image(y[a] - sp.centre[a], per[a], len[a]).powi(2)).sum();
+                                let d2: f64 = (0..3).map(|a| image(y[a] - sp.centre[a], per[a], len[a]).powi(2)).sum();
                                 let v = ramp(d2, sp.radius, delta);
                                 if v > best {
                                     best = v;
