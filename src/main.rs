@@ -198,6 +198,10 @@ fn gpu_for(choice: BackendChoice) -> Result<Option<GpuContext>> {
 /// path holds the same arrays). `software_gpu`: a software adapter (lavapipe) keeps its device
 /// buffers in host memory too, so they are added.
 fn memory_need(scene: &Scene, software_gpu: bool) -> (u64, &'static str) {
+    if is_coupled(scene) {
+        let total: u64 = coupled_host_sizes(scene).iter().map(|(_, b)| b).sum();
+        return (total, "the coupled step (water grid, DEM state, coupling arrays)");
+    }
     match &scene.fluid {
         Some(f) => {
             let mut need = cdema::fluid::cpu::host_bytes(f) + cdema::fluid::cpu::frame_bytes(f);
@@ -213,6 +217,33 @@ fn memory_need(scene: &Scene, software_gpu: bool) -> (u64, &'static str) {
             (if software_gpu { 2 * total } else { total }, "the DEM state buffers")
         }
     }
+}
+
+/// Host bytes of a coupled run on the CPU ([`cdema::coupling::CpuCoupled`]), by part: the water
+/// grid (fields, multigrid, a frame being written), the DEM state twice (the backend's arrays
+/// and the snapshots the step and the outputs take), the coupling's arrays
+/// ([`cdema::coupling::memory::host_bytes`]).
+fn coupled_host_sizes(scene: &Scene) -> Vec<(&'static str, u64)> {
+    let Some(f) = &scene.fluid else { return Vec::new() };
+    let dem: u64 = buffer_sizes(scene).iter().map(|(_, b)| b).sum();
+    let mut v = vec![
+        ("water grid", cdema::fluid::cpu::host_bytes(f)),
+        ("water frame", cdema::fluid::cpu::frame_bytes(f)),
+        ("DEM state and snapshots", 2 * dem),
+    ];
+    v.extend(cdema::coupling::memory::host_bytes(scene));
+    v
+}
+
+/// GPU buffers of the coupled step: the DEM's, the fluid's and the coupling's own.
+fn coupled_gpu_sizes(scene: &Scene) -> Vec<(&'static str, u64)> {
+    let mut v = buffer_sizes(scene);
+    v.extend(cdema::dem::gpu::extra_buffer_sizes(scene));
+    if let Some(f) = &scene.fluid {
+        v.extend(cdema::fluid::gpu::buffer_sizes(f));
+    }
+    v.extend(cdema::coupling::memory::gpu_buffer_sizes(scene));
+    v
 }
 
 /// `run`'s memory gate, before anything big is allocated: over the available memory is an
@@ -333,76 +364,64 @@ fn compare_water(a: &CompareArgs, scene: &Scene, spec: &cdema::fluid::FluidSpec)
 }
 
 /// The adapter limits `run` checks before building anything: the water grid's buffers for a
-/// case with water, the DEM's buffers otherwise.
+/// case with water, the DEM's buffers for a case with spheres, the coupling's for a case with
+/// both.
 fn gpu_limits_ok(scene: &Scene, ctx: &GpuContext) -> Result<()> {
-    match &scene.fluid {
-        Some(spec) => water_gpu_ok(scene, spec, ctx),
-        None => cdema::dem::gpu::check_limits(scene, &ctx.adapter.limits()),
+    if let Some(spec) = &scene.fluid {
+        water_gpu_ok(scene, spec, ctx)?;
+    }
+    if scene.fluid.is_none() || is_coupled(scene) {
+        cdema::dem::gpu::check_limits(scene, &ctx.adapter.limits()).map_err(|e| named(scene, e))?;
+    }
+    if is_coupled(scene) {
+        cdema::coupling::memory::check_limits(scene, &ctx.device.limits()).map_err(|e| named(scene, e))?;
+    }
+    Ok(())
+}
+
+/// A limits error with the case file in front of what it names.
+fn named(scene: &Scene, e: cdema::Error) -> cdema::Error {
+    match e {
+        cdema::Error::Limits { what, need, limit, fix } => {
+            cdema::Error::Limits { what: format!("{}: {what}", scene.source.display()), need, limit, fix }
+        }
+        e => e,
     }
 }
 
-/// A coupled case (water + DEM bodies), CPU reference only: the smallest dispatch until the
-/// driver in `sim` takes coupled runs (it will call `CpuCoupled::new/step/run_to`). Writes
-/// `coupled_series.csv` (time, steps, water volume, each body's centre and velocity).
-fn run_coupled(a: &RunArgs, scene: &Scene) -> Result<ExitCode> {
-    if matches!(a.backend, BackendChoice::Gpu) {
-        return Err(cdema::Error::case(
-            &a.case,
-            "--backend",
-            "the coupled step runs on the CPU reference path for now: use --backend cpu (or auto)",
-        ));
-    }
-    let mut scene = scene.clone();
-    if let (Some(t), Some(f)) = (a.until, scene.fluid.as_mut()) {
-        f.time.end = t;
-    }
-    let out_dir = a.out.clone().unwrap_or_else(|| sim::default_out_dir(&scene));
-    std::fs::create_dir_all(&out_dir).map_err(|e| cdema::Error::io(&out_dir, e))?;
-    let mut c = cdema::coupling::CpuCoupled::new(&scene, threads_or_all(a.threads))?;
-    let end = c.fluid.spec.time.end;
-    eprintln!("cdema: {} (coupled: {} bodies, water grid {:?}, until t = {end:.3e} s) on cpu", scene.name, scene.bodies.len(), c.fluid.spec.cells);
-    let mut csv = String::from("time_s,steps,water_volume_m3");
-    for b in 0..scene.bodies.len() {
-        csv.push_str(&format!(",b{b}_x,b{b}_y,b{b}_z,b{b}_vx,b{b}_vy,b{b}_vz"));
-    }
-    csv.push('\n');
-    let every = c.fluid.spec.output.every.unwrap_or(end / 100.0).max(0.0);
-    let mut next = 0.0;
-    let v0 = c.water_volume();
-    loop {
-        if c.time() >= next - 1e-12 || c.time() >= end - 1e-12 * end.max(1.0) {
-            let s = c.snapshot()?;
-            csv.push_str(&format!("{:.9e},{},{:.9e}", c.time(), c.steps(), c.water_volume()));
-            for b in &s.bodies {
-                let x = b.position();
-                csv.push_str(&format!(",{:.7e},{:.7e},{:.7e},{:.7e},{:.7e},{:.7e}", x[0], x[1], x[2], b.vel[0], b.vel[1], b.vel[2]));
+/// Water and DEM bodies in one case (a `coupling` section, `{}` by default with both parts).
+fn is_coupled(scene: &Scene) -> bool {
+    scene.fluid.is_some() && scene.coupling.is_some() && !scene.spheres.is_empty()
+}
+
+/// The device of a coupled run: the CPU (the GPU coupled step is not available yet). `gpu` is
+/// an error (exit 2) saying so, after the case's buffers were checked against the adapter's
+/// limits when there is one (so an over-limits case names its buffer); `auto` says on stderr
+/// that it runs on the CPU.
+fn coupled_gpu_for(scene: &Scene, choice: BackendChoice) -> Result<Option<GpuContext>> {
+    match choice {
+        BackendChoice::Cpu => Ok(None),
+        BackendChoice::Gpu => {
+            if let Ok(ctx) = GpuContext::new() {
+                gpu_limits_ok(scene, &ctx)?;
             }
-            csv.push('\n');
-            next += every;
+            Err(sim::coupled::gpu_not_available(scene))
         }
-        if c.time() >= end - 1e-12 * end.max(1.0) {
-            break;
+        BackendChoice::Auto => {
+            eprintln!("note: coupled case: running on the CPU (the GPU coupled step is not available yet)");
+            Ok(None)
         }
-        c.step()?;
     }
-    let path = out_dir.join("coupled_series.csv");
-    std::fs::write(&path, csv).map_err(|e| cdema::Error::io(&path, e))?;
-    println!("coupled    {} steps to t = {:.6e} s, water volume change {:.3e} (relative)", c.steps(), c.time(), (c.water_volume() - v0).abs() / v0.max(1e-300));
-    println!("output     {}", path.display());
-    Ok(ExitCode::SUCCESS)
 }
 
 fn cmd_run(a: RunArgs) -> Result<ExitCode> {
     let scene = case::load(&a.case)?;
-    if scene.coupling.is_some() {
-        return run_coupled(&a, &scene);
-    }
     let length = match (a.steps, a.until) {
         (Some(n), _) => Length::Steps(n),
         (None, Some(t)) => Length::Until(t),
         (None, None) => Length::Case,
     };
-    let ctx = gpu_for(a.backend)?;
+    let ctx = if is_coupled(&scene) { coupled_gpu_for(&scene, a.backend)? } else { gpu_for(a.backend)? };
     if let Some(ctx) = &ctx {
         gpu_limits_ok(&scene, ctx)?;
     }
@@ -436,17 +455,34 @@ fn print_summary(s: &Summary, out_dir: &std::path::Path) {
             "energy     kinetic {:.6e} J, potential {:.6e} J, elastic {:.6e} J, dissipated {:.6e} J",
             e.kinetic, e.potential, e.elastic, e.dissipated
         );
-        println!(
-            "balance    E(t) - E(0) = {:.3e} J ({:.3e} of the energy scale {:.3e} J)",
-            e.balance_error, e.balance_relative, e.scale
-        );
+        match e.external_work {
+            Some(w) => println!(
+                "balance    E(t) - E(0) - W_hydro = {:.3e} J ({:.3e} of the energy scale {:.3e} J; W_hydro = {:.6e} J)",
+                e.balance_error, e.balance_relative, e.scale, w
+            ),
+            None => println!(
+                "balance    E(t) - E(0) = {:.3e} J ({:.3e} of the energy scale {:.3e} J)",
+                e.balance_error, e.balance_relative, e.scale
+            ),
+        }
         println!(
             "contacts   {} now, {} at most; {} neighbour-list rebuilds",
             d.counts.contacts_final, d.counts.contacts_max, d.counts.rebuilds
         );
     }
+    if let Some(c) = &s.coupling {
+        println!(
+            "coupling   {} coupled steps, {:.1} DEM sub-steps each on average ({} to {}), Δt {:.3e} to {:.3e} s",
+            c.steps, c.dem_substeps.mean, c.dem_substeps.min, c.dem_substeps.max, c.dt_min_s, c.dt_max_s
+        );
+    }
     if let Some(w) = &s.water {
-        println!("wall time  {:.3} s, {:.3e} steps/s, {:.3e} cell-steps/s", s.wall_time_s, s.steps_per_s, w.cell_steps_per_s);
+        if s.dem.is_none() {
+            println!(
+                "wall time  {:.3} s, {:.3e} steps/s, {:.3e} cell-steps/s",
+                s.wall_time_s, s.steps_per_s, w.cell_steps_per_s
+            );
+        }
         println!("water      volume change {:.3e} (relative)", w.volume_m3.relative_error);
         println!(
             "pressure   {:.1} PCG iterations on average, {} at most",
@@ -489,12 +525,12 @@ fn cmd_check(a: CheckArgs) -> Result<ExitCode> {
     let scene = case::load(&a.case)?;
     let t = &scene.time;
     println!("case: {} ({})", scene.name, a.case.display());
+    if is_coupled(&scene) {
+        return check_coupled(&a, &scene);
+    }
     if let Some(f) = &scene.fluid {
         println!("dem: off (no spheres in this case)");
-        println!(
-            "fluid: on, {}×{}×{} cells of {:.4e} m, water {} kg/m³ / air {} kg/m³, until t = {:.4e} s, CFL ≤ {}",
-            f.cells[0], f.cells[1], f.cells[2], f.cell_size, f.water.density, f.air.density, f.time.end, f.time.cfl
-        );
+        print_fluid_part(f);
         println!(
             "memory: about {} for the grid fields and multigrid, {} more while a frame is written (CPU; the GPU path keeps the same host mirror)",
             human_bytes(cdema::fluid::cpu::host_bytes(f)),
@@ -519,13 +555,7 @@ fn cmd_check(a: CheckArgs) -> Result<ExitCode> {
         })?;
         return Ok(ExitCode::SUCCESS);
     }
-    println!(
-        "dem: {} spheres, {} bodies, {} walls, {} materials",
-        scene.spheres.len(),
-        scene.bodies.len(),
-        scene.walls.len(),
-        scene.materials.len()
-    );
+    print_dem_parts(&scene);
     println!("fluid: off (no water in this case)");
     let margin = t.dt / t.dt_stable;
     println!(
@@ -560,8 +590,92 @@ fn cmd_check(a: CheckArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// The `dem:` line of `check`.
+fn print_dem_parts(scene: &Scene) {
+    println!(
+        "dem: {} spheres, {} bodies, {} walls, {} materials",
+        scene.spheres.len(),
+        scene.bodies.len(),
+        scene.walls.len(),
+        scene.materials.len()
+    );
+}
+
+/// The `fluid:` line of `check`.
+fn print_fluid_part(f: &cdema::fluid::FluidSpec) {
+    println!(
+        "fluid: on, {}×{}×{} cells of {:.4e} m, water {} kg/m³ / air {} kg/m³, until t = {:.4e} s, CFL ≤ {}",
+        f.cells[0], f.cells[1], f.cells[2], f.cell_size, f.water.density, f.air.density, f.time.end, f.time.cfl
+    );
+}
+
+/// `check` on a coupled case: the parts, the two time steps and the DEM sub-steps of the first
+/// coupled step, host memory of the CPU coupled step and the GPU buffers of the coupled step by
+/// part, the memory check and the adapter limits.
+fn check_coupled(a: &CheckArgs, scene: &Scene) -> Result<ExitCode> {
+    let Some(f) = &scene.fluid else { return Ok(ExitCode::SUCCESS) };
+    let c = scene.coupling.clone().unwrap_or_default();
+    let t = &scene.time;
+    print_dem_parts(scene);
+    print_fluid_part(f);
+    println!(
+        "coupling: on, {} sub-points per cell edge, smallest sphere d/h = {:.2}{}",
+        c.subsamples,
+        2.0 * scene.min_radius() / f.cell_size,
+        if c.allow_coarse_cells { " (coupling.allow_coarse_cells)" } else { "" }
+    );
+    let dt_f = match f.time.dt {
+        Some(dt) => dt,
+        None => f.adaptive_dt(f.initial_velocity.map(f64::abs)),
+    };
+    let n_sub = ((dt_f / t.dt).floor() as u64).max(1);
+    println!(
+        "time step: DEM dt = {:.4e} s ({}, dt/dt_stable = {:.3}); fluid Δt {} {:.4e} s at the start → {} DEM sub-steps          per coupled step (Δt = {:.4e} s; it follows the flow and body speeds)",
+        t.dt,
+        if t.auto { "auto" } else { "fixed" },
+        t.dt / t.dt_stable,
+        if f.time.dt.is_some() { "fixed" } else { "adaptive," },
+        dt_f,
+        n_sub,
+        n_sub as f64 * t.dt
+    );
+    let host = coupled_host_sizes(scene);
+    let list = |v: &[(&str, u64)]| v.iter().map(|(n, b)| format!("{n} {}", human_bytes(*b))).collect::<Vec<_>>().join(", ");
+    println!(
+        "memory (cpu): about {} on the host: {}",
+        human_bytes(host.iter().map(|(_, b)| b).sum()),
+        list(&host)
+    );
+    let gpu = coupled_gpu_sizes(scene);
+    let (big_name, big) = gpu.iter().copied().max_by_key(|&(_, b)| b).unwrap_or(("-", 0));
+    let part = |v: Vec<(&str, u64)>| v.iter().map(|(_, b)| b).sum::<u64>();
+    let mut dem = buffer_sizes(scene);
+    dem.extend(cdema::dem::gpu::extra_buffer_sizes(scene));
+    println!(
+        "memory (gpu): {} in {} buffers (largest: {} {}): DEM {}, fluid {}, coupling {}",
+        human_bytes(gpu.iter().map(|(_, b)| b).sum()),
+        gpu.len(),
+        big_name,
+        human_bytes(big),
+        human_bytes(part(dem)),
+        human_bytes(part(cdema::fluid::gpu::buffer_sizes(f))),
+        human_bytes(part(cdema::coupling::memory::gpu_buffer_sizes(scene)))
+    );
+    report_memory(scene)?;
+    report_gpu_limits(a.backend, |ctx| gpu_limits_ok(scene, ctx).map(|()| format!(" (largest buffer {})", human_bytes(big))))?;
+    println!("gpu coupled step: not available yet (`run` takes this case on --backend cpu)");
+    Ok(ExitCode::SUCCESS)
+}
+
 fn cmd_compare(a: CompareArgs) -> Result<ExitCode> {
     let scene = case::load(&a.case)?;
+    if is_coupled(&scene) {
+        return Err(cdema::Error::case(
+            &a.case,
+            "coupling",
+            "compare runs a case on the CPU and the GPU, and this coupled case has no GPU coupled step yet;              run it with `cdema run --backend cpu` (reruns give the same bits)",
+        ));
+    }
     if let Some(spec) = &scene.fluid {
         return compare_water(&a, &scene, spec);
     }

@@ -5,6 +5,7 @@
 //! | [`fraction`] | α_p, owner body and ρ_p per water cell from the spheres |
 //! | [`rigid`] | impose the bodies' rigid motion on the faces, reduce the field's momenta, the hydrodynamic load |
 //! | [`case`] | the `coupling` section of a case ([`CouplingSpec`]) and the checks of a coupled scene |
+//! | [`memory`] | host bytes of the coupling state and the coupled step's own GPU buffers (`cdema check`, `run`'s gates) |
 //!
 //! ## One coupled step ([`CpuCoupled::step`]; passes in order, buffers read → written)
 //! 0. `time_step` (r fluid `u`, DEM `bodies`): the fluid's stable Δt for the face speeds and
@@ -26,6 +27,7 @@
 
 pub mod case;
 pub mod fraction;
+pub mod memory;
 pub mod rigid;
 
 pub use case::CouplingSpec;

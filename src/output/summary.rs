@@ -33,6 +33,11 @@ pub struct EnergySummary {
     pub balance_relative: f64,
     /// The energy scale, J.
     pub scale: f64,
+    /// Work of the external loads on the bodies since t = 0, J: in a coupled run the
+    /// hydrodynamic force and torque (`backend::ExternalForces::external_work`). When present,
+    /// `balance_error` = E_total(t) − E_total(0) − external_work. Absent in DEM-only runs.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub external_work: Option<f64>,
 }
 
 #[derive(Clone, Debug, Default, Serialize)]
@@ -106,6 +111,9 @@ pub struct Summary {
     /// The water part (water and coupled runs).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub water: Option<WaterSummary>,
+    /// The coupling of the two (coupled runs).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub coupling: Option<CouplingSummary>,
 }
 
 /// The DEM's part of summary.json (its keys sit at the top level).
@@ -145,6 +153,43 @@ pub struct WaterSummary {
     pub max_divergence_1_s: f64,
     /// Largest CFL number Δt Σ_c max|u_c| / h of a step (speeds at the step's start).
     pub max_cfl: f64,
+}
+
+/// The `coupling` section of summary.json (coupled runs: water and DEM bodies in one step,
+/// `coupling::CpuCoupled`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct CouplingSummary {
+    /// Coupled steps done (each one fluid step of Δt = n_sub · dt_DEM).
+    pub steps: u64,
+    /// DEM sub-steps per coupled step: total, mean, smallest and largest n_sub.
+    pub dem_substeps: SubstepSummary,
+    /// Coupled step Δt, s: smallest and largest (0 before the first step).
+    pub dt_min_s: f64,
+    pub dt_max_s: f64,
+    /// Work of the hydrodynamic force and torque on all bodies since t = 0, J (the DEM's
+    /// external-work account; in the DEM energy balance).
+    pub hydro_work_j: f64,
+    /// Water volume Σ φ h³ after the bodies displaced it at t = 0 and at the last state, m³.
+    pub water_volume_m3: WaterVolume,
+    /// Bodies the water sees (active at the last state) and all bodies of the case.
+    pub bodies_active: u64,
+    pub bodies: u64,
+    /// Sub-points per cell edge of the solid fraction (`coupling.subsamples`).
+    pub subsamples: u32,
+    /// Smallest sphere diameter over the cell edge, d_min / h (below 1 only with
+    /// `coupling.allow_coarse_cells`).
+    pub cells_per_diameter_min: f64,
+    /// Largest body speed |U| seen at an output stop, m/s.
+    pub max_body_speed_m_s: f64,
+}
+
+/// DEM sub-steps of the coupled steps.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct SubstepSummary {
+    pub total: u64,
+    pub mean: f64,
+    pub min: u64,
+    pub max: u64,
 }
 
 /// Water volume at the start and at the last state, m³, and |end − start| / start.

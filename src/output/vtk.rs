@@ -303,7 +303,51 @@ pub fn pvd_xml(entries: &[(f64, String)]) -> String {
 /// Write the collection to `path` (through a temporary file and a rename, so a reader never
 /// sees half a file while the run goes on).
 pub fn write_pvd(path: &Path, entries: &[(f64, String)]) -> Result<()> {
+    write_atomically(path, &pvd_xml(entries))
+}
+
+fn write_atomically(path: &Path, text: &str) -> Result<()> {
     let tmp = path.with_extension("pvd.tmp");
-    std::fs::write(&tmp, pvd_xml(entries)).map_err(|e| Error::io(&tmp, e))?;
+    std::fs::write(&tmp, text).map_err(|e| Error::io(&tmp, e))?;
     std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
+}
+
+/// One dataset of a multi-part collection: `part` number, block `name` (ParaView shows it in
+/// the block tree), file relative to the `.pvd`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PvdPart {
+    pub part: u32,
+    pub name: String,
+    pub file: String,
+}
+
+/// A `.pvd` collection with several datasets per time: each `(time, parts)` entry becomes one
+/// `<DataSet>` per part, all with the same `timestep` text. ParaView's PVD reader
+/// (vtkXMLCollectionReader) groups the datasets of a timestep into one multiblock dataset, one
+/// block per part (named by `name`), each read by the reader of its own file type — so a
+/// `.vtp` (spheres) and a `.vti` (water) of the same time open together as one time series.
+pub fn pvd_parts_xml(entries: &[(f64, Vec<PvdPart>)]) -> String {
+    let mut out = String::with_capacity(entries.len() * 200 + 256);
+    out.push_str("<?xml version=\"1.0\"?>\n");
+    out.push_str("<VTKFile type=\"Collection\" version=\"0.1\" byte_order=\"LittleEndian\">\n");
+    out.push_str("  <Collection>\n");
+    for (t, parts) in entries {
+        for p in parts {
+            let _ = writeln!(
+                out,
+                "    <DataSet timestep=\"{t:e}\" group=\"\" part=\"{}\" name=\"{}\" file=\"{}\"/>",
+                p.part,
+                xml_attr(&p.name),
+                xml_attr(&p.file)
+            );
+        }
+    }
+    out.push_str("  </Collection>\n");
+    out.push_str("</VTKFile>\n");
+    out
+}
+
+/// Write a multi-part collection ([`pvd_parts_xml`]) to `path` (temporary file and rename).
+pub fn write_pvd_parts(path: &Path, entries: &[(f64, Vec<PvdPart>)]) -> Result<()> {
+    write_atomically(path, &pvd_parts_xml(entries))
 }

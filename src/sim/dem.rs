@@ -113,7 +113,7 @@ impl Stepper for DemStepper<'_> {
         self.rec.series_row(self.time())
     }
     fn frame(&mut self, dir: &Path, index: usize) -> Result<()> {
-        self.rec.frame(dir, index, self.time())
+        self.rec.frame(dir, index, self.time()).map(|_| ())
     }
     fn state_files(&mut self, dir: &Path) -> Result<()> {
         self.rec.state_files(self.scene, dir)
@@ -126,21 +126,26 @@ impl Stepper for DemStepper<'_> {
     }
 }
 
-/// Extra series.csv columns: gravel flow, then concrete wear.
-fn extra_columns(scene: &Scene) -> Vec<String> {
+/// Extra series.csv columns: gravel flow, then concrete wear, then (runs with external loads:
+/// coupled runs) the external work.
+fn extra_columns(scene: &Scene, external: bool) -> Vec<String> {
     let mut c = flow::columns(scene);
     if scene.concrete.is_some() {
         c.extend(["abraded_volume_m3", "concrete_energy_j", "bonds_broken", "spheres_plucked"].map(String::from));
     }
+    if external {
+        c.push("external_work_j".into());
+    }
     c
 }
 
-/// Values for [`extra_columns`], from this snapshot's flow and wear.
-fn extra_values(fl: Option<&flow::Flow>, w: Option<&wear::WearState>) -> Vec<f64> {
+/// Values for [`extra_columns`], from this snapshot's flow, wear and external work.
+fn extra_values(fl: Option<&flow::Flow>, w: Option<&wear::WearState>, external: Option<f64>) -> Vec<f64> {
     let mut v = fl.map(flow::values).unwrap_or_default();
     if let Some(w) = w {
         v.extend([w.abraded_volume_m3, w.energy_j, w.bonds_broken as f64, w.spheres_plucked as f64]);
     }
+    v.extend(external);
     v
 }
 
@@ -157,8 +162,18 @@ fn write_breaks(path: &Path, scene: &Scene, snap: &Snapshot) -> Result<()> {
 
 /// The DEM's outputs and checks, fed one snapshot per stop: its state at step 0 (energy, scale,
 /// the initial bed), the stop observed last, and what the run reached (the summary's section).
+///
+/// A run with external loads on the bodies (a coupled run: the hydrodynamic force) is made
+/// with [`DemRecord::with_external_work`] and given the loads' work since t = 0 at each stop
+/// ([`DemRecord::observe_with_work`]): the balance is then E_total(t) − E_total(0) − W_ext
+/// (the energy the loads put in is not growth), series.csv gets an `external_work_j` column
+/// and the summary's energies an `external_work` field.
 #[derive(Default)]
 pub struct DemRecord {
+    /// Whether the bodies carry external loads ([`Self::with_external_work`]).
+    external: bool,
+    /// Work of the external loads since t = 0 at the stop observed last, J.
+    work: Option<f64>,
     series: Option<SeriesWriter>,
     frames_dir: Option<PathBuf>,
     /// (time, file) of each frame, for frames.pvd.
@@ -186,6 +201,10 @@ impl DemRecord {
     pub fn new(_scene: &Scene) -> DemRecord {
         DemRecord::default()
     }
+    /// A record of a run with external loads on the bodies (see the type's doc).
+    pub fn with_external_work(_scene: &Scene) -> DemRecord {
+        DemRecord { external: true, ..DemRecord::default() }
+    }
     /// The DEM's cadence: series every `output.series_every` steps from step 0, frames every
     /// `output.frame_every` steps (0: none).
     pub fn cadence(scene: &Scene) -> Cadence {
@@ -201,7 +220,7 @@ impl DemRecord {
     /// series.csv in `dir` (header written), and `frames/` when `frames`.
     pub fn open(&mut self, scene: &Scene, dir: Option<&Path>, frames: bool) -> Result<()> {
         if let Some(dir) = dir {
-            self.series = Some(SeriesWriter::create(&dir.join(SERIES_FILE), &extra_columns(scene))?);
+            self.series = Some(SeriesWriter::create(&dir.join(SERIES_FILE), &extra_columns(scene, self.external))?);
             if frames {
                 let fd = dir.join(FRAMES_DIR);
                 std::fs::create_dir_all(&fd).map_err(|e| Error::io(&fd, e))?;
@@ -214,7 +233,20 @@ impl DemRecord {
     /// kept); else its sums become the stop's (the first snapshot, step 0, also sets
     /// E_total(0), the energy scale and the initial bed).
     pub fn observe(&mut self, scene: &Scene, snap: Snapshot, step: u64) -> Result<()> {
+        self.observe_with_work(scene, snap, step, 0.0)
+    }
+    /// [`Self::observe`] for a run with external loads: `work` is their work on the bodies
+    /// since t = 0, J (ignored by a record made with [`Self::new`]).
+    pub fn observe_with_work(&mut self, scene: &Scene, snap: Snapshot, step: u64, work: f64) -> Result<()> {
         check_finite(&snap, step)?;
+        if !work.is_finite() {
+            return Err(Error::BlowUp {
+                step,
+                sphere: fastest_sphere(&snap),
+                what: format!("non-finite work of the external (hydrodynamic) loads: {work}"),
+            });
+        }
+        let work = if self.external { work } else { 0.0 };
         if !self.started {
             self.started = true;
             self.e0 = totals(scene, &snap);
@@ -222,7 +254,8 @@ impl DemRecord {
             self.snap0 = scene.concrete.as_ref().map(|_| snap.clone());
         }
         let e = totals(scene, &snap);
-        self.balance = e.total() - self.e0.total();
+        self.balance = e.total() - self.e0.total() - work;
+        self.work = self.external.then_some(work);
         self.step = step;
         self.e = e;
         self.contacts_max = self.contacts_max.max(e.contacts);
@@ -245,17 +278,20 @@ impl DemRecord {
     /// A series.csv row of the stop at simulated time `t` (s).
     pub fn series_row(&mut self, t: f64) -> Result<()> {
         if let Some(w) = &mut self.series {
-            w.row(t, self.step, &self.e, self.balance, &extra_values(self.flow.as_ref(), self.worn.as_ref()))?;
+            w.row(t, self.step, &self.e, self.balance, &extra_values(self.flow.as_ref(), self.worn.as_ref(), self.work))?;
         }
         Ok(())
     }
-    /// Frame `index` (`frames/frame_NNNNN.vtp`) at time `t`, and frames.pvd rewritten.
-    pub fn frame(&mut self, dir: &Path, index: usize, t: f64) -> Result<()> {
-        let Some(fd) = &self.frames_dir else { return Ok(()) };
+    /// Frame `index` (`frames/frame_NNNNN.vtp`) at time `t`, and frames.pvd rewritten; the
+    /// frame's path relative to `dir` (`None`: frames are off).
+    pub fn frame(&mut self, dir: &Path, index: usize, t: f64) -> Result<Option<String>> {
+        let Some(fd) = &self.frames_dir else { return Ok(None) };
         let name = vtk::frame_name(index);
         vtk::write_frame_with(&fd.join(&name), &self.snap, t, self.worn.as_ref().map(|w| w.gamma.as_slice()))?;
-        self.pvd.push((t, format!("{FRAMES_DIR}/{name}")));
-        vtk::write_pvd(&dir.join(PVD_FILE), &self.pvd)
+        let file = format!("{FRAMES_DIR}/{name}");
+        self.pvd.push((t, file.clone()));
+        vtk::write_pvd(&dir.join(PVD_FILE), &self.pvd)?;
+        Ok(Some(file))
     }
     /// breaks.csv and the depth map (scenes with concrete).
     pub fn state_files(&mut self, scene: &Scene, dir: &Path) -> Result<()> {
@@ -307,7 +343,7 @@ impl DemRecord {
         for (name, s) in backend.timings() {
             *timings.entry(name).or_insert(0.0) += s;
         }
-        let balance = self.e.total() - self.e0.total();
+        let balance = self.e.total() - self.e0.total() - self.work.unwrap_or(0.0);
         // `+ 0.0` turns the −0 of empty sums into 0.
         let z = |x: f64| x + 0.0;
         let e = &self.e;
@@ -325,6 +361,7 @@ impl DemRecord {
                 balance_error: balance,
                 balance_relative: if self.scale > 0.0 { balance / self.scale } else { 0.0 },
                 scale: self.scale,
+                external_work: self.work.map(z),
             },
             counts: Counts {
                 spheres: scene.spheres.len() as u64,

@@ -71,6 +71,7 @@
 //! [`MIN_INTERVAL`]: crate::output::progress::MIN_INTERVAL
 
 pub mod compare;
+pub mod coupled;
 pub mod dem;
 pub mod water;
 
@@ -78,6 +79,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 pub use compare::*;
+pub use coupled::CoupledStepper;
 pub use dem::{check_finite, fastest_sphere, DemStepper};
 pub use water::WaterStepper;
 
@@ -101,6 +103,10 @@ pub const DEPTH_SVG: &str = "depth.svg";
 /// The water's per-step series and its frame collection (water runs).
 pub const FLUID_SERIES_FILE: &str = "fluid_series.csv";
 pub const FLUID_PVD_FILE: &str = "fluid.pvd";
+/// A coupled run's own series (Δt, n_sub, water volume, hydrodynamic work, bodies) and its
+/// collection of both parts' frames per time (open this one in ParaView).
+pub const COUPLED_SERIES_FILE: &str = "coupled_series.csv";
+pub const COUPLED_PVD_FILE: &str = "coupled.pvd";
 
 /// How long a run is: the case's own length, a number of steps, or a simulated time (s).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -236,16 +242,18 @@ pub struct RunReport {
     pub out_dir: Option<PathBuf>,
 }
 
-/// The stepper for `scene` on `backends`, sized by `length`: errors name the case file (a case
-/// with water and spheres: the coupling is not wired into the driver yet).
+/// The stepper for `scene` on `backends`, sized by `length`: DEM for a case without water,
+/// water for a case with only water, coupled for a case with both (its `coupling` section);
+/// errors name the case file (a coupled case on a GPU: [`coupled::gpu_not_available`]).
 pub fn stepper<'a>(scene: &'a Scene, backends: Backends<'a>, length: Length) -> Result<Box<dyn Stepper + 'a>> {
     match &scene.fluid {
         None => Ok(Box::new(DemStepper::on(scene, backends, length)?)),
         Some(spec) if scene.spheres.is_empty() => Ok(Box::new(WaterStepper::new(scene, spec, backends, length)?)),
+        Some(_) if scene.coupling.is_some() => Ok(Box::new(CoupledStepper::new(scene, backends, length)?)),
         Some(_) => Err(Error::case(
             &scene.source,
-            "fluid",
-            "a case with water and spheres needs the water–gravel coupling, which the driver does not run yet",
+            "coupling",
+            "a case with water and spheres is a coupled case and needs a `coupling` section (`{}` takes the defaults)",
         )),
     }
 }
@@ -453,6 +461,7 @@ fn header(scene: &Scene, st: &dyn Stepper, tally: &Tally, wall: Duration) -> Sum
         frames: tally.frames,
         dem: None,
         water: None,
+        coupling: None,
     }
 }
 

@@ -128,7 +128,7 @@ impl Stepper for WaterStepper<'_> {
         self.rec.series_row()
     }
     fn frame(&mut self, dir: &Path, index: usize) -> Result<()> {
-        self.rec.frame(self.solver.fields()?, dir, index)
+        self.rec.frame(self.solver.fields()?, dir, index).map(|_| ())
     }
     fn finish(&mut self) -> Result<()> {
         self.rec.finish()
@@ -255,13 +255,15 @@ impl WaterRecord {
         .map_err(|e| Error::io(&*path, e))
     }
     /// Frame `index` of the fields `f`: `fluid_NNNNN.vti` (and fluid.pvd rewritten) and
-    /// `surface_NNNNN.csv`, as `fluid.output` asks.
-    pub fn frame(&mut self, f: &CpuFluid, dir: &Path, index: usize) -> Result<()> {
+    /// `surface_NNNNN.csv`, as `fluid.output` asks; the `.vti` file's name (`None`: no `.vti`).
+    pub fn frame(&mut self, f: &CpuFluid, dir: &Path, index: usize) -> Result<Option<String>> {
+        let mut vti_file = None;
         if self.output.vti {
             let name = format!("fluid_{index:05}.vti");
             write_vti(f, &dir.join(&name))?;
-            self.pvd.push((f.t, name));
+            self.pvd.push((f.t, name.clone()));
             crate::output::vtk::write_pvd(&dir.join(FLUID_PVD_FILE), &self.pvd)?;
+            vti_file = Some(name);
         }
         if self.output.surface {
             let path = dir.join(format!("surface_{index:05}.csv"));
@@ -271,7 +273,7 @@ impl WaterRecord {
             }
             std::fs::write(&path, s).map_err(|e| Error::io(&path, e))?;
         }
-        Ok(())
+        Ok(vti_file)
     }
     /// Flush the series.
     pub fn finish(&mut self) -> Result<()> {

@@ -1,0 +1,97 @@
+//! What a coupled run needs beyond its two parts: the host memory of the coupling state of
+//! [`super::CpuCoupled`] and the GPU buffers of the coupled step (the coupling's own, beside the
+//! DEM's `dem::setup::buffer_sizes` and the fluid's `fluid::gpu::buffer_sizes`), for
+//! `cdema check` and `cdema run`'s memory gate and adapter-limit check.
+
+use crate::error::{Error, Result};
+use crate::fluid::grid::G;
+use crate::scene::Scene;
+
+/// Host bytes of the coupling state of a [`super::CpuCoupled`] of `scene` (its water and its
+/// DEM part are counted by their own estimates), by what holds them:
+/// * `fraction` (α_p f64, owner u32, ρ_p f64 per water cell), twice: the new one is built while
+///   the last is alive;
+/// * `particle cells` (α_p, ρ_p f64 per padded cell in the fluid), twice for the same reason;
+/// * `fraction bins` (a `Vec<u32>` header per cell and 4 bytes per sphere–cell candidate, each
+///   sphere in at most (⌊(2r + h/s)/h⌋ + 2)³ cells);
+/// * `scene copy` (the scene's spheres and bodies, which `CpuCoupled` keeps).
+///
+/// Zero for a scene that is not coupled.
+pub fn host_bytes(scene: &Scene) -> Vec<(&'static str, u64)> {
+    let (Some(f), Some(c)) = (&scene.fluid, &scene.coupling) else { return Vec::new() };
+    let cells: u64 = f.cells.iter().map(|&n| n as u64).product();
+    let padded: u64 = f.cells.iter().map(|&n| (n + 2 * G) as u64).product();
+    let h = f.cell_size;
+    let delta = h / c.subsamples.max(1) as f64;
+    let candidates: u64 = scene
+        .spheres
+        .iter()
+        .map(|s| {
+            let per_axis = ((2.0 * s.radius + delta) / h).floor() as u64 + 2;
+            let capped: Vec<u64> = f.cells.iter().map(|&n| per_axis.min(n as u64)).collect();
+            capped.iter().product::<u64>()
+        })
+        .sum();
+    vec![
+        ("fraction", 2 * cells * (8 + 4 + 8)),
+        ("particle cells", 2 * padded * 16),
+        ("fraction bins", cells * std::mem::size_of::<Vec<u32>>() as u64 + 4 * candidates),
+        (
+            "scene copy",
+            (std::mem::size_of_val(scene.spheres.as_slice()) + std::mem::size_of_val(scene.bodies.as_slice())) as u64,
+        ),
+    ]
+}
+
+/// Bytes of one `BodyCoupling` (per-body coupling state of the GPU coupled step, branch
+/// `gcouple`'s `coupling::gpu::BodyCoupling`: 176 bytes, asserted there).
+const BODY_COUPLING_BYTES: u64 = 176;
+
+/// The coupling's own GPU buffers for `scene` (the GPU coupled step's `CouplingBuffers`):
+/// `alpha_p`, `owner`, `rho_p` (4 bytes per water cell each), `body_c` (one `BodyCoupling`
+/// per body) and `face_mask` (4 bytes per face of each component). Empty for a scene that is
+/// not coupled.
+pub fn gpu_buffer_sizes(scene: &Scene) -> Vec<(&'static str, u64)> {
+    let Some(f) = &scene.fluid else { return Vec::new() };
+    if scene.coupling.is_none() {
+        return Vec::new();
+    }
+    let n = f.cells.map(|x| x as u64);
+    let cells = n[0] * n[1] * n[2];
+    let faces: u64 = (0..3)
+        .map(|a| {
+            let mut e = n;
+            e[a] += 1;
+            e[0] * e[1] * e[2]
+        })
+        .sum();
+    vec![
+        ("alpha_p", 4 * cells),
+        ("owner", 4 * cells),
+        ("rho_p", 4 * cells),
+        ("body_c", BODY_COUPLING_BYTES * scene.bodies.len().max(1) as u64),
+        ("face_mask", 4 * faces),
+    ]
+}
+
+/// The coupling's GPU buffers against the adapter's storage-buffer limits; the error names the
+/// buffer and the fix. (The DEM's and the fluid's buffers have their own checks.)
+pub fn check_limits(scene: &Scene, limits: &wgpu::Limits) -> Result<()> {
+    let limit = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
+    for (name, need) in gpu_buffer_sizes(scene) {
+        if need > limit {
+            let fix = match name {
+                "body_c" => "use fewer bodies or run on the CPU (--backend cpu)",
+                _ => "use fewer water cells (fluid.cells, with a larger fluid.cell_size for the same box) or run on the \
+                      CPU (--backend cpu)",
+            };
+            return Err(Error::Limits {
+                what: format!("coupling GPU buffer `{name}`"),
+                need,
+                limit,
+                fix: fix.into(),
+            });
+        }
+    }
+    Ok(())
+}
