@@ -630,7 +630,8 @@ fn check_coupled(a: &CheckArgs, scene: &Scene) -> Result<ExitCode> {
     };
     let n_sub = ((dt_f / t.dt).floor() as u64).max(1);
     println!(
-        "time step: DEM dt = {:.4e} s ({}, dt/dt_stable = {:.3}); fluid Δt {} {:.4e} s at the start → {} DEM sub-steps          per coupled step (Δt = {:.4e} s; it follows the flow and body speeds)",
+        "time step: DEM dt = {:.4e} s ({}, dt/dt_stable = {:.3}); fluid Δt {} {:.4e} s at the start → {} DEM sub-steps \
+         per coupled step (Δt = {:.4e} s; it follows the flow and body speeds)",
         t.dt,
         if t.auto { "auto" } else { "fixed" },
         t.dt / t.dt_stable,
@@ -673,7 +674,8 @@ fn cmd_compare(a: CompareArgs) -> Result<ExitCode> {
         return Err(cdema::Error::case(
             &a.case,
             "coupling",
-            "compare runs a case on the CPU and the GPU, and this coupled case has no GPU coupled step yet;              run it with `cdema run --backend cpu` (reruns give the same bits)",
+            "compare runs a case on the CPU and the GPU, and this coupled case has no GPU coupled step yet; \
+             run it with `cdema run --backend cpu` (reruns give the same bits)",
         ));
     }
     if let Some(spec) = &scene.fluid {
