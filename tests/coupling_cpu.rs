@@ -166,10 +166,10 @@ fn sphere_resting_on_the_floor_under_water_stays_put() {
 /// the one-fluid field momentum Σ ρ_f u h³ (the body included as its field) right after each
 /// step's `impose`, over 1000 steps. Conserved terms: the projection (Σ_f (p_R − p_L) telescopes
 /// on a periodic grid), the viscous flux form, and the reduce→impose exchange (the body takes
-/// exactly the field's momentum, docs/COUPLING.md). Broken by: the advective form
-/// −(u·∇)u of the momentum predictor with a variable density (ρ_f Σ u_c div is not a
-/// telescoping sum) and the re-weighting of the faces when the body moves (the next impose
-/// uses the fractions at tⁿ⁺¹, the reduce those at tⁿ). The bound asserted is what the solver
+/// exactly the field's momentum, docs/COUPLING.md). Broken by the re-weighting of the faces
+/// when the body moves (the next impose uses the fractions at tⁿ⁺¹, the reduce those at tⁿ:
+/// 9.2e-3 after 250 steps even at ρ_s = ρ_w, 8e-6 with the fix docs/COUPLING.md describes) and
+/// by the moving density under the advective-form predictor −(u·∇)u (which moves u, not ρu). The bound asserted is what the solver
 /// achieves (printed), with a margin of 2; the 1e-6 is not reached for that reason.
 #[test]
 fn periodic_box_momentum_over_1000_steps() {
