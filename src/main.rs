@@ -567,7 +567,16 @@ fn cmd_check(a: CheckArgs) -> Result<ExitCode> {
     let t = &scene.time;
     println!("case: {} ({})", scene.name, a.case.display());
     if let Some(f) = &scene.fluid {
-        println!("dem: off (no spheres in this case)");
+        match &scene.coupling {
+            Some(c) => println!(
+                "dem: {} spheres, {} bodies, dt = {:.4e} s; coupled with the water (CPU reference path; {} sub-points per cell edge)",
+                scene.spheres.len(),
+                scene.bodies.len(),
+                t.dt,
+                c.subsamples
+            ),
+            None => println!("dem: off (no spheres in this case)"),
+        }
         println!(
             "fluid: on, {}×{}×{} cells of {:.4e} m, water {} kg/m³ / air {} kg/m³, until t = {:.4e} s, CFL ≤ {}",
             f.cells[0], f.cells[1], f.cells[2], f.cell_size, f.water.density, f.air.density, f.time.end, f.time.cfl

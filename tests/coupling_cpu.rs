@@ -328,3 +328,33 @@ fn bad_coupled_cases_name_the_field_and_the_fix() {
     let msg = cdema::case::parse_str(&v.to_string(), p).unwrap_err().to_string();
     assert!(msg.contains("coupling"), "{msg}");
 }
+
+/// The CLI: `cdema check` and a short `cdema run` of a coupled case succeed (run writes
+/// coupled_series.csv), and a body outside the water grid is exit 2 naming the field.
+#[test]
+fn cli_runs_a_coupled_case_and_refuses_a_bad_one() {
+    let exe = env!("CARGO_BIN_EXE_cdema");
+    let case = case_path("validation/coupled_resting.json");
+    let out = std::env::temp_dir().join(format!("cdema_coupled_cli_{}", std::process::id()));
+    let ok = std::process::Command::new(exe).arg("check").arg(&case).output().unwrap();
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    assert!(String::from_utf8_lossy(&ok.stdout).contains("coupled with the water"));
+    let run = std::process::Command::new(exe)
+        .args(["run", "--backend", "cpu", "--until", "0.02", "--out"])
+        .arg(&out)
+        .arg(&case)
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let csv = std::fs::read_to_string(out.join("coupled_series.csv")).unwrap();
+    assert!(csv.lines().count() >= 3 && csv.starts_with("time_s,steps,water_volume_m3,b0_x"), "{csv}");
+    let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&case).unwrap()).unwrap();
+    v["fluid"]["cells"] = serde_json::json!([16, 16, 6]);
+    let bad = out.join("bad.json");
+    std::fs::write(&bad, v.to_string()).unwrap();
+    let r = std::process::Command::new(exe).arg("run").arg(&bad).output().unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2), "{err}");
+    assert!(err.contains("bad.json") && err.contains("fluid.cells"), "{err}");
+    let _ = std::fs::remove_dir_all(&out);
+}
