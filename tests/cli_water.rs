@@ -44,8 +44,10 @@ fn dam_break_runs_water_only_and_writes_frames() {
     assert!(text.contains("fluid: on") && text.contains("dem: off") && text.contains("time step: adaptive"), "{text}");
 }
 
+/// Water with DEM parts is a coupled case (docs/CASE_FORMAT.md, "Coupled cases"): its DEM part
+/// must then be a whole DEM case, and a missing part is named.
 #[test]
-fn water_with_spheres_is_refused_clearly() {
+fn water_with_an_incomplete_dem_part_is_refused_clearly() {
     let d = scratch("cli_water_mixed");
     let case = d.join("mixed.json");
     std::fs::write(
@@ -60,7 +62,7 @@ fn water_with_spheres_is_refused_clearly() {
     let o = cdema(&["check", case.to_str().unwrap()]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(err.contains("mixed.json") && err.contains("spheres") && err.contains("coupling"), "{err}");
+    assert!(err.contains("mixed.json") && err.contains("domain") && err.contains("missing field"), "{err}");
 }
 
 fn gpu_required() -> bool {
