@@ -358,3 +358,26 @@ fn cli_runs_a_coupled_case_and_refuses_a_bad_one() {
     assert!(err.contains("bad.json") && err.contains("fluid.cells"), "{err}");
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// A sphere thrown at 5 m/s at a wall under water (cases/validation/coupled_impact.json; the
+/// issue's hard case names a clump, this is its one-sphere form), at the automatic steps: the
+/// run is stable, the sphere does not go through the wall (centre overlap below 0.1 r: the
+/// Hertz contact at the impact speed the case's dt is set for, 5 m/s, gives ≈ 0.03 r) and it
+/// rebounds (vx < 0 after the contact).
+#[test]
+fn sphere_hitting_a_wall_at_5_m_s_under_water_is_stable_and_rebounds() {
+    let sc = load("validation/coupled_impact.json");
+    let r = sc.spheres[0].radius;
+    let wall = sc.domain_max[0];
+    let mut c = CpuCoupled::new(&sc, 0).unwrap();
+    let (mut x_max, mut v_min): (f64, f64) = (0.0, 0.0);
+    while c.time() < sc.fluid.as_ref().unwrap().time.end - 1e-9 {
+        c.step().unwrap();
+        let (x, v) = body0(&mut c);
+        x_max = x_max.max(x[0]);
+        v_min = v_min.min(v[0]);
+    }
+    eprintln!("impact: deepest centre {:.3e} r into the wall's reach, slowest vx {v_min:.3e} m/s, {} steps", (x_max - (wall - r)) / r, c.steps());
+    assert!(x_max < wall - 0.9 * r, "the sphere went {x_max} m into the wall at {wall} m");
+    assert!(v_min < 0.0, "no rebound");
+}
