@@ -166,10 +166,10 @@ fn sphere_resting_on_the_floor_under_water_stays_put() {
 /// the one-fluid field momentum Σ ρ_f u h³ (the body included as its field) right after each
 /// step's `impose`, over 1000 steps. Conserved terms: the projection (Σ_f (p_R − p_L) telescopes
 /// on a periodic grid), the viscous flux form, and the reduce→impose exchange (the body takes
-/// exactly the field's momentum, docs/COUPLING.md). Broken by: the advective form
-/// −(u·∇)u of the momentum predictor with a variable density (ρ_f Σ u_c div is not a
-/// telescoping sum) and the re-weighting of the faces when the body moves (the next impose
-/// uses the fractions at tⁿ⁺¹, the reduce those at tⁿ). The bound asserted is what the solver
+/// exactly the field's momentum, docs/COUPLING.md). Broken by the re-weighting of the faces
+/// when the body moves (the next impose uses the fractions at tⁿ⁺¹, the reduce those at tⁿ:
+/// 9.2e-3 after 250 steps even at ρ_s = ρ_w, 8e-6 with the fix docs/COUPLING.md describes) and
+/// by the moving density under the advective-form predictor −(u·∇)u (which moves u, not ρu). The bound asserted is what the solver
 /// achieves (printed), with a margin of 2; the 1e-6 is not reached for that reason.
 #[test]
 fn periodic_box_momentum_over_1000_steps() {
@@ -327,4 +327,58 @@ fn bad_coupled_cases_name_the_field_and_the_fix() {
     v["coupling"]["subsample"] = serde_json::json!(2);
     let msg = cdema::case::parse_str(&v.to_string(), p).unwrap_err().to_string();
     assert!(msg.contains("coupling"), "{msg}");
+}
+
+/// The CLI: `cdema check` and a short `cdema run` of a coupled case succeed (run writes
+/// coupled_series.csv), and a body outside the water grid is exit 2 naming the field.
+#[test]
+fn cli_runs_a_coupled_case_and_refuses_a_bad_one() {
+    let exe = env!("CARGO_BIN_EXE_cdema");
+    let case = case_path("validation/coupled_resting.json");
+    let out = std::env::temp_dir().join(format!("cdema_coupled_cli_{}", std::process::id()));
+    let ok = std::process::Command::new(exe).arg("check").arg(&case).output().unwrap();
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    assert!(String::from_utf8_lossy(&ok.stdout).contains("coupling: on"));
+    let run = std::process::Command::new(exe)
+        .args(["run", "--backend", "cpu", "--until", "0.02", "--out"])
+        .arg(&out)
+        .arg(&case)
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let csv = std::fs::read_to_string(out.join("coupled_series.csv")).unwrap();
+    // The driver's coupled_series.csv (sim::coupled): a row at t = 0 and per coupled step.
+    assert!(csv.lines().count() >= 3 && csv.starts_with("t_s,step,dt_s,n_sub,water_volume_m3,") && csv.contains(",b0_x_m,"), "{csv}");
+    let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&case).unwrap()).unwrap();
+    v["fluid"]["cells"] = serde_json::json!([16, 16, 6]);
+    let bad = out.join("bad.json");
+    std::fs::write(&bad, v.to_string()).unwrap();
+    let r = std::process::Command::new(exe).arg("run").arg(&bad).output().unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2), "{err}");
+    assert!(err.contains("bad.json") && err.contains("fluid.cells"), "{err}");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+/// A sphere thrown at 5 m/s at a wall under water (cases/validation/coupled_impact.json; the
+/// issue's hard case names a clump, this is its one-sphere form), at the automatic steps: the
+/// run is stable, the sphere does not go through the wall (centre overlap below 0.1 r: the
+/// Hertz contact at the impact speed the case's dt is set for, 5 m/s, gives ≈ 0.03 r) and it
+/// rebounds (vx < 0 after the contact).
+#[test]
+fn sphere_hitting_a_wall_at_5_m_s_under_water_is_stable_and_rebounds() {
+    let sc = load("validation/coupled_impact.json");
+    let r = sc.spheres[0].radius;
+    let wall = sc.domain_max[0];
+    let mut c = CpuCoupled::new(&sc, 0).unwrap();
+    let (mut x_max, mut v_min): (f64, f64) = (0.0, 0.0);
+    while c.time() < sc.fluid.as_ref().unwrap().time.end - 1e-9 {
+        c.step().unwrap();
+        let (x, v) = body0(&mut c);
+        x_max = x_max.max(x[0]);
+        v_min = v_min.min(v[0]);
+    }
+    eprintln!("impact: deepest centre {:.3e} r into the wall's reach, slowest vx {v_min:.3e} m/s, {} steps", (x_max - (wall - r)) / r, c.steps());
+    assert!(x_max < wall - 0.9 * r, "the sphere went {x_max} m into the wall at {wall} m");
+    assert!(v_min < 0.0, "no rebound");
 }
