@@ -641,12 +641,9 @@ fn check_coupled(a: &CheckArgs, scene: &Scene) -> Result<ExitCode> {
         n_sub as f64 * t.dt
     );
     let host = coupled_host_sizes(scene);
-    let list = |v: &[(&str, u64)]| v.iter().map(|(n, b)| format!("{n} {}", human_bytes(*b))).collect::<Vec<_>>().join(", ");
-    println!(
-        "memory (cpu): about {} on the host: {}",
-        human_bytes(host.iter().map(|(_, b)| b).sum()),
-        list(&host)
-    );
+    let list =
+        |v: &[(&str, u64)]| v.iter().map(|(n, b)| format!("{n} {}", human_bytes(*b))).collect::<Vec<_>>().join(", ");
+    println!("memory (cpu): about {} on the host: {}", human_bytes(host.iter().map(|(_, b)| b).sum()), list(&host));
     let gpu = coupled_gpu_sizes(scene);
     let (big_name, big) = gpu.iter().copied().max_by_key(|&(_, b)| b).unwrap_or(("-", 0));
     let part = |v: Vec<(&str, u64)>| v.iter().map(|(_, b)| b).sum::<u64>();
@@ -663,7 +660,9 @@ fn check_coupled(a: &CheckArgs, scene: &Scene) -> Result<ExitCode> {
         human_bytes(part(cdema::coupling::memory::gpu_buffer_sizes(scene)))
     );
     report_memory(scene)?;
-    report_gpu_limits(a.backend, |ctx| gpu_limits_ok(scene, ctx).map(|()| format!(" (largest buffer {})", human_bytes(big))))?;
+    report_gpu_limits(a.backend, |ctx| {
+        gpu_limits_ok(scene, ctx).map(|()| format!(" (largest buffer {})", human_bytes(big)))
+    })?;
     println!("gpu coupled step: not available yet (`run` takes this case on --backend cpu)");
     Ok(ExitCode::SUCCESS)
 }

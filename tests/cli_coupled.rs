@@ -150,7 +150,8 @@ fn coupled_run_writes_three_sections_and_paired_frames() {
     let d = scratch("cli_coupled_run");
     let case = small_case(&d);
     let out = d.join("out");
-    let err = run_ok(&["run", case.to_str().unwrap(), "--backend", "cpu", "--steps", "8", "--out", out.to_str().unwrap()]);
+    let err =
+        run_ok(&["run", case.to_str().unwrap(), "--backend", "cpu", "--steps", "8", "--out", out.to_str().unwrap()]);
     assert!(err.contains("coupled:") && err.contains("8 coupled steps"), "{err}");
     let s = summary(&out);
     assert_eq!(s["status"], "ok");
@@ -300,11 +301,22 @@ fn coupled_run_honours_until_and_no_frames() {
 fn coupled_case_on_the_gpu_compare_and_check() {
     let d = scratch("cli_coupled_gpu");
     let case = small_case(&d);
-    let o = cdema(&["run", case.to_str().unwrap(), "--backend", "gpu", "--steps", "1", "--out", d.join("o").to_str().unwrap()]);
+    let o = cdema(&[
+        "run",
+        case.to_str().unwrap(),
+        "--backend",
+        "gpu",
+        "--steps",
+        "1",
+        "--out",
+        d.join("o").to_str().unwrap(),
+    ]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(
-        err.contains("coupled_small.json") && err.contains("GPU coupled step is not available") && err.contains("--backend cpu"),
+        err.contains("coupled_small.json")
+            && err.contains("GPU coupled step is not available")
+            && err.contains("--backend cpu"),
         "{err}"
     );
     assert!(!d.join("o").join("summary.json").exists(), "nothing ran");
@@ -315,7 +327,14 @@ fn coupled_case_on_the_gpu_compare_and_check() {
     let o = cdema(&["check", case.to_str().unwrap(), "--backend", "cpu"]);
     let text = String::from_utf8_lossy(&o.stdout);
     assert_eq!(o.status.code(), Some(0), "{text}{}", String::from_utf8_lossy(&o.stderr));
-    for want in ["dem: 1 spheres, 1 bodies", "fluid: on, 16×16×40", "coupling: on", "memory (cpu)", "memory (gpu)", "memory check"] {
+    for want in [
+        "dem: 1 spheres, 1 bodies",
+        "fluid: on, 16×16×40",
+        "coupling: on",
+        "memory (cpu)",
+        "memory (gpu)",
+        "memory check",
+    ] {
         assert!(text.contains(want), "{want}: {text}");
     }
 }
@@ -339,17 +358,32 @@ fn bad_coupled_cases_exit_2_naming_file_field_and_fix() {
     let o = cdema(&["run", p.to_str().unwrap(), "--backend", "cpu", "--out", d.join("o1").to_str().unwrap()]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(err.contains("outside.json") && err.contains("fluid.cells") && err.contains("enlarge fluid.cells"), "{err}");
+    assert!(
+        err.contains("outside.json") && err.contains("fluid.cells") && err.contains("enlarge fluid.cells"),
+        "{err}"
+    );
     assert!(!d.join("o1").exists(), "refused before writing");
     // Cells of 25 mm against a sphere of smaller diameter.
     let mut v = base.clone();
     v["fluid"]["cell_size"] = serde_json::json!(0.025);
     v["fluid"]["cells"] = serde_json::json!([2, 2, 2]);
     let p = write("coarse.json", &v);
-    let o = cdema(&["run", p.to_str().unwrap(), "--backend", "cpu", "--steps", "1", "--out", d.join("o2").to_str().unwrap()]);
+    let o = cdema(&[
+        "run",
+        p.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--steps",
+        "1",
+        "--out",
+        d.join("o2").to_str().unwrap(),
+    ]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(err.contains("coarse.json") && err.contains("fluid.cell_size") && err.contains("coupling.allow_coarse_cells"), "{err}");
+    assert!(
+        err.contains("coarse.json") && err.contains("fluid.cell_size") && err.contains("coupling.allow_coarse_cells"),
+        "{err}"
+    );
     // The opt-out: the same case runs (one coupled step), and check says it is on.
     v["coupling"]["allow_coarse_cells"] = serde_json::json!(true);
     let p = write("coarse_ok.json", &v);
@@ -375,7 +409,8 @@ fn coupled_case_over_the_memory_is_refused() {
     let d = scratch("cli_coupled_memory");
     let case = small_case(&d);
     let lim = [("CDEMA_MEMORY_LIMIT_BYTES", "100000")];
-    let o = cdema_env(&["run", case.to_str().unwrap(), "--backend", "cpu", "--out", d.join("o").to_str().unwrap()], &lim);
+    let o =
+        cdema_env(&["run", case.to_str().unwrap(), "--backend", "cpu", "--out", d.join("o").to_str().unwrap()], &lim);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("coupled_small.json") && err.contains("coupled step") && err.contains("--force"), "{err}");

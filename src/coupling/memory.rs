@@ -82,15 +82,12 @@ pub fn check_limits(scene: &Scene, limits: &wgpu::Limits) -> Result<()> {
         if need > limit {
             let fix = match name {
                 "body_c" => "use fewer bodies or run on the CPU (--backend cpu)",
-                _ => "use fewer water cells (fluid.cells, with a larger fluid.cell_size for the same box) or run on the \
-                      CPU (--backend cpu)",
+                _ => {
+                    "use fewer water cells (fluid.cells, with a larger fluid.cell_size for the same box) or run on the \
+                      CPU (--backend cpu)"
+                }
             };
-            return Err(Error::Limits {
-                what: format!("coupling GPU buffer `{name}`"),
-                need,
-                limit,
-                fix: fix.into(),
-            });
+            return Err(Error::Limits { what: format!("coupling GPU buffer `{name}`"), need, limit, fix: fix.into() });
         }
     }
     Ok(())

@@ -278,7 +278,8 @@ impl DemRecord {
     /// A series.csv row of the stop at simulated time `t` (s).
     pub fn series_row(&mut self, t: f64) -> Result<()> {
         if let Some(w) = &mut self.series {
-            w.row(t, self.step, &self.e, self.balance, &extra_values(self.flow.as_ref(), self.worn.as_ref(), self.work))?;
+            let extra = extra_values(self.flow.as_ref(), self.worn.as_ref(), self.work);
+            w.row(t, self.step, &self.e, self.balance, &extra)?;
         }
         Ok(())
     }

@@ -1,7 +1,8 @@
 //! # The driver: one loop, one cadence, for every kind of run
 //!
 //! [`run`] builds the [`Stepper`] of the scene's kind ([`stepper`]: [`dem::DemStepper`] for a
-//! case with spheres and no water, [`water::WaterStepper`] for a water-only case) and
+//! case with spheres and no water, [`water::WaterStepper`] for a water-only case,
+//! [`coupled::CoupledStepper`] for a case with both) and
 //! [`drive`]s it. The driver owns what every kind shares — when series rows, frames, the
 //! progress line and summary.json are written, when the run ends, what happens when it fails —
 //! and each stepper owns what its parts step, read back, write and check. So every run flag
@@ -26,12 +27,12 @@
 //!    what was reached; every file written so far stays.
 //!
 //! ## Cadence ([`Cadence`], from the stepper)
-//! * Series rows every `series_every` steps (the DEM: `output.series_every`; the water: every
-//!   step, its row holds that step's Δt and solver statistics), at step 0 when the kind has a
-//!   row for it, and at the last step.
+//! * Series rows every `series_every` steps (the DEM: `output.series_every`; the water and a
+//!   coupled run: every step, its row holds that step's Δt and solver statistics), at step 0
+//!   when the kind has a row for it, and at the last step.
 //! * Frames ([`Frames`]): every N steps (the DEM: `output.frame_every`) or at the first step at
-//!   or past each multiple of T seconds (the water: `fluid.output.every`; none: the first and
-//!   last only), always at step 0 and at the last step; `--no-frames` or no output directory:
+//!   or past each multiple of T seconds (the water and a coupled run: `fluid.output.every`;
+//!   none: the first and last only), always at step 0 and at the last step; `--no-frames` or no output directory:
 //!   none.
 //! * The end ([`End`]): a step count, a simulated time, or both (whichever comes first).
 //!   [`Length`] is what the run was asked for: the case's own, `--steps N` or `--until T`. A
@@ -41,30 +42,14 @@
 //! Cost of the driver: O(output); nothing per step beyond the stepper's own work (the GPU
 //! backends record whole chunks of steps per call; a water stop is every step anyway).
 //!
-//! ## The seam for a coupled run
-//! A coupled run (water and gravel in one step, e.g. a `coupling::CpuCoupled` owning a
-//! `CpuFluid` and a DEM backend) is a third [`Stepper`]. Its pieces exist already:
-//! [`dem::DemRecord`] (snapshot sums, series.csv, `.vtp` frames, breaks/depth map, energy
-//! check, the DEM section) and [`water::WaterRecord`] (fluid_series.csv, `.vti` and surface
-//! frames, the water section) are the outputs of the two kinds apart from their steppers:
-//!
-//! ```text
-//! struct CoupledStepper<'a> { scene: &'a Scene, sim: CpuCoupled, dem: DemRecord, water: WaterRecord, done: u64, end: End }
-//! impl Stepper for CoupledStepper<'_> {
-//!     parts        → Parts { dem: true, fluid: true }
-//!     cadence      → the DEM's (series_every, Frames::Steps(frame_every)); the water row then
-//!                    holds the last step's statistics
-//!     open         → dem.open(scene, dir, frames)?; water.open(dir)
-//!     advance(k)   → k × { sim.step()?; water.after_step(&stats, sim.fluid.stats) }; done += k
-//!     observe      → dem.observe(scene, sim.dem.snapshot()?, done)
-//!     series_row   → dem.series_row(t)?; water.series_row()
-//!     frame        → dem.frame(dir, i, t)?; water.frame(&sim.fluid, dir, i)
-//!     state_files  → dem.state_files(scene, dir);   check → dem.check(scene)
-//!     finish       → water.finish();   summary → s.dem = Some(dem.summary(..)); s.water = Some(water.summary(..))
-//! }
-//! ```
-//! and an arm in [`stepper`] for a scene with both parts (today an error). Nothing else in the
-//! driver changes.
+//! ## A coupled run ([`coupled::CoupledStepper`])
+//! Water and DEM bodies in one step: a [`crate::coupling::CpuCoupled`] (owning a `CpuFluid`
+//! and a DEM backend) with the outputs of both kinds apart from their steppers —
+//! [`dem::DemRecord`] (snapshot sums, series.csv, `.vtp` frames, breaks/depth map, the energy
+//! check, here net of the hydrodynamic work) and [`water::WaterRecord`] (fluid_series.csv,
+//! `.vti` and surface frames, the water section) — and its own [`coupled::CouplingRecord`]
+//! (coupled_series.csv, the `coupling` section); each frame stop writes both frames and
+//! [`COUPLED_PVD_FILE`] lists them per time. The driver's loop is the same for all three.
 //!
 //! Also here: [`compare_snapshots`], the CPU-vs-GPU comparison behind `cdema compare`.
 //!
