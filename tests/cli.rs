@@ -63,8 +63,11 @@ fn check_bundled_cases_exit_0() {
             no_panic(&o);
             assert_eq!(o.status.code(), Some(0), "{}: {}", p.display(), text(&o.stderr));
             let out = text(&o.stdout);
-            // Water-only cases report the fluid part instead of the DEM time step.
-            let keys: &[&str] = if out.contains("fluid: on") {
+            // Water-only cases report the fluid part instead of the DEM time step; coupled
+            // cases both parts, the coupling and the memory per backend.
+            let keys: &[&str] = if out.contains("coupling: on") {
+                &["dem: ", "fluid: on", "coupling: on", "time step: DEM dt", "dt_stable", "memory (cpu)", "memory (gpu)"]
+            } else if out.contains("fluid: on") {
                 &["dem: off", "fluid: on", "memory: "]
             } else {
                 &["dem: ", "fluid: off", "time step: ", "dt_stable", "steps: ", "memory: "]
