@@ -199,7 +199,7 @@ fn gpu_for(choice: BackendChoice) -> Result<Option<GpuContext>> {
 /// buffers in host memory too, so they are added.
 fn memory_need(scene: &Scene, software_gpu: bool) -> (u64, &'static str) {
     if is_coupled(scene) {
-        let total: u64 = coupled_host_sizes(scene).iter().map(|(_, b)| b).sum();
+        let total: u64 = cdema::coupling::memory::run_host_sizes(scene).iter().map(|(_, b)| b).sum();
         return (total, "the coupled step (water grid, DEM state, coupling arrays)");
     }
     match &scene.fluid {
@@ -217,33 +217,6 @@ fn memory_need(scene: &Scene, software_gpu: bool) -> (u64, &'static str) {
             (if software_gpu { 2 * total } else { total }, "the DEM state buffers")
         }
     }
-}
-
-/// Host bytes of a coupled run on the CPU ([`cdema::coupling::CpuCoupled`]), by part: the water
-/// grid (fields, multigrid, a frame being written), the DEM state twice (the backend's arrays
-/// and the snapshots the step and the outputs take), the coupling's arrays
-/// ([`cdema::coupling::memory::host_bytes`]).
-fn coupled_host_sizes(scene: &Scene) -> Vec<(&'static str, u64)> {
-    let Some(f) = &scene.fluid else { return Vec::new() };
-    let dem: u64 = buffer_sizes(scene).iter().map(|(_, b)| b).sum();
-    let mut v = vec![
-        ("water grid", cdema::fluid::cpu::host_bytes(f)),
-        ("water frame", cdema::fluid::cpu::frame_bytes(f)),
-        ("DEM state and snapshots", 2 * dem),
-    ];
-    v.extend(cdema::coupling::memory::host_bytes(scene));
-    v
-}
-
-/// GPU buffers of the coupled step: the DEM's, the fluid's and the coupling's own.
-fn coupled_gpu_sizes(scene: &Scene) -> Vec<(&'static str, u64)> {
-    let mut v = buffer_sizes(scene);
-    v.extend(cdema::dem::gpu::extra_buffer_sizes(scene));
-    if let Some(f) = &scene.fluid {
-        v.extend(cdema::fluid::gpu::buffer_sizes(f));
-    }
-    v.extend(cdema::coupling::memory::gpu_buffer_sizes(scene));
-    v
 }
 
 /// `run`'s memory gate, before anything big is allocated: over the available memory is an
@@ -640,11 +613,11 @@ fn check_coupled(a: &CheckArgs, scene: &Scene) -> Result<ExitCode> {
         n_sub,
         n_sub as f64 * t.dt
     );
-    let host = coupled_host_sizes(scene);
+    let host = cdema::coupling::memory::run_host_sizes(scene);
     let list =
         |v: &[(&str, u64)]| v.iter().map(|(n, b)| format!("{n} {}", human_bytes(*b))).collect::<Vec<_>>().join(", ");
     println!("memory (cpu): about {} on the host: {}", human_bytes(host.iter().map(|(_, b)| b).sum()), list(&host));
-    let gpu = coupled_gpu_sizes(scene);
+    let gpu = cdema::coupling::memory::run_gpu_sizes(scene);
     let (big_name, big) = gpu.iter().copied().max_by_key(|&(_, b)| b).unwrap_or(("-", 0));
     let part = |v: Vec<(&str, u64)>| v.iter().map(|(_, b)| b).sum::<u64>();
     let mut dem = buffer_sizes(scene);

@@ -1,7 +1,8 @@
-//! What a coupled run needs beyond its two parts: the host memory of the coupling state of
-//! [`super::CpuCoupled`] and the GPU buffers of the coupled step (the coupling's own, beside the
-//! DEM's `dem::setup::buffer_sizes` and the fluid's `fluid::gpu::buffer_sizes`), for
-//! `cdema check` and `cdema run`'s memory gate and adapter-limit check.
+//! What a coupled run needs: the host memory of a [`super::CpuCoupled`] run ([`run_host_sizes`]:
+//! its water, its DEM part and the coupling state, [`host_bytes`]) and the GPU buffers of the
+//! coupled step ([`run_gpu_sizes`]: the DEM's, the fluid's and the coupling's own,
+//! [`gpu_buffer_sizes`]), for `cdema check` and `cdema run`'s memory gate and adapter-limit
+//! check.
 
 use crate::error::{Error, Result};
 use crate::fluid::grid::G;
@@ -41,6 +42,35 @@ pub fn host_bytes(scene: &Scene) -> Vec<(&'static str, u64)> {
             (std::mem::size_of_val(scene.spheres.as_slice()) + std::mem::size_of_val(scene.bodies.as_slice())) as u64,
         ),
     ]
+}
+
+/// Host bytes of a coupled run of `scene` on the CPU, by part: the water grid (fields,
+/// multigrid) and a frame being written ([`crate::fluid::cpu::host_bytes`],
+/// [`crate::fluid::cpu::frame_bytes`]), the DEM state twice (the backend's arrays and the
+/// snapshots the step and the outputs take, [`crate::dem::setup::buffer_sizes`]) and the
+/// coupling state ([`host_bytes`]). Empty for a scene without water.
+pub fn run_host_sizes(scene: &Scene) -> Vec<(&'static str, u64)> {
+    let Some(f) = &scene.fluid else { return Vec::new() };
+    let dem: u64 = crate::dem::setup::buffer_sizes(scene).iter().map(|(_, b)| b).sum();
+    let mut v = vec![
+        ("water grid", crate::fluid::cpu::host_bytes(f)),
+        ("water frame", crate::fluid::cpu::frame_bytes(f)),
+        ("DEM state and snapshots", 2 * dem),
+    ];
+    v.extend(host_bytes(scene));
+    v
+}
+
+/// GPU buffers of the coupled step of `scene`: the DEM's (state and the GPU path's extras), the
+/// fluid's and the coupling's own ([`gpu_buffer_sizes`]).
+pub fn run_gpu_sizes(scene: &Scene) -> Vec<(&'static str, u64)> {
+    let mut v = crate::dem::setup::buffer_sizes(scene);
+    v.extend(crate::dem::gpu::extra_buffer_sizes(scene));
+    if let Some(f) = &scene.fluid {
+        v.extend(crate::fluid::gpu::buffer_sizes(f));
+    }
+    v.extend(gpu_buffer_sizes(scene));
+    v
 }
 
 /// Bytes of one `BodyCoupling` (per-body coupling state of the GPU coupled step, branch
