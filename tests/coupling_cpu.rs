@@ -272,11 +272,23 @@ fn light_sphere_rises_through_the_surface_keeping_the_water_volume() {
     let mut c = CpuCoupled::new(&sc, 0).unwrap();
     let v0 = c.water_volume();
     let (x0, _) = body0(&mut c);
+    let e0 = cdema::dem::energy::totals(&sc, &c.snapshot().unwrap());
     let mut top: f64 = x0[2];
     while c.time() < sc.fluid.as_ref().unwrap().time.end - 1e-9 {
         c.step().unwrap();
         top = top.max(body0(&mut c).0[2]);
     }
+    // DEM energy balance with the hydrodynamic work booked (docs/COUPLING.md step 6):
+    // E_mech + dissipated − W_hydro stays E_mech(0). Measured 1.4e-5 of |W|; bound 1e-4: the work is booked
+    // from f32 half-step velocities per DEM step (tens of thousands of steps).
+    let e1 = cdema::dem::energy::totals(&sc, &c.snapshot().unwrap());
+    let w = c.hydro_work().unwrap()[0];
+    let imbalance = e1.mechanical() + e1.dissipated - w - e0.mechanical();
+    eprintln!(
+        "light sphere: hydro work {w:.6e} J, energy imbalance {imbalance:.3e} J ({:.2e} of the work)",
+        imbalance / w.abs()
+    );
+    assert!(w.abs() > 0.0 && imbalance.abs() < 1e-4 * w.abs(), "imbalance {imbalance:e} J for work {w:e} J");
     let dv = (c.water_volume() - v0).abs() / v0;
     eprintln!("light sphere: start z {:.4} m, highest {:.4} m (surface {surface} m − r = {:.4}), water volume change {dv:.2e}, {} steps", x0[2], top, surface - r, c.steps());
     assert!(top > surface - r, "the sphere did not reach the surface (highest centre {top} m)");
@@ -377,7 +389,11 @@ fn sphere_hitting_a_wall_at_5_m_s_under_water_is_stable_and_rebounds() {
         x_max = x_max.max(x[0]);
         v_min = v_min.min(v[0]);
     }
-    eprintln!("impact: deepest centre {:.3e} r into the wall's reach, slowest vx {v_min:.3e} m/s, {} steps", (x_max - (wall - r)) / r, c.steps());
+    eprintln!(
+        "impact: deepest centre {:.3e} r into the wall's reach, slowest vx {v_min:.3e} m/s, {} steps",
+        (x_max - (wall - r)) / r,
+        c.steps()
+    );
     assert!(x_max < wall - 0.9 * r, "the sphere went {x_max} m into the wall at {wall} m");
     assert!(v_min < 0.0, "no rebound");
 }
