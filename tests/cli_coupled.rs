@@ -466,3 +466,23 @@ fn coupled_case_over_gpu_limits_is_refused() {
     assert!(err.contains("huge.json") && err.contains("buffer") && err.contains("--backend cpu"), "{err}");
     assert!(!d.join("o").exists());
 }
+
+/// The bundled gravel case runs through the driver (three coupled steps): 38 clumps, no
+/// per-body columns in coupled_series.csv beyond 16 bodies, the water volume kept, both frames.
+#[test]
+fn bundled_gravel_in_water_starts() {
+    let d = scratch("cli_coupled_gravel");
+    let case = concat!(env!("CARGO_MANIFEST_DIR"), "/cases/gravel_in_water.json");
+    let out = d.join("out");
+    run_ok(&["run", case, "--backend", "cpu", "--steps", "3", "--out", out.to_str().unwrap()]);
+    let s = summary(&out);
+    assert_eq!(s["coupling"]["bodies"], 38);
+    assert_eq!(s["coupling"]["steps"], 3);
+    let (head, rows) = csv(&out.join("coupled_series.csv"));
+    assert_eq!(head.len(), 7, "no per-body columns for 38 bodies: {head:?}");
+    assert_eq!(rows.len(), 4);
+    // Water volume: see coupled_run_writes_three_sections_and_paired_frames.
+    assert!(f(&s["coupling"]["water_volume_m3"]["relative_error"]) < 1e-9, "{}", s["coupling"]);
+    let pairs = pvd_entries(&out.join("coupled.pvd"));
+    assert_eq!(pairs.len(), 2 * s["frames"].as_u64().unwrap() as usize);
+}
