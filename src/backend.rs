@@ -1,7 +1,7 @@
 //! The interface every backend (CPU reference, wgpu) implements, and the state snapshot they
 //! hand back. The driver in [`crate::sim`] only talks to this trait.
 
-use crate::dem::types::{Body, Bond, ContactHist, SphereEnergy, Sphere, WallHist, Wear};
+use crate::dem::types::{Body, Bond, ContactHist, ForceTorque, SphereEnergy, Sphere, WallHist, Wear};
 use crate::error::Result;
 
 /// Full DEM state at one step, in the shared device layout (see [`crate::dem::types`]).
@@ -53,4 +53,19 @@ pub trait Backend {
     fn contact_state(&mut self) -> Result<ContactState>;
     /// Accumulated wall time per pass, seconds (GPU: timestamp queries where available).
     fn timings(&self) -> Vec<(String, f64)>;
+}
+
+/// External loads on the bodies (the water's hydrodynamic force in a coupled step,
+/// `docs/COUPLING.md` §5). A separate trait from [`Backend`] so that a backend gets it with its
+/// implementation, not as a placeholder: the CPU reference implements it
+/// ([`crate::dem::cpu::CpuBackend`]); the GPU twin comes with the GPU coupling.
+pub trait ExternalForces {
+    /// External force (N) and torque (N·m, about the centre of mass) on every body, held until
+    /// the next call (length n_bodies; none at start). Added to the contact and bond sums in
+    /// both half-kicks of every step (`body_ft` itself keeps the contact and bond sums only);
+    /// its work F·v_{n+½} Δt + T·ω_{n+½} Δt per step (exact for a constant load under the KDK
+    /// kick–drift–kick) is booked in the per-body external-work account.
+    fn set_external(&mut self, ext: &[ForceTorque]) -> Result<()>;
+    /// Work the external loads did on each body since t = 0, J (body index order).
+    fn external_work(&mut self) -> Result<Vec<f64>>;
 }

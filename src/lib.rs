@@ -30,6 +30,8 @@
 //! | `offsets` | `[f32;4]` member offset in the body frame | n_spheres |
 //! | `spheres` | [`dem::types::Sphere`] world-frame members (split position) | n_spheres |
 //! | `body_ft` | [`dem::types::ForceTorque`] on each body, about its centre of mass | n_bodies |
+//! | `body_ext` | [`dem::types::ForceTorque`] external load per body (`backend::ExternalForces`; the coupling's F_h, T_h), zero unless set | n_bodies |
+//! | `ext_work` | `[f32;2]` compensated work of `body_ext` per body, J | n_bodies |
 //! | `sphere_ft` | [`dem::types::ForceTorque`] on each sphere, about its centre | n_spheres |
 //! | `sphere_old` | [`dem::types::SphereOld`] member velocity and ω at the orientation before the drift | n_spheres |
 //! | `passage` | `u32` crossings [forward, backward] per (body, passage plane) | 2 n_bodies n_passage |
@@ -58,7 +60,7 @@
 //! force and the normal but keep ξ, the accounts get the springs' initial energy, and
 //! `gather_kick` only stores `body_ft` (no kick). Step 1 then rebuilds only if a sphere moved.
 //! The CPU path fuses passes 1–3 into one loop over bodies.
-//! 1. `integrate.kick_drift` (bodies; r `body_ft`, rw `bodies`, `passage`, w `sphere_old`):
+//! 1. `integrate.kick_drift` (bodies; r `body_ft`, `body_ext`, rw `bodies`, `passage`, w `sphere_old`):
 //!    a pending body whose insertion step has come becomes active (and flags a rebuild);
 //!    v += (F/m + g)·Δt/2, L += T·Δt/2, (x_hi, x_lo) += v·Δt by an exact two-sum; rotation by
 //!    the free-body splitting of [`dem::clump::rotate_free`] (exact q ← exp(ωΔt) q, ω = L/I,
@@ -96,7 +98,9 @@
 //!    the sphere is then held by contacts only and counts as plucked)
 //!    → `bonds.gather` (spheres; r `bond_inc`, `bond_out`, rw `sphere_ft`, `energy`, `wear`).
 //! 7. `integrate.gather_kick` (bodies; r `sphere_ft`, `spheres`, w `body_ft`, rw `bodies`,
-//!    `status`): F = Σ members, T = Σ (τ_s + (x_s − X) × F_s); v += (F/m + g)·Δt/2,
+//!    `status`, `ext_work`): F = Σ members, T = Σ (τ_s + (x_s − X) × F_s) into `body_ft`; the
+//!    external work (F_ext·v + T_ext·ω)·Δt at the half-step v, ω into `ext_work`; both half
+//!    kicks use F + F_ext, T + T_ext; v += (F/m + g)·Δt/2,
 //!    L += T·Δt/2, ω = R I⁻¹ Rᵀ L; a body whose centre passed an outflow plane is removed
 //!    (frozen, flags a rebuild); non-finite state flags a blow-up.
 //!

@@ -1,14 +1,18 @@
 //! Rigid-body integration (KDK leapfrog), the twin of `CpuBackend::{kick_drift,
 //! update_members, gather_kick}` with the same operations in the same order.
 //!
-//! * `kick_drift` (one thread per body; r `body_ft`, rw `bodies`): v += (F/m + g) dt/2,
+//! * `kick_drift` (one thread per body; r `body_ft`, `body_ext`, rw `bodies`): v += (F/m + g) dt/2,
 //!   w += I_w^-1 T dt/2, (x_hi, x_lo) += v dt (two-sum), q <- normalize(quat_exp(w dt) * q).
 //! * `update_members` (one thread per sphere; r `bodies`, `offsets`, rw `spheres`): world centre
 //!   (X_hi, X_lo) + R o as a split position, velocity V + w x (R o), w, vel_m.w = body mass (radius and ids kept).
 //! * `gather_kick` (one thread per body; r `sphere_ft`, `spheres`, w `body_ft`, rw `bodies`,
 //!   `status`): F = sum of member forces, T = sum (tau + (x_s - X) x F_s) in member order,
-//!   stored into `body_ft`; unless priming, the second half kick and the finiteness check
-//!   (ERR_NONFINITE, flagged with the body's first sphere).
+//!   stored into `body_ft`; unless priming, the external work of the step booked into
+//!   `ext_work`, the second half kick and the finiteness check (ERR_NONFINITE, flagged with the
+//!   body's first sphere).
+//! External loads (`body_ext`, `ExternalForces::set_external`; zero unless set): both half kicks
+//! use F = body_ft + body_ext (`body_ft` keeps the contact and bond sums only, as on the CPU);
+//! their work (F·v + T·ω) dt at the half-step v, ω goes into a compensated account per body.
 //! Invariant: members of a body are contiguous, [members.x, members.x + members.y).
 
 @group(0) @binding(0) var<uniform> params: Params;
@@ -21,6 +25,10 @@
 @group(0) @binding(7) var<uniform> scene: SceneUniform;
 @group(0) @binding(8) var<storage, read_write> passage: array<u32>;
 @group(0) @binding(9) var<storage, read_write> sphere_old: array<SphereOld>;
+/// External force and torque per body (N, N·m about the centre of mass), held over steps.
+@group(0) @binding(10) var<storage, read> body_ext: array<ForceTorque>;
+/// Work of `body_ext` per body since t = 0: compensated sum (s, c), J; value s − c.
+@group(0) @binding(11) var<storage, read_write> ext_work: array<vec2<f32>>;
 
 /// q v q^-1 for a unit quaternion, in glam's operation order.
 fn quat_rotate(q: vec4<f32>, v: vec3<f32>) -> vec3<f32> {
@@ -162,7 +170,8 @@ fn kick_drift(
         return;
     }
     let ft = body_ft[k];
-    half_kick(&b, ft.force.xyz, ft.torque.xyz);
+    let ext = body_ext[k];
+    half_kick(&b, ft.force.xyz + ext.force.xyz, ft.torque.xyz + ext.torque.xyz);
     let dt = params.dt;
     let x_hi = b.pos_mass.xyz;
     let x_lo = b.pos_lo.xyz;
@@ -282,7 +291,11 @@ fn gather_kick(
     if (params.prime != 0u) {
         return;
     }
-    half_kick(&b, f, t);
+    // v, ω are the half-step values here: F·Δx and T·Δθ of the step (`cpu::gather_kick`).
+    let ext = body_ext[k];
+    let work = (dot(ext.force.xyz, b.vel.xyz) + dot(ext.torque.xyz, b.omega.xyz)) * params.dt;
+    ext_work[k] = kahan_add(ext_work[k], work);
+    half_kick(&b, f + ext.force.xyz, t + ext.torque.xyz);
     let w = inv_inertia_world(b.quat, b.inertia.xyz, b.ang_mom.xyz);
     b.omega = vec4<f32>(w, b.omega.w);
     for (var p = 0u; p < scene.n_outflow; p = p + 1u) {

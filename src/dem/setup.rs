@@ -304,6 +304,8 @@ pub fn buffer_sizes(scene: &Scene) -> Vec<(&'static str, u64)> {
         ("offsets", n * 16),
         ("spheres", n * std::mem::size_of::<Sphere>() as u64),
         ("body_ft", nb * std::mem::size_of::<ForceTorque>() as u64),
+        ("body_ext", nb * std::mem::size_of::<ForceTorque>() as u64),
+        ("ext_work", nb * 8),
         ("sphere_ft", n * std::mem::size_of::<ForceTorque>() as u64),
         ("sphere_old", n * std::mem::size_of::<SphereOld>() as u64),
         ("nbr", n * (1 + cap) * 4),

@@ -55,6 +55,11 @@ pub struct SimBuffers {
     pub offsets: wgpu::Buffer,
     pub spheres: wgpu::Buffer,
     pub body_ft: wgpu::Buffer,
+    /// External force and torque per body ([`crate::backend::ExternalForces`]), zero at start;
+    /// `set_external` uploads into it, the coupling kernels write it on the device.
+    pub body_ext: wgpu::Buffer,
+    /// Work of `body_ext` per body, compensated `[s, c]` f32 pairs, J.
+    pub ext_work: wgpu::Buffer,
     pub sphere_ft: wgpu::Buffer,
     pub sphere_old: wgpu::Buffer,
     pub nbr: wgpu::Buffer,
@@ -138,6 +143,8 @@ impl SimBuffers {
             offsets: bi("offsets", bytemuck::cast_slice(&init.offsets)),
             spheres: bi("spheres", bytemuck::cast_slice(&init.spheres)),
             body_ft: b("body_ft", nb * std::mem::size_of::<ForceTorque>() as u64),
+            body_ext: b("body_ext", nb * std::mem::size_of::<ForceTorque>() as u64),
+            ext_work: b("ext_work", nb * 8),
             sphere_ft: b("sphere_ft", n * std::mem::size_of::<ForceTorque>() as u64),
             sphere_old: b("sphere_old", n * std::mem::size_of::<SphereOld>() as u64),
             nbr: b("nbr", n * (1 + cap) * 4),
@@ -203,6 +210,8 @@ impl SimBuffers {
             "offsets" => &self.offsets,
             "spheres" => &self.spheres,
             "body_ft" => &self.body_ft,
+            "body_ext" => &self.body_ext,
+            "ext_work" => &self.ext_work,
             "sphere_ft" => &self.sphere_ft,
             "sphere_old" => &self.sphere_old,
             "nbr" => &self.nbr,

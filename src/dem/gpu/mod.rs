@@ -30,7 +30,7 @@ pub use contact::{ContactKernel, ContactPass};
 pub use integrate::{IntegrateKernel, IntegratePass};
 pub use neighbors::{NeighborsKernel, NeighborsPass};
 
-use crate::backend::{Backend, ContactState, Snapshot};
+use crate::backend::{Backend, ContactState, ExternalForces, Snapshot};
 use crate::dem::setup::initial_state;
 use crate::dem::types::*;
 use crate::error::{Error, Result};
@@ -444,5 +444,29 @@ impl Backend for GpuBackend {
         }
         t.push(("advance wall time".to_string(), self.wall_seconds));
         t
+    }
+}
+
+impl ExternalForces for GpuBackend {
+    /// Uploads into `body_ext` (SimBuffers); the next `advance` adds it in both half kicks.
+    fn set_external(&mut self, ext: &[ForceTorque]) -> Result<()> {
+        if ext.len() != self.buffers.n_bodies as usize {
+            return Err(Error::Other(format!(
+                "set_external: {} loads for {} bodies (one per body is needed)",
+                ext.len(),
+                self.buffers.n_bodies
+            )));
+        }
+        if !ext.is_empty() {
+            self.queue.write_buffer(&self.buffers.body_ext, 0, bytemuck::cast_slice(ext));
+        }
+        Ok(())
+    }
+
+    /// Reads `ext_work` back (one small copy).
+    fn external_work(&mut self) -> Result<Vec<f64>> {
+        let n = self.buffers.n_bodies as usize;
+        let acc: Vec<[f32; 2]> = util::read_pod(&self.device, &self.queue, &self.buffers.ext_work, n)?;
+        Ok(acc.into_iter().map(kahan_value).collect())
     }
 }
