@@ -6,6 +6,7 @@ mod common;
 
 use cdema::backend::{Backend, ExternalForces};
 use cdema::dem::clump::{recentre, Template};
+use cdema::dem::cpu::CpuBackend;
 use cdema::dem::gpu::GpuBackend;
 use cdema::dem::types::*;
 use cdema::scene::{Material, Scene};
@@ -92,4 +93,46 @@ fn gpu_external_force_and_torque_closed_form() {
         assert!((work[k] - ke).abs() < 1e-3 * ke, "body {k}: external work {} vs kinetic energy {ke}", work[k]);
         println!("body {k}: v = {:?}, L = {:?}, W = {:.6e}, KE = {ke:.6e}", &b.vel[..3], &b.ang_mom[..3], work[k]);
     }
+}
+
+/// The same loads on both backends, changed once mid-run (held until the next call): the
+/// bodies' state and the booked work agree. Both do the same f32 operations in the same order;
+/// the GPU may fuse multiply-adds and rounds sin/cos/sqrt of the clump's rotation its own way.
+/// Measured on lavapipe (llvmpipe, LLVM 15.0.6): identical bits (all four differences 0). Bounds 1e-6 relative for velocities and
+/// angular momenta and 1e-5 for the work (a few ulps grown over 300 steps, 100× margin), 1e-9 m
+/// for positions (the split position carries ~1e-10 m at 0.14 m).
+#[test]
+fn gpu_external_loads_match_cpu() {
+    let sc = free_bodies();
+    let Some(mut gpu) = gpu_dem(&sc) else { return };
+    let mut cpu = CpuBackend::new(&sc, 1).unwrap();
+    let mut ext = loads();
+    for (phase, steps) in [(0, 200u64), (1, 100)] {
+        if phase == 1 {
+            ext.reverse();
+            ext[0].torque[2] *= -3.0;
+        }
+        gpu.set_external(&ext).unwrap();
+        cpu.set_external(&ext).unwrap();
+        gpu.advance(steps).unwrap();
+        cpu.advance(steps).unwrap();
+    }
+    let (g, c) = (gpu.snapshot().unwrap(), cpu.snapshot().unwrap());
+    let (wg, wc) = (gpu.external_work().unwrap(), cpu.external_work().unwrap());
+    let rel = |a: f32, b: f32, scale: f32| ((a - b).abs() / scale.max(1e-30)) as f64;
+    let (mut dv, mut dl, mut dx, mut dw) = (0f64, 0f64, 0f64, 0f64);
+    for (k, (bg, bc)) in g.bodies.iter().zip(&c.bodies).enumerate() {
+        let vs = bc.vel[..3].iter().fold(0f32, |m, x| m.max(x.abs()));
+        let ls = bc.ang_mom[..3].iter().fold(0f32, |m, x| m.max(x.abs()));
+        for i in 0..3 {
+            dv = dv.max(rel(bg.vel[i], bc.vel[i], vs));
+            dl = dl.max(rel(bg.ang_mom[i], bc.ang_mom[i], ls));
+            dx = dx.max((bg.position()[i] - bc.position()[i]).abs());
+        }
+        dw = dw.max((wg[k] - wc[k]).abs() / wc[k].abs());
+    }
+    println!("GPU vs CPU after 300 steps: v {dv:.2e}, L {dl:.2e} (relative), x {dx:.2e} m, work {dw:.2e} (relative)");
+    assert!(dv < 1e-6 && dl < 1e-6, "velocities {dv:.2e} / angular momenta {dl:.2e} differ");
+    assert!(dx < 1e-9, "positions differ by {dx:.2e} m");
+    assert!(dw < 1e-5, "external work differs by {dw:.2e}");
 }
