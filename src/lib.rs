@@ -155,6 +155,7 @@
 
 pub mod backend;
 pub mod case;
+pub mod coupling;
 pub mod dem;
 pub mod error;
 pub mod fluid;
