@@ -15,15 +15,10 @@ use bytemuck::{Pod, Zeroable};
 
 pub use fraction::FractionKernel;
 
+pub use super::fraction::{DEFAULT_SUBSAMPLES, NO_OWNER};
 use crate::fluid::grid::{Grid, G};
 use crate::gpu::util::{self, STORAGE};
 use crate::scene::Scene;
-
-/// `owner` of a cell no particle reaches (WGSL: `NO_OWNER`).
-pub const NO_OWNER: u32 = u32::MAX;
-
-/// Default sub-points per cell edge (case `coupling.subsamples`).
-pub const DEFAULT_SUBSAMPLES: u32 = 4;
 
 /// Fluid grid and coupling constants (uniform, 80 bytes; WGSL twin in
 /// `shaders/coupling/types.wgsl`).
