@@ -136,3 +136,172 @@ fn gpu_external_loads_match_cpu() {
     assert!(dx < 1e-9, "positions differ by {dx:.2e} m");
     assert!(dw < 1e-5, "external work differs by {dw:.2e}");
 }
+
+// ---- fraction -------------------------------------------------------------------------------
+
+use cdema::coupling::fraction::{fraction, Fraction, SolidSphere};
+use cdema::coupling::gpu::{CouplingBuffers, CouplingParams, FractionKernel};
+use cdema::fluid::grid::{Grid, Side};
+
+fn fluid_grid(n: [usize; 3], h: f64, origin: [f64; 3]) -> Grid {
+    Grid { n, h, origin, sides: [[Side::NoSlip; 2]; 3], solid: vec![0.0; n[0] * n[1] * n[2]] }
+}
+
+/// The GPU fraction of the DEM state of `gpu` (after its priming pass or its last step) on `grid`.
+fn gpu_fraction(ctx: &cdema::gpu::GpuContext, gpu: &GpuBackend, sc: &Scene, grid: &Grid, s: u32) -> Fraction {
+    let cb = CouplingBuffers::new(&ctx.device, CouplingParams::new(grid, sc, s));
+    let k = FractionKernel::new(&ctx.device, &gpu.buffers, &cb).expect("fraction kernel");
+    let mut enc = ctx.device.create_command_encoder(&Default::default());
+    {
+        let mut p = enc.begin_compute_pass(&Default::default());
+        k.dispatch(&mut p);
+    }
+    ctx.queue.submit([enc.finish()]);
+    let n = grid.cells();
+    let rd = |b: &wgpu::Buffer| cdema::gpu::util::read_pod::<u32>(&ctx.device, &ctx.queue, b, n).unwrap();
+    let f32s = |v: Vec<u32>| v.into_iter().map(|x| f32::from_bits(x) as f64).collect::<Vec<f64>>();
+    Fraction { alpha: f32s(rd(&cb.alpha_p)), owner: rd(&cb.owner), rho_p: f32s(rd(&cb.rho_p)) }
+}
+
+/// The CPU reference on the same DEM state: spheres at their split positions summed in f64,
+/// body density = mass / union volume (what the GPU reads from `bodies`).
+fn cpu_fraction(gpu: &mut GpuBackend, grid: &Grid, s: u32) -> Fraction {
+    let snap = gpu.snapshot().unwrap();
+    let spheres: Vec<SolidSphere> = snap
+        .spheres
+        .iter()
+        .map(|sp| SolidSphere { centre: sp.position(), radius: sp.pos_r[3] as f64, body: sp.ids[0] })
+        .collect();
+    let dens: Vec<f64> = snap.bodies.iter().map(|b| (b.pos_mass[3] / b.ang_mom[3]) as f64).collect();
+    fraction(grid, &spheres, &dens, s)
+}
+
+/// One sphere at a generic offset: the GPU α_p sums to 4/3 π r³ with the CPU's accuracy
+/// (second order in δ = h/s, s = 4; the CPU's measured errors are +3.48e-3, +9.87e-4, +2.40e-4
+/// at d/h = 4, 8, 16) and equals the CPU per cell to f32 rounding of the sub-point distances.
+#[test]
+fn gpu_fraction_one_sphere_volume_and_cpu() {
+    let Some(ctx) = common::gpu::context() else { return };
+    let h = 1.0 / 32.0;
+    let mut errs = Vec::new();
+    for (dh, bound) in [(4.0, 7e-3), (8.0, 2e-3), (16.0, 5e-4)] {
+        let r = 0.5 * dh * h;
+        let n = dh as usize + 6;
+        let c = [3.0 * h + r + 0.123 * h, 3.0 * h + r + 0.377 * h, 3.0 * h + r + 0.71 * h];
+        let mut sc = Scene::empty("frac1", [0.0; 3], [n as f64 * h; 3]);
+        let m = sc.add_material(
+            Material { name: "g".into(), density: 2650.0, youngs_modulus: 0.0, poisson: 0.0 },
+            common::scenes::glass_law(),
+        );
+        sc.add_sphere(c, r, m, [0.0; 3], [0.0; 3]);
+        sc.neighbor.skin = 0.1 * r;
+        let grid = fluid_grid([n; 3], h, [0.0; 3]);
+        let mut dem = GpuBackend::new(&ctx, &sc).unwrap();
+        let g = gpu_fraction(&ctx, &dem, &sc, &grid, 4);
+        let cpu = cpu_fraction(&mut dem, &grid, 4);
+        let exact = 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+        let err = (g.volume(h) - exact) / exact;
+        let dmax = g.alpha.iter().zip(&cpu.alpha).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        println!("d/h = {dh}: GPU volume error {err:+.3e} (CPU {:+.3e}), max |α_gpu − α_cpu| = {dmax:.2e}", (cpu.volume(h) - exact) / exact);
+        assert!(err.abs() < bound, "d/h = {dh}: volume error {err:e} over {bound:e}");
+        // f32 sub-point distances: |Δψ| ≤ ~ulp(x)/δ ≈ 1e-7 · 0.5 m / 2e-3 m per sub-point; bound 1e-5.
+        assert!(dmax < 1e-5, "d/h = {dh}: α differs from the CPU by {dmax:e}");
+        assert_eq!(g.owner, cpu.owner, "d/h = {dh}: owners differ");
+        errs.push(err.abs());
+    }
+    assert!(errs[2] < errs[0], "no convergence: {errs:?}");
+}
+
+/// Several spheres of different bodies plus a clump, touching and overlapping: α_p, owner and
+/// ρ_p per cell equal the CPU's (α to f32 rounding; owners exactly except where two bodies'
+/// summed values differ by less than that rounding, none here).
+#[test]
+fn gpu_fraction_spheres_and_clump_match_cpu() {
+    let Some(ctx) = common::gpu::context() else { return };
+    let h = 2e-3;
+    let n = [20, 18, 16];
+    let mut sc = Scene::empty("frac", [0.0; 3], [n[0] as f64 * h, n[1] as f64 * h, n[2] as f64 * h]);
+    let m = sc.add_material(
+        Material { name: "g".into(), density: 2650.0, youngs_modulus: 0.0, poisson: 0.0 },
+        common::scenes::glass_law(),
+    );
+    let light = sc.add_material(
+        Material { name: "l".into(), density: 1100.0, youngs_modulus: 0.0, poisson: 0.0 },
+        common::scenes::glass_law(),
+    );
+    sc.add_sphere([0.0113, 0.0121, 0.0102], 5e-3, m, [0.0; 3], [0.0; 3]);
+    sc.add_sphere([0.0201, 0.0130, 0.0141], 4e-3, light, [0.0; 3], [0.0; 3]);
+    sc.add_sphere([0.0305, 0.0072, 0.0083], 3.3e-3, m, [0.0; 3], [0.0; 3]);
+    let t = recentre(&Template::new(
+        vec![([0.0, 0.0, 0.0], 4e-3), ([5e-3, 0.0, 0.0], 3e-3), ([0.0, 4e-3, 1.5e-3], 2.5e-3)],
+        1e-4,
+    ));
+    common::scenes::add_clump(&mut sc, &t, [0.026, 0.025, 0.021], unit_quat([0.3, -0.2, 0.1, 0.9]), [0.0; 3], [0.0; 3], light);
+    sc.neighbor.skin = 5e-4;
+    let grid = fluid_grid(n, h, [0.0; 3]);
+    let mut dem = GpuBackend::new(&ctx, &sc).unwrap();
+    for s in [4, 3] {
+        let g = gpu_fraction(&ctx, &dem, &sc, &grid, s);
+        let c = cpu_fraction(&mut dem, &grid, s);
+        let dmax = g.alpha.iter().zip(&c.alpha).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        let drho = g.rho_p.iter().zip(&c.rho_p).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        let owners_off = g.owner.iter().zip(&c.owner).filter(|(a, b)| a != b).count();
+        let bodies: std::collections::BTreeSet<u32> = g.owner.iter().copied().filter(|&o| o != u32::MAX).collect();
+        println!(
+            "s = {s}: {} cells with particles, owners {bodies:?}, max |Δα| {dmax:.2e}, max |Δρ_p| {drho:.2e}, owners differing {owners_off}",
+            g.alpha.iter().filter(|&&a| a > 0.0).count()
+        );
+        assert_eq!(bodies.len(), 4, "every body owns cells");
+        assert!(dmax < 1e-5, "α differs by {dmax:e}");
+        assert_eq!(owners_off, 0, "owners differ in {owners_off} cells");
+        // ρ_p = mass / volume in f32 on both sides (the same f32 quotient): equal.
+        assert!(drho == 0.0, "ρ_p differs by {drho:e}");
+    }
+}
+
+/// The rescans: 60 small spheres of 60 bodies crowded around a few cells overflow both the
+/// candidate registers (32) and the owner registers (8), and a periodic x axis wraps a sphere
+/// across the box; the result is still the CPU's (α to f32 rounding, owners exactly).
+#[test]
+fn gpu_fraction_overflow_and_periodic_match_cpu() {
+    let Some(ctx) = common::gpu::context() else { return };
+    let h = 2e-3;
+    let n = [10, 8, 8];
+    let mut sc = Scene::empty("crowd", [0.0; 3], [n[0] as f64 * h, n[1] as f64 * h, n[2] as f64 * h]);
+    let m = sc.add_material(
+        Material { name: "g".into(), density: 2650.0, youngs_modulus: 0.0, poisson: 0.0 },
+        common::scenes::glass_law(),
+    );
+    let mut seed = 7u64;
+    for _ in 0..60 {
+        let p = [0, 1, 2].map(|_| 0.008 + 0.003 * common::scenes::rng(&mut seed));
+        sc.add_sphere(p, 5e-4 + 4e-4 * common::scenes::rng(&mut seed), m, [0.0; 3], [0.0; 3]);
+    }
+    sc.add_sphere([0.0008, 0.004, 0.006], 2.5e-3, m, [0.0; 3], [0.0; 3]);
+    sc.neighbor.skin = 2e-4;
+    sc.neighbor.capacity = 64;
+    // The crowd overlaps: this scene is never stepped, only its priming contact pass runs.
+    sc.blowup.max_overlap_ratio = 1e9;
+    let mut grid = fluid_grid(n, h, [0.0; 3]);
+    grid.sides[0] = [Side::Periodic; 2];
+    let mut dem = GpuBackend::new(&ctx, &sc).unwrap();
+    let g = gpu_fraction(&ctx, &dem, &sc, &grid, 4);
+    let c = cpu_fraction(&mut dem, &grid, 4);
+    // The crowd is dense enough to overflow the GPU's 32 candidate registers: the CPU's bins
+    // (bounding boxes, a slight superset of the GPU's sphere–box test) hold up to 53 spheres.
+    let snap = dem.snapshot().unwrap();
+    let sol: Vec<SolidSphere> = snap
+        .spheres
+        .iter()
+        .map(|sp| SolidSphere { centre: sp.position(), radius: sp.pos_r[3] as f64, body: sp.ids[0] })
+        .collect();
+    let most = cdema::coupling::fraction::bins(&grid, &sol, h / 4.0).iter().map(|b| b.len()).max().unwrap();
+    assert!(most > 32, "no cell overflows the candidate registers (most {most})");
+    let dmax = g.alpha.iter().zip(&c.alpha).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    let owners_off = g.owner.iter().zip(&c.owner).filter(|(a, b)| a != b).count();
+    let wrapped = (0..n[1] * n[2]).filter(|&jk| g.alpha[jk * n[0] + n[0] - 1] > 0.0).count();
+    println!("crowd + periodic: most candidates in a cell {most}, max |Δα| {dmax:.2e}, owners differing {owners_off}, wrapped cells at x = L: {wrapped}");
+    assert!(wrapped > 0, "the periodic image is not seen");
+    assert!(dmax < 1e-5, "α differs by {dmax:e}");
+    assert_eq!(owners_off, 0);
+}
