@@ -149,7 +149,7 @@ fn fluid_grid(n: [usize; 3], h: f64, origin: [f64; 3]) -> Grid {
 
 /// The GPU fraction of the DEM state of `gpu` (after its priming pass or its last step) on `grid`.
 fn gpu_fraction(ctx: &cdema::gpu::GpuContext, gpu: &GpuBackend, sc: &Scene, grid: &Grid, s: u32) -> Fraction {
-    let cb = CouplingBuffers::new(&ctx.device, CouplingParams::new(grid, sc, s));
+    let cb = CouplingBuffers::new(&ctx.device, grid, CouplingParams::new(grid, sc, s));
     let k = FractionKernel::new(&ctx.device, &gpu.buffers, &cb).expect("fraction kernel");
     let mut enc = ctx.device.create_command_encoder(&Default::default());
     {
@@ -304,4 +304,224 @@ fn gpu_fraction_overflow_and_periodic_match_cpu() {
     assert!(wrapped > 0, "the periodic image is not seen");
     assert!(dmax < 1e-5, "α differs by {dmax:e}");
     assert_eq!(owners_off, 0);
+}
+
+// ---- rigid projection -----------------------------------------------------------------------
+
+use cdema::coupling::gpu::{BodyCoupling, FluidRefs, RigidKernel, RigidPass};
+use cdema::coupling::rigid::{self, RigidMotion};
+use cdema::fluid::case::{Boundaries, FluidSpec};
+use cdema::fluid::cpu::CpuFluid;
+
+/// Two spheres and a clump, moving and spinning, in a box of 14 × 12 × 10 cells; the first
+/// sphere sits at x = `x0` (near 0: across a periodic x boundary).
+fn rigid_scene(h: f64, n: [usize; 3], x0: f64) -> Scene {
+    let mut sc = Scene::empty("rigid", [0.0; 3], [n[0] as f64 * h, n[1] as f64 * h, n[2] as f64 * h]);
+    sc.gravity = [0.0, 0.0, -9.81];
+    let m = sc.add_material(
+        Material { name: "g".into(), density: 2650.0, youngs_modulus: 0.0, poisson: 0.0 },
+        common::scenes::glass_law(),
+    );
+    sc.add_sphere([x0, 0.0093, 0.0102], 3.6e-3, m, [0.12, -0.05, 0.08], [3.0, -1.0, 2.0]);
+    sc.add_sphere([0.0182, 0.0071, 0.0064], 2.9e-3, m, [-0.02, 0.1, -0.15], [0.0, 4.0, -1.5]);
+    let t = recentre(&Template::new(
+        vec![([0.0, 0.0, 0.0], 3e-3), ([4e-3, 0.0, 0.0], 2.4e-3), ([0.0, 3.2e-3, 1.2e-3], 2e-3)],
+        1e-4,
+    ));
+    common::scenes::add_clump(&mut sc, &t, [0.0171, 0.0158, 0.0121], unit_quat([0.3, -0.2, 0.1, 0.9]), [0.05, 0.07, -0.03], [-2.0, 1.0, 5.0], m);
+    sc.neighbor.skin = 4e-4;
+    sc
+}
+
+/// A padded f64 field rounded to f32 (so both backends start from the same values), as f32s.
+fn to_f32(f: &mut cdema::fluid::grid::Field) -> Vec<f32> {
+    f.data.iter_mut().map(|x| {
+        let y = *x as f32;
+        *x = y as f64;
+        y
+    }).collect()
+}
+
+struct RigidRun {
+    u: [Vec<f32>; 3],
+    body_c: Vec<BodyCoupling>,
+    ext: Vec<ForceTorque>,
+}
+
+/// fraction → prepare → impose → reduce → hydro_force on the GPU from the CPU fluid's `u`, `rho`.
+fn gpu_rigid(ctx: &cdema::gpu::GpuContext, dem: &GpuBackend, sc: &Scene, fl: &mut CpuFluid, dt: f64) -> RigidRun {
+    let dev = &ctx.device;
+    let mk = |label: &str, v: &[f32]| {
+        cdema::gpu::util::buffer_init(dev, label, bytemuck::cast_slice(v), cdema::gpu::util::STORAGE)
+    };
+    let u: Vec<wgpu::Buffer> = (0..3).map(|c| mk("u", &to_f32(&mut fl.u[c]))).collect();
+    let rho = mk("rho", &to_f32(&mut fl.rho));
+    let mut cb = CouplingBuffers::new(dev, &fl.grid, CouplingParams::new(&fl.grid, sc, 4));
+    cb.set_dt(&ctx.queue, dt);
+    let fk = FractionKernel::new(dev, &dem.buffers, &cb).unwrap();
+    let rk = RigidKernel::new(dev, &dem.buffers, &cb, FluidRefs { u: [&u[0], &u[1], &u[2]], rho: &rho }).unwrap();
+    let mut enc = dev.create_command_encoder(&Default::default());
+    {
+        let mut p = enc.begin_compute_pass(&Default::default());
+        fk.dispatch(&mut p);
+        for which in [RigidPass::Prepare, RigidPass::Impose, RigidPass::Reduce, RigidPass::HydroForce] {
+            rk.dispatch(&mut p, which);
+        }
+    }
+    ctx.queue.submit([enc.finish()]);
+    let rd = |b: &wgpu::Buffer, n: usize| cdema::gpu::util::read_pod::<f32>(dev, &ctx.queue, b, n).unwrap();
+    let nb = sc.bodies.len();
+    RigidRun {
+        u: [0, 1, 2].map(|c| rd(&u[c], fl.u[c].data.len())),
+        body_c: cdema::gpu::util::read_pod(dev, &ctx.queue, &cb.body_c, nb).unwrap(),
+        ext: cdema::gpu::util::read_pod(dev, &ctx.queue, &dem.buffers.body_ext, nb).unwrap(),
+    }
+}
+
+/// impose, reduce and hydro_force against `coupling::rigid` on the same DEM state and the same
+/// (random, f32-rounded) face velocities and densities. The CPU works in f64 from its own f64
+/// fraction, the GPU in f32: the bounds are f32 rounding of the sums (~1e-6 relative of each
+/// group's scale; a body has a few hundred faces) with a 10× margin, and for the load the
+/// 6×6 f32 solve (condition ~ (h/r)² · 10) as well: 1e-4 of M |Ũ| / Δt. Twice: a closed
+/// no-slip box, and periodic in x with a sphere across the boundary (images, wrapped faces).
+#[test]
+fn gpu_rigid_projection_matches_cpu() {
+    let Some(ctx) = common::gpu::context() else { return };
+    for periodic in [false, true] {
+        rigid_projection_case(&ctx, periodic);
+    }
+}
+
+fn rigid_projection_case(ctx: &cdema::gpu::GpuContext, periodic: bool) {
+    println!("periodic x: {periodic}");
+    let (h, n) = (2e-3, [14, 12, 10]);
+    let sc = rigid_scene(h, n, if periodic { 0.0012 } else { 0.0081 });
+    let mut dem = GpuBackend::new(ctx, &sc).unwrap();
+    let mut b = Boundaries::all(Side::NoSlip);
+    if periodic {
+        b.x_min = Side::Periodic;
+        b.x_max = Side::Periodic;
+    }
+    let mut fl = CpuFluid::new(&FluidSpec::new(n, h, b, 1.0)).unwrap();
+    let mut seed = 3u64;
+    for c in 0..3 {
+        for x in fl.u[c].data.iter_mut() {
+            *x = 0.3 * (common::scenes::rng(&mut seed) - 0.5);
+        }
+    }
+    for x in fl.rho.data.iter_mut() {
+        *x = 800.0 + 2000.0 * common::scenes::rng(&mut seed);
+    }
+    let dt = 1e-3;
+    let g = gpu_rigid(ctx, &dem, &sc, &mut fl, dt);
+    let snap = dem.snapshot().unwrap();
+    let frac = cpu_fraction(&mut dem, &fl.grid, 4);
+    let motions: Vec<RigidMotion> = snap.bodies.iter().map(RigidMotion::of).collect();
+    rigid::impose(&mut fl, &frac, &motions);
+    let moments = rigid::reduce(&fl, &frac, &motions);
+    let ext = rigid::hydro_force(&snap.bodies, &moments, dt, sc.gravity);
+    // impose: every face the fluid step updates (ghosts are the fluid fill's job).
+    let mut du = 0f64;
+    for c in 0..3 {
+        let d = fl.grid.face_dims(c);
+        for k in 0..d[2] as isize {
+            for j in 0..d[1] as isize {
+                for i in 0..d[0] as isize {
+                    if !fl.grid.face_updated(c, [i, j, k]) {
+                        continue;
+                    }
+                    let id = fl.u[c].id(i, j, k);
+                    du = du.max((g.u[c][id] as f64 - fl.u[c].data[id]).abs());
+                }
+            }
+        }
+    }
+    // Velocity scale 0.3 m/s: f32 rounding 2e-8, α_p differences (≤ 2e-6) × |V − u| ≤ 1e-6.
+    println!("impose: max |u_gpu − u_cpu| = {du:.2e} m/s");
+    assert!(du < 1e-5, "impose differs by {du:e} m/s");
+    for (b, (gc, mc)) in g.body_c.iter().zip(&moments).enumerate() {
+        let gm = gc.moments();
+        let mut worst = 0f64;
+        // K entries relative to √(K_ii K_jj) (the scale of the entry in a rigid-motion basis).
+        for i in 0..6 {
+            for j in 0..6 {
+                let s = (mc.k[i][i] * mc.k[j][j]).sqrt().max(1e-30);
+                worst = worst.max((gm.k[i][j] - mc.k[i][j]).abs() / s);
+            }
+        }
+        // rhs relative to (velocity scale 0.3 m/s) × M (translation) and × √(M J) (rotation).
+        let rhs_scale = 0.3 * mc.k[0][0];
+        let rot_scale = 0.3 * (mc.k[0][0] * mc.k[3][3]).sqrt();
+        let drt = (0..3).map(|i| (gm.rhs[i] - mc.rhs[i]).abs()).fold(0.0, f64::max) / rhs_scale;
+        let drr = (3..6).map(|i| (gm.rhs[i] - mc.rhs[i]).abs()).fold(0.0, f64::max) / rot_scale;
+        let m = snap.bodies[b].pos_mass[3] as f64;
+        let (uu, _) = rigid::rigid_velocity(mc).unwrap();
+        let f_scale = m * uu.iter().map(|x| x * x).sum::<f64>().sqrt() / dt;
+        let df = (0..3).map(|i| (g.ext[b].force[i] - ext[b].force[i]).abs() as f64).fold(0.0, f64::max) / f_scale;
+        let t_scale = ext[b].torque[..3].iter().map(|x| (*x as f64).abs()).fold(0.0, f64::max);
+        let dtq = (0..3).map(|i| (g.ext[b].torque[i] - ext[b].torque[i]).abs() as f64).fold(0.0, f64::max) / t_scale;
+        println!(
+            "body {b}: K {worst:.2e}, rhs {drt:.2e} / {drr:.2e}, F_h {df:.2e}, T_h {dtq:.2e} (relative); F_h gpu {:?} cpu {:?}",
+            &g.ext[b].force[..3],
+            &ext[b].force[..3]
+        );
+        assert!(mc.k[0][0] > 0.0, "body {b} has no faces");
+        assert!(worst < 1e-5 && drt < 1e-5 && drr < 1e-5, "body {b}: moments differ");
+        assert!(df < 1e-4 && dtq < 1e-3, "body {b}: load differs");
+    }
+}
+
+/// Closed form: a field that already moves rigidly with every body (each face set to the
+/// rigid velocity of the body owning its low cell, or its high cell) is a fixed point of
+/// impose, and its rigid motion is the body's own: F_h = −M g, T_h = 0 (to f32 rounding of a
+/// 6×6 solve: 1e-4 of M |U| / Δt and of I |ω| / Δt).
+#[test]
+fn gpu_rigid_field_gives_weight_only() {
+    let Some(ctx) = common::gpu::context() else { return };
+    let (h, n) = (2e-3, [14, 12, 10]);
+    let sc = rigid_scene(h, n, 0.0081);
+    let mut dem = GpuBackend::new(&ctx, &sc).unwrap();
+    let mut fl = CpuFluid::new(&FluidSpec::new(n, h, Boundaries::all(Side::NoSlip), 1.0)).unwrap();
+    let snap = dem.snapshot().unwrap();
+    let frac = cpu_fraction(&mut dem, &fl.grid, 4);
+    let motions: Vec<RigidMotion> = snap.bodies.iter().map(RigidMotion::of).collect();
+    let grid = fl.grid.clone();
+    for c in 0..3 {
+        let d = grid.face_dims(c);
+        for k in 0..d[2] as isize {
+            for j in 0..d[1] as isize {
+                for i in 0..d[0] as isize {
+                    let t = [i, j, k];
+                    let w = rigid::face_weights(&grid, &frac, c, t);
+                    let Some(&(b, _)) = w.iter().find(|e| e.0 != u32::MAX) else { continue };
+                    let m = &motions[b as usize];
+                    let mut x = grid.center(i, j, k);
+                    x[c] -= 0.5 * h;
+                    let r = [0, 1, 2].map(|a| x[a] - m.position[a]);
+                    let v = [
+                        m.velocity[0] + m.omega[1] * r[2] - m.omega[2] * r[1],
+                        m.velocity[1] + m.omega[2] * r[0] - m.omega[0] * r[2],
+                        m.velocity[2] + m.omega[0] * r[1] - m.omega[1] * r[0],
+                    ];
+                    let id = fl.u[c].id(i, j, k);
+                    fl.u[c].data[id] = v[c];
+                }
+            }
+        }
+    }
+    for x in fl.rho.data.iter_mut() {
+        *x = 1500.0;
+    }
+    let dt = 1e-3;
+    let g = gpu_rigid(&ctx, &dem, &sc, &mut fl, dt);
+    for (b, bd) in snap.bodies.iter().enumerate() {
+        let m = bd.pos_mass[3] as f64;
+        let vs = bd.vel[..3].iter().map(|x| (*x as f64).powi(2)).sum::<f64>().sqrt();
+        let ws = bd.omega[..3].iter().map(|x| (*x as f64).powi(2)).sum::<f64>().sqrt();
+        let imax = bd.inertia[..3].iter().fold(0f32, |a, x| a.max(*x)) as f64;
+        let df = (0..3).map(|c| (g.ext[b].force[c] as f64 + m * sc.gravity[c]).abs()).fold(0.0, f64::max) / (m * vs / dt);
+        let dtq = (0..3).map(|c| (g.ext[b].torque[c] as f64).abs()).fold(0.0, f64::max) / (imax * ws / dt);
+        println!("body {b}: |F_h + M g| / (M|U|/Δt) = {df:.2e}, |T_h| / (I|ω|/Δt) = {dtq:.2e}");
+        assert!(df < 1e-4 && dtq < 1e-4, "body {b}: a rigid field gives a load beyond the weight");
+    }
 }

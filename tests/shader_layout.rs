@@ -122,3 +122,22 @@ fn wgsl_twins_match_rust_layout() {
     assert!(errs.is_empty(), "layout mismatches:\n{}", errs.join("\n"));
     assert_eq!(structs.len(), 18, "every struct of types.rs is checked");
 }
+
+/// The coupling's host structs (`src/coupling/gpu/mod.rs`) against `shaders/coupling/types.wgsl`.
+#[test]
+fn coupling_twins_match_rust_layout() {
+    use cdema::coupling::gpu::{BodyCoupling, CouplingParams};
+    let src = shaders::assemble_with(&["common/types.wgsl", "coupling/types.wgsl"], "").unwrap();
+    let (module, _) = shaders::validate("coupling/types.wgsl", &src).unwrap();
+    let structs = vec![
+        fields!(CouplingParams { origin_h, cells, periodic, subsamples, n_bodies, n_spheres, search, gravity_dt }),
+        fields!(BodyCoupling { box_lo, box_hi, centre, vel, omega, sums }),
+    ];
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(module.to_ctx()).unwrap();
+    let mut errs = Vec::new();
+    for (name, size, f) in &structs {
+        errs.extend(check(&module, &layouter, name, *size, f));
+    }
+    assert!(errs.is_empty(), "layout mismatches:\n{}", errs.join("\n"));
+}

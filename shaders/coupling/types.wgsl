@@ -19,16 +19,22 @@ struct CouplingParams {
     gravity_dt: vec4<f32>,
 }
 
-/// Momentum sums of one body over its faces (80 bytes; docs/COUPLING.md §4 step 4).
-struct BodyMomentum {
-    /// M_c = Σ a_b ρ_p h³ over the faces of component c (xyz), kg.
-    mass: vec4<f32>,
-    /// P_c = Σ a_b ρ_p u_c h³ (xyz), kg m/s.
-    momentum: vec4<f32>,
-    /// L = Σ_c Σ a_b ρ_p ((x_f − X) × e_c u_c) h³ (xyz), kg m²/s.
-    ang: vec4<f32>,
-    /// Field inertia J = Σ_c Σ a_b ρ_p h³ (r × e_c)(r × e_c)ᵀ about X: diagonal (xyz), kg m².
-    j_diag: vec4<f32>,
-    /// Off-diagonal (xy, xz, yz) of J, kg m².
-    j_off: vec4<f32>,
+/// Per-body coupling state (176 bytes; docs/COUPLING.md §4 and AMENDMENT 1 §3): the motion
+/// `impose` uses, the box of fluid cells the body may own, and the field moments of `reduce`.
+struct BodyCoupling {
+    /// Lowest fluid cell of the box (xyz, may be < 0 or wrap on periodic axes); w = 1 when
+    /// the body takes part (active, with spheres, box not empty).
+    box_lo: vec4<i32>,
+    /// Highest fluid cell of the box (xyz, inclusive).
+    box_hi: vec4<i32>,
+    /// Centre of mass X at tⁿ (xyz), m.
+    centre: vec4<f32>,
+    /// Velocity Uⁿ (xyz), m/s.
+    vel: vec4<f32>,
+    /// Angular velocity ωⁿ (xyz), rad/s.
+    omega: vec4<f32>,
+    /// Field moments with w = a_b ρ_f h³ (kg): [0, 3) M_c; [3, 12) B row c = Σ w (r × e_c);
+    /// [12, 18) J = Σ w (r × e_c)(r × e_c)ᵀ as xx, xy, xz, yy, yz, zz; [18, 21) Σ w u_c e_c;
+    /// [21, 24) Σ w u_c (r × e_c).
+    sums: array<f32, 24>,
 }

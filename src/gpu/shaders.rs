@@ -38,6 +38,7 @@ pub const FILES: &[ShaderFile] = &[
     shader_file!("dem/bonds.wgsl"),
     shader_file!("coupling/types.wgsl"),
     shader_file!("coupling/fraction.wgsl"),
+    shader_file!("coupling/rigid.wgsl"),
 ];
 
 /// A kernel module: its main file and the common files prepended (in order) after the prelude.
@@ -87,11 +88,12 @@ pub const MODULES: &[ModuleSpec] = &[
         ],
     },
     ModuleSpec { main: "coupling/fraction.wgsl", includes: COUPLING_INCLUDES },
+    ModuleSpec { main: "coupling/rigid.wgsl", includes: COUPLING_INCLUDES.split_at(3).0 },
 ];
 
-/// Includes of every coupling kernel: the DEM types and the coupling's grid constants.
+/// Includes of the coupling kernels: the DEM types, the coupling's types, the DEM contact grid.
 const COUPLING_INCLUDES: &[&str] =
-    &["common/types.wgsl", "common/math.wgsl", "common/grid.wgsl", "coupling/types.wgsl"];
+    &["common/types.wgsl", "common/math.wgsl", "coupling/types.wgsl", "common/grid.wgsl"];
 
 /// Constants shared by Rust and WGSL, generated from their Rust definitions.
 pub fn prelude() -> String {

@@ -4,16 +4,19 @@
 //! | file | kernel struct | shader |
 //! |---|---|---|
 //! | `fraction.rs` | [`FractionKernel`] | `shaders/coupling/fraction.wgsl` |
-//! | `buffers.rs` (here) | [`CouplingBuffers`] | the per-cell and per-body coupling state |
+//! | `rigid.rs` | [`RigidKernel`] | `shaders/coupling/rigid.wgsl` |
+//! | (here) | [`CouplingBuffers`] | the per-cell and per-body coupling state |
 //!
 //! Kernels bind the DEM's [`SimBuffers`](crate::dem::gpu::SimBuffers) and the coupling's own
 //! buffers by WGSL global name; fluid buffers are passed in as explicit `&wgpu::Buffer`s.
 
 pub mod fraction;
+pub mod rigid;
 
 use bytemuck::{Pod, Zeroable};
 
 pub use fraction::FractionKernel;
+pub use rigid::{FluidRefs, RigidKernel, RigidPass};
 
 pub use super::fraction::{DEFAULT_SUBSAMPLES, NO_OWNER};
 use crate::fluid::grid::{Grid, G};
@@ -65,22 +68,52 @@ impl CouplingParams {
     }
 }
 
-/// Momentum sums of one body over its faces (80 bytes; docs/COUPLING.md §4 step 4).
+/// Per-body coupling state (176 bytes; WGSL twin in `shaders/coupling/types.wgsl`): the motion
+/// `impose` uses, the box of fluid cells the body may own, and the field moments of `reduce`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
-pub struct BodyMomentum {
-    /// M_c = Σ a_b ρ_p h³ over the faces of component c (xyz), kg.
-    pub mass: [f32; 4],
-    /// P_c = Σ a_b ρ_p u_c h³ (xyz), kg m/s.
-    pub momentum: [f32; 4],
-    /// L = Σ_c Σ a_b ρ_p ((x_f − X) × e_c u_c) h³ (xyz), kg m²/s.
-    pub ang: [f32; 4],
-    /// Field inertia J = Σ_c Σ a_b ρ_p h³ (r × e_c)(r × e_c)ᵀ about X: diagonal (xyz), kg m².
-    pub j_diag: [f32; 4],
-    /// Off-diagonal (xy, xz, yz) of J, kg m².
-    pub j_off: [f32; 4],
+pub struct BodyCoupling {
+    /// Lowest fluid cell of the box (xyz, may be < 0 or wrap on periodic axes); w = 1 when the
+    /// body takes part (active, with spheres, box not empty).
+    pub box_lo: [i32; 4],
+    /// Highest fluid cell of the box (xyz, inclusive).
+    pub box_hi: [i32; 4],
+    /// Centre of mass X at tⁿ (xyz), m.
+    pub centre: [f32; 4],
+    /// Velocity Uⁿ (xyz), m/s.
+    pub vel: [f32; 4],
+    /// Angular velocity ωⁿ (xyz), rad/s.
+    pub omega: [f32; 4],
+    /// Field moments with w = a_b ρ_f h³ (kg): [0, 3) M_c; [3, 12) B row c = Σ w (r × e_c);
+    /// [12, 18) J = Σ w (r × e_c)(r × e_c)ᵀ as xx, xy, xz, yy, yz, zz; [18, 21) Σ w u_c e_c;
+    /// [21, 24) Σ w u_c (r × e_c).
+    pub sums: [f32; 24],
 }
-const _: () = assert!(std::mem::size_of::<BodyMomentum>() == 80);
+const _: () = assert!(std::mem::size_of::<BodyCoupling>() == 176);
+
+impl BodyCoupling {
+    /// The moments as the CPU's [`crate::coupling::rigid::BodyMoments`] (f64; `faces` = 0:
+    /// the GPU does not count them).
+    pub fn moments(&self) -> crate::coupling::rigid::BodyMoments {
+        let s = self.sums.map(|x| x as f64);
+        let mut m = crate::coupling::rigid::BodyMoments::default();
+        for c in 0..3 {
+            m.k[c][c] = s[c];
+            for j in 0..3 {
+                m.k[c][3 + j] = s[3 + 3 * c + j];
+                m.k[3 + j][c] = s[3 + 3 * c + j];
+            }
+            m.rhs[c] = s[18 + c];
+            m.rhs[3 + c] = s[21 + c];
+        }
+        let jj = [(0, 0, 12), (0, 1, 13), (0, 2, 14), (1, 1, 15), (1, 2, 16), (2, 2, 17)];
+        for (a, b, q) in jj {
+            m.k[3 + a][3 + b] = s[q];
+            m.k[3 + b][3 + a] = s[q];
+        }
+        m
+    }
+}
 
 /// The coupling's own device state, by WGSL global name.
 pub struct CouplingBuffers {
@@ -92,13 +125,16 @@ pub struct CouplingBuffers {
     pub owner: wgpu::Buffer,
     /// f32 per fluid cell: owner density, kg/m³.
     pub rho_p: wgpu::Buffer,
-    /// [`BodyMomentum`] per body, twice: [2b] after `impose` (Pⁿ), [2b + 1] after the fluid step (P*).
-    pub body_mom: wgpu::Buffer,
+    /// [`BodyCoupling`] per body.
+    pub body_c: wgpu::Buffer,
+    /// u32 0/1 per face of each component (compact, x fastest, components in order): the
+    /// faces the fluid step updates ([`Grid::updated_mask`]).
+    pub face_mask: wgpu::Buffer,
     pub params: CouplingParams,
 }
 
 impl CouplingBuffers {
-    pub fn new(device: &wgpu::Device, params: CouplingParams) -> CouplingBuffers {
+    pub fn new(device: &wgpu::Device, grid: &Grid, params: CouplingParams) -> CouplingBuffers {
         let cells = params.cells[3] as u64;
         let nb = params.n_bodies as u64;
         CouplingBuffers {
@@ -111,7 +147,13 @@ impl CouplingBuffers {
             alpha_p: util::buffer(device, "alpha_p", cells * 4, STORAGE),
             owner: util::buffer(device, "owner", cells * 4, STORAGE),
             rho_p: util::buffer(device, "rho_p", cells * 4, STORAGE),
-            body_mom: util::buffer(device, "body_mom", 2 * nb * std::mem::size_of::<BodyMomentum>() as u64, STORAGE),
+            body_c: util::buffer(device, "body_c", nb * std::mem::size_of::<BodyCoupling>() as u64, STORAGE),
+            face_mask: util::buffer_init(
+                device,
+                "face_mask",
+                bytemuck::cast_slice(&(0..3).flat_map(|c| grid.updated_mask(c)).collect::<Vec<u32>>()),
+                STORAGE,
+            ),
             params,
         }
     }
@@ -129,7 +171,8 @@ impl CouplingBuffers {
             "alpha_p" => &self.alpha_p,
             "owner" => &self.owner,
             "rho_p" => &self.rho_p,
-            "body_mom" => &self.body_mom,
+            "body_c" => &self.body_c,
+            "face_mask" => &self.face_mask,
             _ => return None,
         })
     }

@@ -1,0 +1,429 @@
+//! Rigid projection on the water's faces (docs/COUPLING.md §2, §4 and AMENDMENT 1 §3), the twin
+//! of `coupling::rigid::{impose, reduce, rigid_velocity, hydro_force}`.
+//!
+//! * `prepare` (bodies; r `bodies`, `spheres`; w `body_c`): the body's motion at tⁿ (X = hi + lo,
+//!   U, ω) and the box of fluid cells its spheres' ψ can reach (centre ± (r + δ/2)), which is
+//!   where `fraction` may have given it cells; sums zeroed.
+//! * `impose` (every face of the three components; r `body_c`, `alpha_p`, `owner`,
+//!   `face_mask`; rw `u_x`, `u_y`, `u_z`): on each face the fluid step updates (`face_mask`),
+//!   with the half weights a = ½ α_p of the two cells L = t − e_c, R = t for their owners (one
+//!   weight when both cells have the same owner), u ← max(0, 1 − Σa) u + Σ a (U + ω × r)_c,
+//!   r = x_f − X (nearest image on periodic axes). Ghosts are NOT refilled here: the fluid's
+//!   ghost fill runs next.
+//! * `reduce` (one workgroup per body; r `alpha_p`, `owner`, `face_mask`, `u_*`, `rho`;
+//!   rw `body_c`): over the faces of its box, component by component, weights
+//!   w = a_b ρ_f h³ (ρ_f = ½(ρ_L + ρ_R), the fluid's padded mixture density):
+//!   M_c = Σ w, B row c = Σ w (r × e_c), J = Σ w (r × e_c)(r × e_c)ᵀ, rhs = [Σ w u_c e_c;
+//!   Σ w u_c (r × e_c)]. Each thread sums a fixed strided subset of the faces in order, then a
+//!   fixed tree over the workgroup: deterministic, no atomics.
+//! * `hydro_force` (bodies; r `body_c`, `bodies`; w `body_ext`): (Ũ, ω̃) = K⁻¹ rhs (Gaussian
+//!   elimination with partial pivoting, f32; a pivot ≤ 1e-12 of the trace: no load),
+//!   F_h = M (Ũ − Uⁿ)/Δt − M g, T_h = R diag(I) Rᵀ (ω̃ − ωⁿ)/Δt into `body_ext` (inactive
+//!   bodies: zero), so the DEM sub-steps hold it without a host round trip.
+
+@group(0) @binding(0) var<uniform> coupling: CouplingParams;
+@group(0) @binding(1) var<storage, read> bodies: array<Body>;
+@group(0) @binding(2) var<storage, read> spheres: array<Sphere>;
+@group(0) @binding(3) var<storage, read_write> body_c: array<BodyCoupling>;
+@group(0) @binding(4) var<storage, read> alpha_p: array<f32>;
+@group(0) @binding(5) var<storage, read> owner: array<u32>;
+/// Faces the fluid step updates, 0/1, compact per component (x fastest), components in order.
+@group(0) @binding(6) var<storage, read> face_mask: array<u32>;
+/// Padded face velocities of the fluid (`grid::Field` layout with G ghosts), m/s.
+@group(0) @binding(7) var<storage, read_write> u_x: array<f32>;
+@group(0) @binding(8) var<storage, read_write> u_y: array<f32>;
+@group(0) @binding(9) var<storage, read_write> u_z: array<f32>;
+/// Padded cell mixture density of the fluid's last `properties`, kg/m³.
+@group(0) @binding(10) var<storage, read> rho: array<f32>;
+@group(0) @binding(11) var<storage, read_write> body_ext: array<ForceTorque>;
+
+const N_SUMS: u32 = 24u;
+
+fn unit(c: u32) -> vec3<f32> {
+    var e = vec3<f32>(0.0);
+    e[c] = 1.0;
+    return e;
+}
+
+/// Face extents of component c.
+fn face_dims(c: u32) -> vec3<u32> {
+    return coupling.cells.xyz + vec3<u32>(unit(c));
+}
+
+/// Offset of component c's faces in `face_mask`.
+fn mask_offset(c: u32) -> u32 {
+    var off = 0u;
+    for (var a = 0u; a < c; a = a + 1u) {
+        let d = face_dims(a);
+        off = off + d.x * d.y * d.z;
+    }
+    return off;
+}
+
+/// Padded index of triple t in a field of interior extents d.
+fn padded(t: vec3<i32>, d: vec3<u32>) -> u32 {
+    let g = i32(coupling.periodic.w);
+    let np = vec3<i32>(d) + vec3<i32>(2 * g);
+    return u32(((t.z + g) * np.y + (t.y + g)) * np.x + (t.x + g));
+}
+
+fn u_get(c: u32, i: u32) -> f32 {
+    if (c == 0u) {
+        return u_x[i];
+    } else if (c == 1u) {
+        return u_y[i];
+    }
+    return u_z[i];
+}
+
+/// Compact cell index of t (periodic axes wrap), or -1 outside a non-periodic side.
+fn cell_at(t: vec3<i32>) -> i32 {
+    var w = t;
+    let n = vec3<i32>(coupling.cells.xyz);
+    for (var a = 0u; a < 3u; a = a + 1u) {
+        if (coupling.periodic[a] != 0u) {
+            w[a] = ((t[a] % n[a]) + n[a]) % n[a];
+        }
+        if (w[a] < 0 || w[a] >= n[a]) {
+            return -1;
+        }
+    }
+    return (w.z * n.y + w.y) * n.x + w.x;
+}
+
+/// Face position x_f of face t of component c, m.
+fn face_pos(c: u32, t: vec3<i32>) -> vec3<f32> {
+    let h = coupling.origin_h.w;
+    var x = coupling.origin_h.xyz + (vec3<f32>(t) + 0.5) * h;
+    x[c] = coupling.origin_h[c] + f32(t[c]) * h;
+    return x;
+}
+
+/// r = x − X, the nearest image on periodic axes.
+fn arm(x: vec3<f32>, centre: vec3<f32>) -> vec3<f32> {
+    var d = x - centre;
+    for (var a = 0u; a < 3u; a = a + 1u) {
+        if (coupling.periodic[a] != 0u) {
+            let len = f32(coupling.cells[a]) * coupling.origin_h.w;
+            d[a] = d[a] - len * round(d[a] / len);
+        }
+    }
+    return d;
+}
+
+/// (owner, ½ α_p) of cell index ci (NO_OWNER, 0 outside the grid or without owner).
+fn half_weight(ci: i32) -> vec2<u32> {
+    if (ci < 0) {
+        return vec2<u32>(NO_OWNER, 0u);
+    }
+    let o = owner[u32(ci)];
+    if (o == NO_OWNER) {
+        return vec2<u32>(NO_OWNER, 0u);
+    }
+    return vec2<u32>(o, bitcast<u32>(0.5 * alpha_p[u32(ci)]));
+}
+
+/// The weights of face t of component c: [(body, a) low cell's owner first, (body, a)]; one
+/// entry with both halves when both cells have the same owner.
+fn face_weights(c: u32, t: vec3<i32>) -> array<vec2<u32>, 2> {
+    let l = half_weight(cell_at(t - vec3<i32>(unit(c))));
+    let r = half_weight(cell_at(t));
+    if (l.x == r.x) {
+        return array<vec2<u32>, 2>(
+            vec2<u32>(l.x, bitcast<u32>(bitcast<f32>(l.y) + bitcast<f32>(r.y))),
+            vec2<u32>(NO_OWNER, 0u),
+        );
+    }
+    return array<vec2<u32>, 2>(l, r);
+}
+
+@compute @workgroup_size(WG)
+fn prepare(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let b = linear_index(gid, nwg);
+    if (b >= coupling.n_bodies) {
+        return;
+    }
+    let bd = bodies[b];
+    var bc: BodyCoupling;
+    bc.centre = vec4<f32>(bd.pos_mass.xyz + bd.pos_lo.xyz, 0.0);
+    bc.vel = vec4<f32>(bd.vel.xyz, 0.0);
+    bc.omega = vec4<f32>(bd.omega.xyz, 0.0);
+    let h = coupling.origin_h.w;
+    let half_delta = 0.5 * h / f32(coupling.subsamples);
+    var lo = vec3<i32>(2147483647);
+    var hi = vec3<i32>(-2147483647);
+    for (var s = bd.members.x; s < bd.members.x + bd.members.y; s = s + 1u) {
+        let sp = spheres[s];
+        let x = sp.pos_r.xyz + sp.pos_lo.xyz;
+        let reach = sp.pos_r.w + half_delta;
+        lo = min(lo, vec3<i32>(floor(((x - reach) - coupling.origin_h.xyz) / h)));
+        hi = max(hi, vec3<i32>(floor(((x + reach) - coupling.origin_h.xyz) / h)));
+    }
+    // Clamp to the grid; a periodic axis keeps at most one period (no face counted twice).
+    let n = vec3<i32>(coupling.cells.xyz);
+    for (var a = 0u; a < 3u; a = a + 1u) {
+        if (coupling.periodic[a] != 0u) {
+            if (hi[a] - lo[a] + 1 > n[a]) {
+                lo[a] = 0;
+                hi[a] = n[a] - 1;
+            }
+        } else {
+            lo[a] = max(lo[a], 0);
+            hi[a] = min(hi[a], n[a] - 1);
+        }
+    }
+    let live = bd.members.z == BODY_ACTIVE && bd.members.y > 0u && all(hi >= lo);
+    bc.box_lo = vec4<i32>(lo, select(0, 1, live));
+    bc.box_hi = vec4<i32>(hi, 0);
+    for (var q = 0u; q < N_SUMS; q = q + 1u) {
+        bc.sums[q] = 0.0;
+    }
+    body_c[b] = bc;
+}
+
+@compute @workgroup_size(WG)
+fn impose(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    var f = linear_index(gid, nwg);
+    var c = 0u;
+    loop {
+        if (c == 3u) {
+            return;
+        }
+        let d = face_dims(c);
+        if (f < d.x * d.y * d.z) {
+            break;
+        }
+        f = f - d.x * d.y * d.z;
+        c = c + 1u;
+    }
+    if (face_mask[mask_offset(c) + f] == 0u) {
+        return;
+    }
+    let d = face_dims(c);
+    let t = vec3<i32>(vec3<u32>(f % d.x, (f / d.x) % d.y, f / (d.x * d.y)));
+    let w = face_weights(c, t);
+    if (bitcast<f32>(w[0].y) <= 0.0 && bitcast<f32>(w[1].y) <= 0.0) {
+        return;
+    }
+    let x = face_pos(c, t);
+    let id = padded(t, d);
+    var keep = 1.0;
+    var add = 0.0;
+    for (var n = 0u; n < 2u; n = n + 1u) {
+        let b = w[n].x;
+        let a = bitcast<f32>(w[n].y);
+        if (b == NO_OWNER || a <= 0.0 || b >= coupling.n_bodies) {
+            continue;
+        }
+        let m = body_c[b];
+        let v = m.vel.xyz + cross(m.omega.xyz, arm(x, m.centre.xyz));
+        keep = keep - a;
+        add = add + a * v[c];
+    }
+    let v = max(keep, 0.0) * u_get(c, id) + add;
+    if (c == 0u) {
+        u_x[id] = v;
+    } else if (c == 1u) {
+        u_y[id] = v;
+    } else {
+        u_z[id] = v;
+    }
+}
+
+var<workgroup> part: array<f32, 1536>; // N_SUMS × WG
+
+@compute @workgroup_size(WG)
+fn reduce(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let b = wid.x + wid.y * nwg.x;
+    let valid = b < coupling.n_bodies;
+    var acc: array<f32, 24>;
+    for (var q = 0u; q < N_SUMS; q = q + 1u) {
+        acc[q] = 0.0;
+    }
+    var bc: BodyCoupling;
+    if (valid) {
+        bc = body_c[b];
+    }
+    if (valid && bc.box_lo.w != 0) {
+        let h = coupling.origin_h.w;
+        let h3 = h * h * h;
+        let n = vec3<i32>(coupling.cells.xyz);
+        for (var c = 0u; c < 3u; c = c + 1u) {
+            let d = face_dims(c);
+            let e = vec3<i32>(unit(c));
+            // Faces of the box: cells lo..hi and the faces between them and beyond hi.
+            var lo = bc.box_lo.xyz;
+            var hi = bc.box_hi.xyz + e;
+            if (coupling.periodic[c] == 0u) {
+                hi[c] = min(hi[c], n[c]);
+            } else if (hi[c] - lo[c] + 1 > n[c]) {
+                hi[c] = lo[c] + n[c] - 1;
+            }
+            let ext = vec3<u32>(hi - lo + vec3<i32>(1));
+            let count = ext.x * ext.y * ext.z;
+            let off = mask_offset(c);
+            for (var f = lid; f < count; f = f + WG) {
+                let tb = lo + vec3<i32>(vec3<u32>(f % ext.x, (f / ext.x) % ext.y, f / (ext.x * ext.y)));
+                // The face's own index: wrapped into 0..n on periodic axes.
+                var t = tb;
+                for (var a = 0u; a < 3u; a = a + 1u) {
+                    if (coupling.periodic[a] != 0u) {
+                        t[a] = ((tb[a] % n[a]) + n[a]) % n[a];
+                    }
+                }
+                let fi = u32((t.z * i32(d.y) + t.y) * i32(d.x) + t.x);
+                if (face_mask[off + fi] == 0u) {
+                    continue;
+                }
+                let w = face_weights(c, t);
+                var a = 0.0;
+                for (var k = 0u; k < 2u; k = k + 1u) {
+                    if (w[k].x == b) {
+                        a = a + bitcast<f32>(w[k].y);
+                    }
+                }
+                if (a <= 0.0) {
+                    continue;
+                }
+                let cp = coupling.cells.xyz;
+                let rho_f = 0.5 * (rho[padded(t, cp)] + rho[padded(t - e, cp)]);
+                let wt = a * rho_f * h3;
+                let uc = u_get(c, padded(t, d));
+                let rxe = cross(arm(face_pos(c, t), bc.centre.xyz), unit(c));
+                acc[c] = acc[c] + wt;
+                for (var j = 0u; j < 3u; j = j + 1u) {
+                    acc[3u + 3u * c + j] = acc[3u + 3u * c + j] + wt * rxe[j];
+                    acc[21u + j] = acc[21u + j] + wt * uc * rxe[j];
+                }
+                acc[12u] = acc[12u] + wt * rxe.x * rxe.x;
+                acc[13u] = acc[13u] + wt * rxe.x * rxe.y;
+                acc[14u] = acc[14u] + wt * rxe.x * rxe.z;
+                acc[15u] = acc[15u] + wt * rxe.y * rxe.y;
+                acc[16u] = acc[16u] + wt * rxe.y * rxe.z;
+                acc[17u] = acc[17u] + wt * rxe.z * rxe.z;
+                acc[18u + c] = acc[18u + c] + wt * uc;
+            }
+        }
+    }
+    for (var q = 0u; q < N_SUMS; q = q + 1u) {
+        part[q * WG + lid] = acc[q];
+    }
+    workgroupBarrier();
+    for (var stride = WG / 2u; stride > 0u; stride = stride / 2u) {
+        if (lid < stride) {
+            for (var q = 0u; q < N_SUMS; q = q + 1u) {
+                part[q * WG + lid] = part[q * WG + lid] + part[q * WG + lid + stride];
+            }
+        }
+        workgroupBarrier();
+    }
+    if (lid == 0u && valid) {
+        for (var q = 0u; q < N_SUMS; q = q + 1u) {
+            bc.sums[q] = part[q * WG];
+        }
+        body_c[b] = bc;
+    }
+}
+
+/// q v q⁻¹ for a unit quaternion (as `integrate.wgsl`'s).
+fn quat_rotate(q: vec4<f32>, v: vec3<f32>) -> vec3<f32> {
+    let b = q.xyz;
+    let b2 = dot(b, b);
+    return (v * (q.w * q.w - b2) + b * (dot(v, b) * 2.0)) + cross(b, v) * (q.w * 2.0);
+}
+
+@compute @workgroup_size(WG)
+fn hydro_force(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let b = linear_index(gid, nwg);
+    if (b >= coupling.n_bodies) {
+        return;
+    }
+    let bd = bodies[b];
+    let bc = body_c[b];
+    body_ext[b] = ForceTorque(vec4<f32>(0.0), vec4<f32>(0.0));
+    if (bd.members.z != BODY_ACTIVE || bc.box_lo.w == 0) {
+        return;
+    }
+    // K = [[diag(M), B], [Bᵀ, J]] from the sums; rhs.
+    var k: array<array<f32, 6>, 6>;
+    var r: array<f32, 6>;
+    let s = bc.sums;
+    for (var i = 0u; i < 6u; i = i + 1u) {
+        for (var j = 0u; j < 6u; j = j + 1u) {
+            k[i][j] = 0.0;
+        }
+    }
+    for (var c = 0u; c < 3u; c = c + 1u) {
+        k[c][c] = s[c];
+        for (var j = 0u; j < 3u; j = j + 1u) {
+            k[c][3u + j] = s[3u + 3u * c + j];
+            k[3u + j][c] = s[3u + 3u * c + j];
+        }
+        r[c] = s[18u + c];
+        r[3u + c] = s[21u + c];
+    }
+    k[3][3] = s[12];
+    k[3][4] = s[13];
+    k[4][3] = s[13];
+    k[3][5] = s[14];
+    k[5][3] = s[14];
+    k[4][4] = s[15];
+    k[4][5] = s[16];
+    k[5][4] = s[16];
+    k[5][5] = s[17];
+    var trace = 0.0;
+    for (var i = 0u; i < 6u; i = i + 1u) {
+        trace = trace + abs(k[i][i]);
+    }
+    if (!(trace > 0.0)) {
+        return;
+    }
+    for (var col = 0u; col < 6u; col = col + 1u) {
+        var piv = col;
+        for (var row = col + 1u; row < 6u; row = row + 1u) {
+            if (abs(k[row][col]) > abs(k[piv][col])) {
+                piv = row;
+            }
+        }
+        if (abs(k[piv][col]) <= 1e-12 * trace) {
+            return;
+        }
+        let kr = k[col];
+        k[col] = k[piv];
+        k[piv] = kr;
+        let rr = r[col];
+        r[col] = r[piv];
+        r[piv] = rr;
+        for (var row = col + 1u; row < 6u; row = row + 1u) {
+            let f = k[row][col] / k[col][col];
+            if (f != 0.0) {
+                for (var j = col; j < 6u; j = j + 1u) {
+                    k[row][j] = k[row][j] - f * k[col][j];
+                }
+                r[row] = r[row] - f * r[col];
+            }
+        }
+    }
+    var x: array<f32, 6>;
+    for (var ii = 0; ii < 6; ii = ii + 1) {
+        let row = u32(5 - ii);
+        var acc = 0.0;
+        for (var j = row + 1u; j < 6u; j = j + 1u) {
+            acc = acc + k[row][j] * x[j];
+        }
+        x[row] = (r[row] - acc) / k[row][row];
+    }
+    let dt = coupling.gravity_dt.w;
+    let mass = bd.pos_mass.w;
+    let uu = vec3<f32>(x[0], x[1], x[2]);
+    let ww = vec3<f32>(x[3], x[4], x[5]);
+    let force = mass * (uu - bc.vel.xyz) / dt - mass * coupling.gravity_dt.xyz;
+    let dw = (ww - bc.omega.xyz) / dt;
+    let q = bd.quat;
+    let torque = quat_rotate(q, bd.inertia.xyz * quat_rotate(vec4<f32>(-q.xyz, q.w), dw));
+    body_ext[b] = ForceTorque(vec4<f32>(force, 0.0), vec4<f32>(torque, 0.0));
+}

@@ -1,0 +1,94 @@
+//! Host side of `shaders/coupling/rigid.wgsl`: the rigid projection (docs/COUPLING.md §2, §4,
+//! AMENDMENT 1 §3) — `prepare` (body motion and cell box), `impose` (per face), `reduce` (one
+//! workgroup per body, fixed-order tree), `hydro_force` (F_h, T_h straight into the DEM's
+//! `body_ext`).
+
+use crate::dem::gpu::SimBuffers;
+use crate::dem::types::WG;
+use crate::error::Result;
+use crate::gpu::util::{self, Entry};
+
+use super::CouplingBuffers;
+
+/// The fluid buffers the kernels bind (whoever owns them): padded face velocities per
+/// component and the padded cell mixture density, all f32 in the `grid::Field` layout.
+#[derive(Clone, Copy)]
+pub struct FluidRefs<'a> {
+    /// `u_x`, `u_y`, `u_z`, m/s.
+    pub u: [&'a wgpu::Buffer; 3],
+    /// `rho`, kg/m³ (the last `properties`).
+    pub rho: &'a wgpu::Buffer,
+}
+
+impl<'a> FluidRefs<'a> {
+    fn get(&self, name: &str) -> Option<&'a wgpu::Buffer> {
+        Some(match name {
+            "u_x" => self.u[0],
+            "u_y" => self.u[1],
+            "u_z" => self.u[2],
+            "rho" => self.rho,
+            _ => return None,
+        })
+    }
+}
+
+/// The passes of `rigid.wgsl`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RigidPass {
+    Prepare,
+    Impose,
+    Reduce,
+    HydroForce,
+}
+
+pub struct RigidKernel {
+    pub prepare: Entry,
+    pub impose: Entry,
+    pub reduce: Entry,
+    pub hydro_force: Entry,
+    body_groups: [u32; 3],
+    face_groups: [u32; 3],
+    reduce_groups: [u32; 3],
+}
+
+impl RigidKernel {
+    /// Binds the DEM's `bodies`, `spheres`, `body_ext`, the coupling's `coupling`, `body_c`,
+    /// `alpha_p`, `owner`, `face_mask` and the fluid's `u_x`, `u_y`, `u_z`, `rho`.
+    pub fn new(device: &wgpu::Device, dem: &SimBuffers, cb: &CouplingBuffers, fluid: FluidRefs<'_>) -> Result<RigidKernel> {
+        let m = util::compile(device, "coupling/rigid.wgsl")?;
+        let get = |name: &str| cb.get(name).or_else(|| dem.get(name)).or_else(|| fluid.get(name));
+        let max_dim = device.limits().max_compute_workgroups_per_dimension;
+        let p = &cb.params;
+        let n = [p.cells[0] as u64, p.cells[1] as u64, p.cells[2] as u64];
+        let faces = (n[0] + 1) * n[1] * n[2] + n[0] * (n[1] + 1) * n[2] + n[0] * n[1] * (n[2] + 1);
+        Ok(RigidKernel {
+            prepare: Entry::new(device, &m, "prepare", &get)?,
+            impose: Entry::new(device, &m, "impose", &get)?,
+            reduce: Entry::new(device, &m, "reduce", &get)?,
+            hydro_force: Entry::new(device, &m, "hydro_force", &get)?,
+            body_groups: util::groups_2d(p.n_bodies as u64, WG, max_dim),
+            face_groups: util::groups_2d(faces, WG, max_dim),
+            reduce_groups: util::groups_2d(p.n_bodies as u64, 1, max_dim),
+        })
+    }
+
+    pub fn entry(&self, which: RigidPass) -> &Entry {
+        match which {
+            RigidPass::Prepare => &self.prepare,
+            RigidPass::Impose => &self.impose,
+            RigidPass::Reduce => &self.reduce,
+            RigidPass::HydroForce => &self.hydro_force,
+        }
+    }
+
+    /// Record `which`: over bodies (prepare, hydro_force), faces (impose), one workgroup per
+    /// body (reduce).
+    pub fn dispatch(&self, pass: &mut wgpu::ComputePass<'_>, which: RigidPass) {
+        let groups = match which {
+            RigidPass::Impose => self.face_groups,
+            RigidPass::Reduce => self.reduce_groups,
+            _ => self.body_groups,
+        };
+        self.entry(which).dispatch(pass, groups);
+    }
+}
