@@ -525,3 +525,104 @@ fn gpu_rigid_field_gives_weight_only() {
         assert!(df < 1e-4 && dtq < 1e-4, "body {b}: a rigid field gives a load beyond the weight");
     }
 }
+
+// ---- the chain ------------------------------------------------------------------------------
+
+use cdema::coupling::gpu::GpuCoupling;
+use cdema::coupling::CpuCoupled;
+use cdema::fluid::cpu::ParticleCells;
+
+/// The coupled step with every coupling pass and the DEM on the GPU (`GpuCoupling` + the GPU
+/// DEM holding `body_ext` over its sub-steps) and the fluid step on the CPU reference between
+/// them (u, ρ travel through host copies: the GPU fluid step does not yet take particles), for a
+/// settling sphere (cases/validation/coupled_resting.json lifted off the floor, 16³ cells), 6
+/// steps, against `CpuCoupled` on the same case. Differences come from the f32 coupling kernels
+/// (α_p ~1e-6, moments ~1e-6, the f32 6×6 solve) and the GPU DEM's f32 ulps; the sphere's
+/// velocity (0.16 m/s after 6 steps) must agree to 1e-4 of its size and its position to 1e-7 d.
+/// Measured on lavapipe: |Δv| 3.7e-9 of |v|, |Δx| 4.8e-10 d (the f32 kernels' differences are
+/// ~1e-7 of F_h, and F_h Δt / M is a fraction of v).
+#[test]
+fn gpu_coupling_chain_settling_sphere_matches_cpu_coupled() {
+    let Some(ctx) = common::gpu::context() else { return };
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/validation/coupled_resting.json");
+    let mut sc = cdema::case::load(&path).unwrap();
+    let lift = 0.012;
+    sc.bodies[0].position[2] += lift;
+    let d = 2.0 * sc.spheres[0].radius;
+    let mut cpu = CpuCoupled::new(&sc, 1).unwrap();
+    // The hybrid: a CpuCoupled for its fluid (and time-step rule), the GPU for the rest.
+    let mut host = CpuCoupled::new(&sc, 1).unwrap();
+    let mut dem = GpuBackend::new(&ctx, &sc).unwrap();
+    let grid = host.fluid.grid.clone();
+    let dev = &ctx.device;
+    let mk = |label: &str, n: usize| {
+        cdema::gpu::util::buffer(dev, label, 4 * n as u64, cdema::gpu::util::STORAGE | wgpu::BufferUsages::COPY_DST)
+    };
+    let u: Vec<wgpu::Buffer> = (0..3).map(|c| mk("u", host.fluid.u[c].data.len())).collect();
+    let rho = mk("rho", host.fluid.rho.data.len());
+    let subsamples = sc.coupling.as_ref().unwrap().subsamples;
+    let mut gc = GpuCoupling::new(dev, &dem.buffers, &grid, &sc, subsamples, FluidRefs { u: [&u[0], &u[1], &u[2]], rho: &rho })
+        .unwrap();
+    let upload = |fl: &CpuFluid| {
+        for c in 0..3 {
+            let v: Vec<f32> = fl.u[c].data.iter().map(|&x| x as f32).collect();
+            ctx.queue.write_buffer(&u[c], 0, bytemuck::cast_slice(&v));
+        }
+        let r: Vec<f32> = fl.rho.data.iter().map(|&x| x as f32).collect();
+        ctx.queue.write_buffer(&rho, 0, bytemuck::cast_slice(&r));
+    };
+    let run = |record: &dyn Fn(&mut wgpu::ComputePass<'_>)| {
+        let mut enc = dev.create_command_encoder(&Default::default());
+        {
+            let mut p = enc.begin_compute_pass(&Default::default());
+            record(&mut p);
+        }
+        ctx.queue.submit([enc.finish()]);
+    };
+    let rd = |b: &wgpu::Buffer, n: usize| cdema::gpu::util::read_pod::<f32>(dev, &ctx.queue, b, n).unwrap();
+    for step in 0..6 {
+        let snap = dem.snapshot().unwrap();
+        let (dt, n_sub, speed) = host.time_step(&snap);
+        gc.buffers.set_dt(&ctx.queue, dt);
+        // 1–2 on the GPU: fraction, impose.
+        upload(&host.fluid);
+        run(&|p| gc.record_before_fluid(p));
+        let n = grid.cells();
+        let alpha: Vec<f64> = rd(&gc.buffers.alpha_p, n).into_iter().map(f64::from).collect();
+        let rho_p: Vec<f64> = rd(&gc.buffers.rho_p, n).into_iter().map(f64::from).collect();
+        host.fluid.set_particles(Some(ParticleCells::from_compact(&grid, &alpha, &rho_p)));
+        for c in 0..3 {
+            let v = rd(&u[c], host.fluid.u[c].data.len());
+            for (x, y) in host.fluid.u[c].data.iter_mut().zip(v) {
+                *x = y as f64;
+            }
+        }
+        cdema::fluid::grid::fill_velocity(&grid, &mut host.fluid.u);
+        // 2b–3 on the CPU: projection of the imposed field, VOF, flow.
+        host.fluid.project_velocity(dt);
+        let clamp = host.fluid.advect_vof(dt);
+        host.fluid.step_flow(dt, speed, clamp).unwrap();
+        // 4–5 on the GPU: reduce, hydro_force into body_ext, n_sub DEM steps.
+        upload(&host.fluid);
+        run(&|p| gc.record_after_fluid(p));
+        dem.advance(n_sub).unwrap();
+        let cst = cpu.step().unwrap().clone();
+        assert_eq!((cst.n_sub, cst.dt), (n_sub, dt), "step {step}: the time step rule differs");
+    }
+    let (g, c) = (dem.snapshot().unwrap(), cpu.snapshot().unwrap());
+    let (bg, bc) = (&g.bodies[0], &c.bodies[0]);
+    let vs = bc.vel[..3].iter().map(|x| (*x as f64).powi(2)).sum::<f64>().sqrt();
+    let dv = (0..3).map(|k| (bg.vel[k] - bc.vel[k]).abs() as f64).fold(0.0, f64::max);
+    let dx = (0..3).map(|k| (bg.position()[k] - bc.position()[k]).abs()).fold(0.0, f64::max);
+    let x0 = sc.bodies[0].position;
+    println!(
+        "after 6 coupled steps: CPU v = {:?}, moved {:.3e} d; GPU chain |Δv| = {dv:.2e} m/s ({:.2e} of |v|), |Δx| = {:.2e} d",
+        &bc.vel[..3],
+        (bc.position()[2] - x0[2]).abs() / d,
+        dv / vs,
+        dx / d
+    );
+    assert!(vs > 1e-3, "the sphere does not settle ({vs:e} m/s)");
+    assert!(dv < 1e-4 * vs, "velocity differs by {dv:e} m/s");
+    assert!(dx < 1e-7 * d, "position differs by {dx:e} m");
+}

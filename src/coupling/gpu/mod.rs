@@ -6,6 +6,7 @@
 //! | `fraction.rs` | [`FractionKernel`] | `shaders/coupling/fraction.wgsl` |
 //! | `rigid.rs` | [`RigidKernel`] | `shaders/coupling/rigid.wgsl` |
 //! | (here) | [`CouplingBuffers`] | the per-cell and per-body coupling state |
+//! | (here) | [`GpuCoupling`] | the passes before and after the fluid step, in order |
 //!
 //! Kernels bind the DEM's [`SimBuffers`](crate::dem::gpu::SimBuffers) and the coupling's own
 //! buffers by WGSL global name; fluid buffers are passed in as explicit `&wgpu::Buffer`s.
@@ -16,6 +17,8 @@ pub mod rigid;
 use bytemuck::{Pod, Zeroable};
 
 pub use fraction::FractionKernel;
+use crate::dem::gpu::SimBuffers;
+use crate::error::Result;
 pub use rigid::{FluidRefs, RigidKernel, RigidPass};
 
 pub use super::fraction::{DEFAULT_SUBSAMPLES, NO_OWNER};
@@ -175,5 +178,56 @@ impl CouplingBuffers {
             "face_mask" => &self.face_mask,
             _ => return None,
         })
+    }
+}
+
+/// The GPU coupling passes of one coupled step around the fluid step (docs/COUPLING.md §4,
+/// AMENDMENT 2 §1): kernels built once, bound to the DEM's buffers, the coupling's own and the
+/// fluid buffers given at construction. After `record_after_fluid` the DEM's `body_ext` holds
+/// (F_h, T_h): the DEM sub-steps (`Backend::advance(n_sub)`) use it with no host round trip.
+pub struct GpuCoupling {
+    pub buffers: CouplingBuffers,
+    pub fraction: FractionKernel,
+    pub rigid: RigidKernel,
+}
+
+impl GpuCoupling {
+    /// Coupling of the DEM state in `dem` with the fluid on `grid` whose buffers are `fluid`;
+    /// `subsamples` sub-points per cell edge (case `coupling.subsamples`).
+    pub fn new(
+        device: &wgpu::Device,
+        dem: &SimBuffers,
+        grid: &Grid,
+        scene: &Scene,
+        subsamples: u32,
+        fluid: FluidRefs<'_>,
+    ) -> Result<GpuCoupling> {
+        let buffers = CouplingBuffers::new(device, grid, CouplingParams::new(grid, scene, subsamples));
+        let fraction = FractionKernel::new(device, dem, &buffers)?;
+        let rigid = RigidKernel::new(device, dem, &buffers, fluid)?;
+        Ok(GpuCoupling { buffers, fraction, rigid })
+    }
+
+    /// Steps 1–2: `fraction` from the DEM state at tⁿ, the bodies' motion (`prepare`) and
+    /// `impose` on the fluid's faces (its ghost fill runs next, then the fluid step).
+    pub fn record_before_fluid(&self, pass: &mut wgpu::ComputePass<'_>) {
+        pass.push_debug_group("coupling.fraction");
+        self.fraction.dispatch(pass);
+        pass.pop_debug_group();
+        for which in [RigidPass::Prepare, RigidPass::Impose] {
+            pass.push_debug_group(&self.rigid.entry(which).label);
+            self.rigid.dispatch(pass, which);
+            pass.pop_debug_group();
+        }
+    }
+
+    /// Step 4: `reduce` of the fluid's u* and `hydro_force` into the DEM's `body_ext` (Δt from
+    /// [`CouplingBuffers::set_dt`]).
+    pub fn record_after_fluid(&self, pass: &mut wgpu::ComputePass<'_>) {
+        for which in [RigidPass::Reduce, RigidPass::HydroForce] {
+            pass.push_debug_group(&self.rigid.entry(which).label);
+            self.rigid.dispatch(pass, which);
+            pass.pop_debug_group();
+        }
     }
 }
