@@ -16,7 +16,7 @@ impl FractionKernel {
     /// Binds the DEM's `spheres`, `bodies`, `wear`, `cell_start`, `sorted`, `params`,
     /// `concrete` and the coupling's `coupling`, `alpha_p`, `owner`, `rho_p`.
     pub fn new(device: &wgpu::Device, dem: &SimBuffers, cb: &CouplingBuffers) -> Result<FractionKernel> {
-        let m = util::compile(device, "coupling/fraction.wgsl")?;
+        let m = crate::shaders::compile(device, "coupling/fraction.wgsl")?;
         let get = |name: &str| cb.get(name).or_else(|| dem.get(name));
         let max_dim = device.limits().max_compute_workgroups_per_dimension;
         Ok(FractionKernel {

@@ -26,6 +26,14 @@ use crate::fluid::grid::{Grid, G};
 use crate::gpu::util::{self, STORAGE};
 use crate::scene::Scene;
 
+/// Constants of the coupling kernels (WGSL prelude, generated: never typed twice).
+pub fn prelude() -> String {
+    crate::gpu::shaders::u32_constants(
+        "cdema::coupling::gpu::prelude() from src/coupling/fraction.rs",
+        &[("NO_OWNER", NO_OWNER)],
+    )
+}
+
 /// Fluid grid and coupling constants (uniform, 80 bytes; WGSL twin in
 /// `shaders/coupling/types.wgsl`).
 #[repr(C)]

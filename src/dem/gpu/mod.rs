@@ -35,10 +35,47 @@ use crate::dem::setup::initial_state;
 use crate::dem::types::*;
 use crate::error::{Error, Result};
 use crate::gpu::scan::{self, ScanKernel, ScanPass};
+use crate::gpu::shaders;
 use crate::gpu::util::{self, PassTimer};
 use crate::gpu::GpuContext;
 use crate::scene::Scene;
 use buffers::{ind_offset, IND_ONE, IND_SCAN_BLOCKS, STATUS_AREA};
+
+/// The DEM's constants for WGSL, generated from [`crate::dem::types`] (never typed twice).
+pub fn prelude() -> String {
+    use crate::dem::types as t;
+    shaders::u32_constants(
+        "cdema::dem::gpu::prelude() from src/dem/types.rs",
+        &[
+            ("WG", t::WG),
+            ("MAX_MATERIALS", t::MAX_MATERIALS as u32),
+            ("MAX_WALLS", t::MAX_WALLS as u32),
+            ("MAX_PLANES", t::MAX_PLANES as u32),
+            ("BODY_ACTIVE", t::BODY_ACTIVE),
+            ("BODY_PENDING", t::BODY_PENDING),
+            ("BODY_REMOVED", t::BODY_REMOVED),
+            ("NO_PARTNER", t::NO_PARTNER),
+            ("MODEL_LINEAR", t::MODEL_LINEAR),
+            ("MODEL_HERTZ", t::MODEL_HERTZ),
+            ("DAMP_RESTITUTION", t::DAMP_RESTITUTION),
+            ("DAMP_GAMMA", t::DAMP_GAMMA),
+            ("WALL_PLANE", t::WALL_PLANE),
+            ("WALL_RECT", t::WALL_RECT),
+            ("WALL_BOX", t::WALL_BOX),
+            ("ERR_NONE", t::ERR_NONE),
+            ("ERR_OVERLAP", t::ERR_OVERLAP),
+            ("ERR_NONFINITE", t::ERR_NONFINITE),
+            ("ERR_NEIGHBOR_OVERFLOW", t::ERR_NEIGHBOR_OVERFLOW),
+            ("ERR_INCOMING_OVERFLOW", t::ERR_INCOMING_OVERFLOW),
+            ("BOND_INTACT", t::BOND_INTACT),
+            ("BREAK_NONE", t::BREAK_NONE),
+            ("BREAK_TENSION", t::BREAK_TENSION),
+            ("BREAK_SHEAR", t::BREAK_SHEAR),
+            ("BREAK_ABRADED", t::BREAK_ABRADED),
+            ("N_INDIRECT", neighbors::N_INDIRECT),
+        ],
+    )
+}
 
 /// Bytes of GPU buffers beyond `setup::buffer_sizes` (for limit checks).
 pub fn extra_buffer_sizes(scene: &Scene) -> Vec<(&'static str, u64)> {
@@ -48,6 +85,45 @@ pub fn extra_buffer_sizes(scene: &Scene) -> Vec<(&'static str, u64)> {
         ("args", 24 * neighbors::N_INDIRECT as u64),
         ("status", std::mem::size_of::<Status>() as u64),
     ]
+}
+
+/// Every buffer of the DEM GPU backend against the adapter's limits: storage buffers against
+/// max_storage_buffer_binding_size and max_buffer_size, the scene uniform against
+/// max_uniform_buffer_binding_size. The error names the buffer and what to change.
+pub fn check_limits(scene: &Scene, limits: &wgpu::Limits) -> Result<()> {
+    let storage_limit = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
+    let mut sizes = crate::dem::setup::buffer_sizes(scene);
+    sizes.extend(extra_buffer_sizes(scene));
+    for (name, need) in sizes {
+        if need > storage_limit {
+            let fix = match name {
+                "nbr" | "nbr_new" | "hist" | "hist_new" | "inc" | "pair_out" => {
+                    "use fewer spheres or a lower neighbor.capacity".to_string()
+                }
+                "wall_hist" => "use fewer spheres or fewer walls".to_string(),
+                "cell_count" | "cell_start" | "block_sums" => {
+                    "shrink the domain box (fewer grid cells) or use larger spheres".to_string()
+                }
+                _ => "use fewer spheres".to_string(),
+            };
+            return Err(Error::Limits {
+                what: format!("GPU buffer `{name}`"),
+                need,
+                limit: storage_limit,
+                fix,
+            });
+        }
+    }
+    let su = std::mem::size_of::<SceneUniform>() as u64;
+    if su > limits.max_uniform_buffer_binding_size {
+        return Err(Error::Limits {
+            what: "GPU uniform `scene`".into(),
+            need: su,
+            limit: limits.max_uniform_buffer_binding_size,
+            fix: "this adapter is too small for the scene constants".into(),
+        });
+    }
+    Ok(())
 }
 
 /// Every kernel of the DEM step, compiled once, bind groups built once.
@@ -62,7 +138,7 @@ pub struct GpuPipelines {
 
 impl GpuPipelines {
     pub fn new(device: &wgpu::Device, b: &SimBuffers) -> Result<GpuPipelines> {
-        let scan_module = util::compile(device, "common/scan.wgsl")?;
+        let scan_module = crate::shaders::compile(device, "common/scan.wgsl")?;
         Ok(GpuPipelines {
             integrate: IntegrateKernel::new(device, b)?,
             bin: BinKernel::new(device, b)?,
@@ -191,7 +267,7 @@ impl GpuBackend {
     /// the initial state, compiles every kernel and runs the priming pass (t = 0 forces).
     pub fn with_device(device: &wgpu::Device, queue: &wgpu::Queue, scene: &Scene) -> Result<GpuBackend> {
 
-        crate::gpu::check_limits(scene, &device.limits())?;
+        check_limits(scene, &device.limits())?;
         let init = initial_state(scene);
         let timestamps = device.features().contains(wgpu::Features::TIMESTAMP_QUERY);
         let timer = PassTimer::new(device, queue, timestamps, wgpu::QUERY_SET_MAX_QUERIES / 2);
