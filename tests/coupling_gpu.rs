@@ -84,7 +84,11 @@ fn gpu_external_force_and_torque_closed_form() {
                 x[c] - x0[k][c]
             );
             let l_ref = e.torque[c] as f64 * t;
-            assert!((b.ang_mom[c] as f64 - l_ref).abs() < 1e-4 * 5e-5 * t, "body {k} L[{c}] {} vs {l_ref}", b.ang_mom[c]);
+            assert!(
+                (b.ang_mom[c] as f64 - l_ref).abs() < 1e-4 * 5e-5 * t,
+                "body {k} L[{c}] {} vs {l_ref}",
+                b.ang_mom[c]
+            );
             ke += 0.5 * m * (b.vel[c] as f64).powi(2) + 0.5 * b.omega[c] as f64 * b.ang_mom[c] as f64;
         }
         // Work–energy: booked work vs kinetic energy gained from rest. Translation is exact in
@@ -140,7 +144,7 @@ fn gpu_external_loads_match_cpu() {
 // ---- fraction -------------------------------------------------------------------------------
 
 use cdema::coupling::fraction::{fraction, Fraction, SolidSphere};
-use cdema::coupling::gpu::{CouplingBuffers, CouplingParams, FractionKernel};
+use cdema::coupling::gpu::{CouplingBuffers, CouplingParams, FractionKernel, FractionPass};
 use cdema::fluid::grid::{Grid, Side};
 
 fn fluid_grid(n: [usize; 3], h: f64, origin: [f64; 3]) -> Grid {
@@ -154,7 +158,7 @@ fn gpu_fraction(ctx: &cdema::gpu::GpuContext, gpu: &GpuBackend, sc: &Scene, grid
     let mut enc = ctx.device.create_command_encoder(&Default::default());
     {
         let mut p = enc.begin_compute_pass(&Default::default());
-        k.dispatch(&mut p);
+        k.dispatch(&mut p, FractionPass::Fraction);
     }
     ctx.queue.submit([enc.finish()]);
     let n = grid.cells();
@@ -202,7 +206,10 @@ fn gpu_fraction_one_sphere_volume_and_cpu() {
         let exact = 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
         let err = (g.volume(h) - exact) / exact;
         let dmax = g.alpha.iter().zip(&cpu.alpha).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-        println!("d/h = {dh}: GPU volume error {err:+.3e} (CPU {:+.3e}), max |α_gpu − α_cpu| = {dmax:.2e}", (cpu.volume(h) - exact) / exact);
+        println!(
+            "d/h = {dh}: GPU volume error {err:+.3e} (CPU {:+.3e}), max |α_gpu − α_cpu| = {dmax:.2e}",
+            (cpu.volume(h) - exact) / exact
+        );
         assert!(err.abs() < bound, "d/h = {dh}: volume error {err:e} over {bound:e}");
         // f32 sub-point distances: |Δψ| ≤ ~ulp(x)/δ ≈ 1e-7 · 0.5 m / 2e-3 m per sub-point; bound 1e-5.
         assert!(dmax < 1e-5, "d/h = {dh}: α differs from the CPU by {dmax:e}");
@@ -236,7 +243,15 @@ fn gpu_fraction_spheres_and_clump_match_cpu() {
         vec![([0.0, 0.0, 0.0], 4e-3), ([5e-3, 0.0, 0.0], 3e-3), ([0.0, 4e-3, 1.5e-3], 2.5e-3)],
         1e-4,
     ));
-    common::scenes::add_clump(&mut sc, &t, [0.026, 0.025, 0.021], unit_quat([0.3, -0.2, 0.1, 0.9]), [0.0; 3], [0.0; 3], light);
+    common::scenes::add_clump(
+        &mut sc,
+        &t,
+        [0.026, 0.025, 0.021],
+        unit_quat([0.3, -0.2, 0.1, 0.9]),
+        [0.0; 3],
+        [0.0; 3],
+        light,
+    );
     sc.neighbor.skin = 5e-4;
     let grid = fluid_grid(n, h, [0.0; 3]);
     let mut dem = GpuBackend::new(&ctx, &sc).unwrap();
@@ -328,18 +343,29 @@ fn rigid_scene(h: f64, n: [usize; 3], x0: f64) -> Scene {
         vec![([0.0, 0.0, 0.0], 3e-3), ([4e-3, 0.0, 0.0], 2.4e-3), ([0.0, 3.2e-3, 1.2e-3], 2e-3)],
         1e-4,
     ));
-    common::scenes::add_clump(&mut sc, &t, [0.0171, 0.0158, 0.0121], unit_quat([0.3, -0.2, 0.1, 0.9]), [0.05, 0.07, -0.03], [-2.0, 1.0, 5.0], m);
+    common::scenes::add_clump(
+        &mut sc,
+        &t,
+        [0.0171, 0.0158, 0.0121],
+        unit_quat([0.3, -0.2, 0.1, 0.9]),
+        [0.05, 0.07, -0.03],
+        [-2.0, 1.0, 5.0],
+        m,
+    );
     sc.neighbor.skin = 4e-4;
     sc
 }
 
 /// A padded f64 field rounded to f32 (so both backends start from the same values), as f32s.
 fn to_f32(f: &mut cdema::fluid::grid::Field) -> Vec<f32> {
-    f.data.iter_mut().map(|x| {
-        let y = *x as f32;
-        *x = y as f64;
-        y
-    }).collect()
+    f.data
+        .iter_mut()
+        .map(|x| {
+            let y = *x as f32;
+            *x = y as f64;
+            y
+        })
+        .collect()
 }
 
 struct RigidRun {
@@ -363,7 +389,7 @@ fn gpu_rigid(ctx: &cdema::gpu::GpuContext, dem: &GpuBackend, sc: &Scene, fl: &mu
     let mut enc = dev.create_command_encoder(&Default::default());
     {
         let mut p = enc.begin_compute_pass(&Default::default());
-        fk.dispatch(&mut p);
+        fk.dispatch(&mut p, FractionPass::Fraction);
         for which in [RigidPass::Prepare, RigidPass::Impose, RigidPass::Reduce, RigidPass::HydroForce] {
             rk.dispatch(&mut p, which);
         }
@@ -519,7 +545,8 @@ fn gpu_rigid_field_gives_weight_only() {
         let vs = bd.vel[..3].iter().map(|x| (*x as f64).powi(2)).sum::<f64>().sqrt();
         let ws = bd.omega[..3].iter().map(|x| (*x as f64).powi(2)).sum::<f64>().sqrt();
         let imax = bd.inertia[..3].iter().fold(0f32, |a, x| a.max(*x)) as f64;
-        let df = (0..3).map(|c| (g.ext[b].force[c] as f64 + m * sc.gravity[c]).abs()).fold(0.0, f64::max) / (m * vs / dt);
+        let df =
+            (0..3).map(|c| (g.ext[b].force[c] as f64 + m * sc.gravity[c]).abs()).fold(0.0, f64::max) / (m * vs / dt);
         let dtq = (0..3).map(|c| (g.ext[b].torque[c] as f64).abs()).fold(0.0, f64::max) / (imax * ws / dt);
         println!("body {b}: |F_h + M g| / (M|U|/Δt) = {df:.2e}, |T_h| / (I|ω|/Δt) = {dtq:.2e}");
         assert!(df < 1e-4 && dtq < 1e-4, "body {b}: a rigid field gives a load beyond the weight");
@@ -561,8 +588,9 @@ fn gpu_coupling_chain_settling_sphere_matches_cpu_coupled() {
     let u: Vec<wgpu::Buffer> = (0..3).map(|c| mk("u", host.fluid.u[c].data.len())).collect();
     let rho = mk("rho", host.fluid.rho.data.len());
     let subsamples = sc.coupling.as_ref().unwrap().subsamples;
-    let mut gc = GpuCoupling::new(dev, &dem.buffers, &grid, &sc, subsamples, FluidRefs { u: [&u[0], &u[1], &u[2]], rho: &rho })
-        .unwrap();
+    let mut gc =
+        GpuCoupling::new(dev, &dem.buffers, &grid, &sc, subsamples, FluidRefs { u: [&u[0], &u[1], &u[2]], rho: &rho })
+            .unwrap();
     let upload = |fl: &CpuFluid| {
         for c in 0..3 {
             let v: Vec<f32> = fl.u[c].data.iter().map(|&x| x as f32).collect();
@@ -590,7 +618,14 @@ fn gpu_coupling_chain_settling_sphere_matches_cpu_coupled() {
         let n = grid.cells();
         let alpha: Vec<f64> = rd(&gc.buffers.alpha_p, n).into_iter().map(f64::from).collect();
         let rho_p: Vec<f64> = rd(&gc.buffers.rho_p, n).into_iter().map(f64::from).collect();
-        host.fluid.set_particles(Some(ParticleCells::from_compact(&grid, &alpha, &rho_p)));
+        // The GPU's padded copy is the CPU's `from_compact` of the same cells, bit for bit.
+        let np = host.fluid.rho.data.len();
+        let padded = ParticleCells {
+            alpha: rd(&gc.buffers.alpha_pad, np).into_iter().map(f64::from).collect(),
+            rho_p: rd(&gc.buffers.rho_pad, np).into_iter().map(f64::from).collect(),
+        };
+        assert_eq!(padded, ParticleCells::from_compact(&grid, &alpha, &rho_p), "step {step}: padded α_p, ρ_p");
+        host.fluid.set_particles(Some(padded));
         for c in 0..3 {
             let v = rd(&u[c], host.fluid.u[c].data.len());
             for (x, y) in host.fluid.u[c].data.iter_mut().zip(v) {

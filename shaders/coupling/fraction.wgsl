@@ -10,6 +10,10 @@
 //!   NO_OWNER when alpha_p = 0; rho_p = the owner's mass / union volume (0 without owner).
 //!   r is the sphere radius, (1 − γ_f) r for a concrete sphere; spheres of inactive bodies
 //!   (`ids.z` = 0) are not seen.
+//! * `pad` (padded cells; r `alpha_p`, `rho_p`; w `alpha_pad`, `rho_pad`): the same fields in
+//!   the fluid's padded cell layout (G ghost layers: periodic axes wrap, other axes repeat the
+//!   nearest interior cell), what the fluid's mixture properties read; the twin of
+//!   `fluid::cpu::ParticleCells::from_compact`.
 //! Candidates come from the DEM's contact-grid bins (`cell_start`/`sorted`, valid since the last
 //! rebuild: every sphere is within skin/2 of where it was binned): the DEM cells overlapping the
 //! fluid cell widened by `coupling.search` = r_max + skin. Only spheres within r + δ/2 of the cell
@@ -32,6 +36,10 @@
 @group(0) @binding(9) var<storage, read_write> owner: array<u32>;
 /// Density of the owner body, kg/m³ (0 without owner).
 @group(0) @binding(10) var<storage, read_write> rho_p: array<f32>;
+
+/// alpha_p and rho_p in the fluid's padded cell layout.
+@group(0) @binding(11) var<storage, read_write> alpha_pad: array<f32>;
+@group(0) @binding(12) var<storage, read_write> rho_pad: array<f32>;
 
 /// Candidate spheres of the cell kept in registers (more: rescan the bins per sub-point).
 const MAX_CAND: u32 = 32u;
@@ -292,4 +300,27 @@ fn fraction(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgrou
         owner[c] = NO_OWNER;
         rho_p[c] = 0.0;
     }
+}
+
+@compute @workgroup_size(WG)
+fn pad(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let id = linear_index(gid, nwg);
+    let g = i32(coupling.periodic.w);
+    let n = vec3<i32>(coupling.cells.xyz);
+    let np = n + vec3<i32>(2 * g);
+    if (id >= u32(np.x * np.y * np.z)) {
+        return;
+    }
+    let pi = vec3<i32>(i32(id) % np.x, (i32(id) / np.x) % np.y, i32(id) / (np.x * np.y));
+    var c = pi - vec3<i32>(g);
+    for (var a = 0u; a < 3u; a = a + 1u) {
+        if (coupling.periodic[a] != 0u) {
+            c[a] = ((c[a] % n[a]) + n[a]) % n[a];
+        } else {
+            c[a] = clamp(c[a], 0, n[a] - 1);
+        }
+    }
+    let ci = u32((c.z * n.y + c.y) * n.x + c.x);
+    alpha_pad[id] = alpha_p[ci];
+    rho_pad[id] = rho_p[ci];
 }

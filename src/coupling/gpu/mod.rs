@@ -16,9 +16,9 @@ pub mod rigid;
 
 use bytemuck::{Pod, Zeroable};
 
-pub use fraction::FractionKernel;
 use crate::dem::gpu::SimBuffers;
 use crate::error::Result;
+pub use fraction::{FractionKernel, FractionPass};
 pub use rigid::{FluidRefs, RigidKernel, RigidPass};
 
 pub use super::fraction::{DEFAULT_SUBSAMPLES, NO_OWNER};
@@ -58,18 +58,18 @@ pub struct CouplingParams {
 const _: () = assert!(std::mem::size_of::<CouplingParams>() == 80);
 
 impl CouplingParams {
+    /// Cells of the fluid's padded cell layout, (n + 2G) per axis.
+    pub fn padded_cells(&self) -> u64 {
+        (0..3).map(|a| (self.cells[a] + 2 * self.periodic[3]) as u64).product()
+    }
+
     /// Constants for `grid` and the DEM part of `scene`, `subsamples` sub-points per cell edge.
     pub fn new(grid: &Grid, scene: &Scene, subsamples: u32) -> CouplingParams {
         let n = grid.n.map(|x| x as u32);
         CouplingParams {
             origin_h: [grid.origin[0] as f32, grid.origin[1] as f32, grid.origin[2] as f32, grid.h as f32],
             cells: [n[0], n[1], n[2], n[0] * n[1] * n[2]],
-            periodic: [
-                u32::from(grid.periodic(0)),
-                u32::from(grid.periodic(1)),
-                u32::from(grid.periodic(2)),
-                G as u32,
-            ],
+            periodic: [u32::from(grid.periodic(0)), u32::from(grid.periodic(1)), u32::from(grid.periodic(2)), G as u32],
             subsamples: subsamples.max(1),
             n_bodies: scene.bodies.len() as u32,
             n_spheres: scene.spheres.len() as u32,
@@ -136,6 +136,9 @@ pub struct CouplingBuffers {
     pub owner: wgpu::Buffer,
     /// f32 per fluid cell: owner density, kg/m³.
     pub rho_p: wgpu::Buffer,
+    /// `alpha_p`, `rho_p` in the fluid's padded cell layout (G ghosts), for its properties.
+    pub alpha_pad: wgpu::Buffer,
+    pub rho_pad: wgpu::Buffer,
     /// [`BodyCoupling`] per body.
     pub body_c: wgpu::Buffer,
     /// u32 0/1 per face of each component (compact, x fastest, components in order): the
@@ -158,6 +161,8 @@ impl CouplingBuffers {
             alpha_p: util::buffer(device, "alpha_p", cells * 4, STORAGE),
             owner: util::buffer(device, "owner", cells * 4, STORAGE),
             rho_p: util::buffer(device, "rho_p", cells * 4, STORAGE),
+            alpha_pad: util::buffer(device, "alpha_pad", params.padded_cells() * 4, STORAGE),
+            rho_pad: util::buffer(device, "rho_pad", params.padded_cells() * 4, STORAGE),
             body_c: util::buffer(device, "body_c", nb * std::mem::size_of::<BodyCoupling>() as u64, STORAGE),
             face_mask: util::buffer_init(
                 device,
@@ -182,6 +187,8 @@ impl CouplingBuffers {
             "alpha_p" => &self.alpha_p,
             "owner" => &self.owner,
             "rho_p" => &self.rho_p,
+            "alpha_pad" => &self.alpha_pad,
+            "rho_pad" => &self.rho_pad,
             "body_c" => &self.body_c,
             "face_mask" => &self.face_mask,
             _ => return None,
@@ -216,12 +223,15 @@ impl GpuCoupling {
         Ok(GpuCoupling { buffers, fraction, rigid })
     }
 
-    /// Steps 1–2: `fraction` from the DEM state at tⁿ, the bodies' motion (`prepare`) and
-    /// `impose` on the fluid's faces (its ghost fill runs next, then the fluid step).
+    /// Steps 1–2: `fraction` from the DEM state at tⁿ and its padded copy (`alpha_pad`,
+    /// `rho_pad` for the fluid's properties), the bodies' motion (`prepare`) and `impose` on
+    /// the fluid's faces (its ghost fill runs next, then the fluid step).
     pub fn record_before_fluid(&self, pass: &mut wgpu::ComputePass<'_>) {
-        pass.push_debug_group("coupling.fraction");
-        self.fraction.dispatch(pass);
-        pass.pop_debug_group();
+        for which in [FractionPass::Fraction, FractionPass::Pad] {
+            pass.push_debug_group(&self.fraction.entry(which).label);
+            self.fraction.dispatch(pass, which);
+            pass.pop_debug_group();
+        }
         for which in [RigidPass::Prepare, RigidPass::Impose] {
             pass.push_debug_group(&self.rigid.entry(which).label);
             self.rigid.dispatch(pass, which);

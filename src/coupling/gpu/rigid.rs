@@ -54,7 +54,12 @@ pub struct RigidKernel {
 impl RigidKernel {
     /// Binds the DEM's `bodies`, `spheres`, `body_ext`, the coupling's `coupling`, `body_c`,
     /// `alpha_p`, `owner`, `face_mask` and the fluid's `u_x`, `u_y`, `u_z`, `rho`.
-    pub fn new(device: &wgpu::Device, dem: &SimBuffers, cb: &CouplingBuffers, fluid: FluidRefs<'_>) -> Result<RigidKernel> {
+    pub fn new(
+        device: &wgpu::Device,
+        dem: &SimBuffers,
+        cb: &CouplingBuffers,
+        fluid: FluidRefs<'_>,
+    ) -> Result<RigidKernel> {
         let m = crate::shaders::compile(device, "coupling/rigid.wgsl")?;
         let get = |name: &str| cb.get(name).or_else(|| dem.get(name)).or_else(|| fluid.get(name));
         let max_dim = device.limits().max_compute_workgroups_per_dimension;
