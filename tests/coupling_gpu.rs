@@ -439,7 +439,18 @@ fn rigid_projection_case(ctx: &cdema::gpu::GpuContext, periodic: bool) {
         *x = 800.0 + 2000.0 * common::scenes::rng(&mut seed);
     }
     let dt = 1e-3;
+    let fl0 = (fl.u.clone(), fl.rho.clone());
     let g = gpu_rigid(ctx, &dem, &sc, &mut fl, dt);
+    // Determinism: the same inputs give the same bits (no atomics, fixed reduction order).
+    let (mut fl2, u0) = (CpuFluid::new(&fl.spec).unwrap(), fl0);
+    (fl2.u, fl2.rho) = u0;
+    let g2 = gpu_rigid(ctx, &dem, &sc, &mut fl2, dt);
+    assert!(
+        bytemuck::cast_slice::<BodyCoupling, u8>(&g.body_c) == bytemuck::cast_slice::<BodyCoupling, u8>(&g2.body_c)
+            && g.u == g2.u
+            && bytemuck::cast_slice::<ForceTorque, u8>(&g.ext) == bytemuck::cast_slice::<ForceTorque, u8>(&g2.ext),
+        "two GPU runs differ"
+    );
     let snap = dem.snapshot().unwrap();
     let frac = cpu_fraction(&mut dem, &fl.grid, 4);
     let motions: Vec<RigidMotion> = snap.bodies.iter().map(RigidMotion::of).collect();
@@ -592,9 +603,9 @@ fn gpu_coupling_chain_settling_sphere_matches_cpu_coupled() {
         GpuCoupling::new(dev, &dem.buffers, &grid, &sc, subsamples, FluidRefs { u: [&u[0], &u[1], &u[2]], rho: &rho })
             .unwrap();
     let upload = |fl: &CpuFluid| {
-        for c in 0..3 {
-            let v: Vec<f32> = fl.u[c].data.iter().map(|&x| x as f32).collect();
-            ctx.queue.write_buffer(&u[c], 0, bytemuck::cast_slice(&v));
+        for (buf, f) in u.iter().zip(&fl.u) {
+            let v: Vec<f32> = f.data.iter().map(|&x| x as f32).collect();
+            ctx.queue.write_buffer(buf, 0, bytemuck::cast_slice(&v));
         }
         let r: Vec<f32> = fl.rho.data.iter().map(|&x| x as f32).collect();
         ctx.queue.write_buffer(&rho, 0, bytemuck::cast_slice(&r));
@@ -626,9 +637,9 @@ fn gpu_coupling_chain_settling_sphere_matches_cpu_coupled() {
         };
         assert_eq!(padded, ParticleCells::from_compact(&grid, &alpha, &rho_p), "step {step}: padded α_p, ρ_p");
         host.fluid.set_particles(Some(padded));
-        for c in 0..3 {
-            let v = rd(&u[c], host.fluid.u[c].data.len());
-            for (x, y) in host.fluid.u[c].data.iter_mut().zip(v) {
+        for (buf, f) in u.iter().zip(host.fluid.u.iter_mut()) {
+            let v = rd(buf, f.data.len());
+            for (x, y) in f.data.iter_mut().zip(v) {
                 *x = y as f64;
             }
         }
