@@ -84,3 +84,31 @@ fn a_coupling_module_sees_dem_types_and_fluid_constants() {
     let src = registry::assemble_with(cdema::shaders::COUPLING, &["common/types.wgsl"], body).unwrap();
     shaders::validate("coupling probe", &src).unwrap_or_else(|e| panic!("{e}"));
 }
+
+/// WebGPU's default limit is 8 storage buffers per shader stage (lavapipe allows more, so a
+/// GPU test would not catch it): every entry point of every module binds at most 8 (each entry
+/// point's layout holds only what it uses, `gpu::util::Entry`).
+#[test]
+fn every_entry_point_fits_the_default_storage_buffer_limit() {
+    let limit = wgpu::Limits::default().max_storage_buffers_per_shader_stage as usize;
+    let mut over = Vec::new();
+    let mut checked = 0;
+    for m in MODULES {
+        let src = registry::assemble(m.main).unwrap();
+        let (module, info) = shaders::validate(m.main, &src).unwrap();
+        for (i, ep) in module.entry_points.iter().enumerate() {
+            let fi = info.get_entry_point(i);
+            let n = module
+                .global_variables
+                .iter()
+                .filter(|(h, v)| !fi[*h].is_empty() && matches!(v.space, naga::AddressSpace::Storage { .. }))
+                .count();
+            checked += 1;
+            if n > limit {
+                over.push(format!("{}::{}: {n} storage buffers", m.main, ep.name));
+            }
+        }
+    }
+    assert!(checked > 0, "no entry points found");
+    assert!(over.is_empty(), "over the default {limit} storage buffers per stage:\n{}", over.join("\n"));
+}
