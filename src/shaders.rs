@@ -24,7 +24,15 @@ pub const DEM: &[Prelude] = &[crate::gpu::scan::prelude, crate::dem::gpu::prelud
 /// Preludes of a fluid module.
 pub const FLUID: &[Prelude] = &[crate::fluid::gpu::prelude];
 /// Preludes of a module that binds DEM and fluid buffers together.
-pub const COUPLING: &[Prelude] = &[crate::gpu::scan::prelude, crate::dem::gpu::prelude, crate::fluid::gpu::prelude];
+pub const COUPLING: &[Prelude] = &[
+    crate::gpu::scan::prelude,
+    crate::dem::gpu::prelude,
+    crate::fluid::gpu::prelude,
+    crate::coupling::gpu::prelude,
+];
+
+/// Includes of the coupling kernels: the DEM types, the coupling's types, the DEM contact grid.
+const COUPLING_BASE: &[&str] = &["common/types.wgsl", "common/math.wgsl", "coupling/types.wgsl", "common/grid.wgsl"];
 
 const DEM_BASE: &[&str] = &["common/types.wgsl", "common/math.wgsl", "common/kahan.wgsl", "common/status.wgsl"];
 
@@ -62,6 +70,8 @@ pub const MODULES: &[ModuleSpec] = &[
     ModuleSpec { main: "fluid/weights.wgsl", preludes: FLUID, includes: &[] },
     ModuleSpec { main: "fluid/stats.wgsl", preludes: FLUID, includes: &["fluid/faces.wgsl"] },
     ModuleSpec { main: "fluid/smagorinsky.wgsl", preludes: FLUID, includes: &[] },
+    ModuleSpec { main: "coupling/fraction.wgsl", preludes: COUPLING, includes: COUPLING_BASE },
+    ModuleSpec { main: "coupling/rigid.wgsl", preludes: COUPLING, includes: COUPLING_BASE.split_at(3).0 },
 ];
 
 /// The registered module whose main file is `main` (path under `shaders/`).

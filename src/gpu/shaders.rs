@@ -52,6 +52,9 @@ pub const FILES: &[ShaderFile] = &[
     shader_file!("fluid/weights.wgsl"),
     shader_file!("fluid/stats.wgsl"),
     shader_file!("fluid/smagorinsky.wgsl"),
+    shader_file!("coupling/types.wgsl"),
+    shader_file!("coupling/fraction.wgsl"),
+    shader_file!("coupling/rigid.wgsl"),
 ];
 
 /// A generated constant prelude: WGSL `const` declarations made from Rust definitions by the

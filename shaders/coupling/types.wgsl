@@ -1,0 +1,40 @@
+//! WGSL twins of the coupling's host structs (`src/coupling/gpu/mod.rs`; same names, fields and
+//! byte offsets: `tests/shader_layout.rs` checks them against naga's layouter).
+
+/// Fluid grid and coupling constants (uniform, 80 bytes).
+struct CouplingParams {
+    /// Fluid grid lower corner (xyz), m; w = cell edge h, m.
+    origin_h: vec4<f32>,
+    /// Fluid cells per axis (xyz); w = their product.
+    cells: vec4<u32>,
+    /// 1 where the fluid axis is periodic (xyz); w = ghost layers G of the padded face fields.
+    periodic: vec4<u32>,
+    /// s: sub-points per cell edge (case `coupling.subsamples`, default 4).
+    subsamples: u32,
+    n_bodies: u32,
+    n_spheres: u32,
+    /// Candidate search widening beyond r + δ/2: r_max + skin, m.
+    search: f32,
+    /// Gravity (xyz), m/s²; w = the coupled step Δt, s.
+    gravity_dt: vec4<f32>,
+}
+
+/// Per-body coupling state (176 bytes; docs/COUPLING.md §4 and AMENDMENT 1 §3): the motion
+/// `impose` uses, the box of fluid cells the body may own, and the field moments of `reduce`.
+struct BodyCoupling {
+    /// Lowest fluid cell of the box (xyz, may be < 0 or wrap on periodic axes); w = 1 when
+    /// the body takes part (active, with spheres, box not empty).
+    box_lo: vec4<i32>,
+    /// Highest fluid cell of the box (xyz, inclusive).
+    box_hi: vec4<i32>,
+    /// Centre of mass X at tⁿ (xyz), m.
+    centre: vec4<f32>,
+    /// Velocity Uⁿ (xyz), m/s.
+    vel: vec4<f32>,
+    /// Angular velocity ωⁿ (xyz), rad/s.
+    omega: vec4<f32>,
+    /// Field moments with w = a_b ρ_f h³ (kg): [0, 3) M_c; [3, 12) B row c = Σ w (r × e_c);
+    /// [12, 18) J = Σ w (r × e_c)(r × e_c)ᵀ as xx, xy, xz, yy, yz, zz; [18, 21) Σ w u_c e_c;
+    /// [21, 24) Σ w u_c (r × e_c).
+    sums: array<f32, 24>,
+}

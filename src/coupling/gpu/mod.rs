@@ -1,0 +1,251 @@
+//! The GPU twin of the coupled step (docs/COUPLING.md), one kernel struct per
+//! `shaders/coupling/*.wgsl`:
+//!
+//! | file | kernel struct | shader |
+//! |---|---|---|
+//! | `fraction.rs` | [`FractionKernel`] | `shaders/coupling/fraction.wgsl` |
+//! | `rigid.rs` | [`RigidKernel`] | `shaders/coupling/rigid.wgsl` |
+//! | (here) | [`CouplingBuffers`] | the per-cell and per-body coupling state |
+//! | (here) | [`GpuCoupling`] | the passes before and after the fluid step, in order |
+//!
+//! Kernels bind the DEM's [`SimBuffers`](crate::dem::gpu::SimBuffers) and the coupling's own
+//! buffers by WGSL global name; fluid buffers are passed in as explicit `&wgpu::Buffer`s.
+
+pub mod fraction;
+pub mod rigid;
+
+use bytemuck::{Pod, Zeroable};
+
+use crate::dem::gpu::SimBuffers;
+use crate::error::Result;
+pub use fraction::{FractionKernel, FractionPass};
+pub use rigid::{FluidRefs, RigidKernel, RigidPass};
+
+pub use super::fraction::{DEFAULT_SUBSAMPLES, NO_OWNER};
+use crate::fluid::grid::{Grid, G};
+use crate::gpu::util::{self, STORAGE};
+use crate::scene::Scene;
+
+/// Constants of the coupling kernels (WGSL prelude, generated: never typed twice).
+pub fn prelude() -> String {
+    crate::gpu::shaders::u32_constants(
+        "cdema::coupling::gpu::prelude() from src/coupling/fraction.rs",
+        &[("NO_OWNER", NO_OWNER)],
+    )
+}
+
+/// Fluid grid and coupling constants (uniform, 80 bytes; WGSL twin in
+/// `shaders/coupling/types.wgsl`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct CouplingParams {
+    /// Fluid grid lower corner (xyz), m; w = cell edge h, m.
+    pub origin_h: [f32; 4],
+    /// Fluid cells per axis (xyz); w = their product.
+    pub cells: [u32; 4],
+    /// 1 where the fluid axis is periodic (xyz); w = ghost layers G of the padded face fields.
+    pub periodic: [u32; 4],
+    /// s: sub-points per cell edge (case `coupling.subsamples`, default 4).
+    pub subsamples: u32,
+    pub n_bodies: u32,
+    pub n_spheres: u32,
+    /// Candidate search widening beyond r + δ/2: r_max + skin, m (spheres move at most skin/2
+    /// from where the DEM binned them).
+    pub search: f32,
+    /// Gravity (xyz), m/s²; w = the coupled step Δt, s.
+    pub gravity_dt: [f32; 4],
+}
+const _: () = assert!(std::mem::size_of::<CouplingParams>() == 80);
+
+impl CouplingParams {
+    /// Cells of the fluid's padded cell layout, (n + 2G) per axis.
+    pub fn padded_cells(&self) -> u64 {
+        (0..3).map(|a| (self.cells[a] + 2 * self.periodic[3]) as u64).product()
+    }
+
+    /// Constants for `grid` and the DEM part of `scene`, `subsamples` sub-points per cell edge.
+    pub fn new(grid: &Grid, scene: &Scene, subsamples: u32) -> CouplingParams {
+        let n = grid.n.map(|x| x as u32);
+        CouplingParams {
+            origin_h: [grid.origin[0] as f32, grid.origin[1] as f32, grid.origin[2] as f32, grid.h as f32],
+            cells: [n[0], n[1], n[2], n[0] * n[1] * n[2]],
+            periodic: [u32::from(grid.periodic(0)), u32::from(grid.periodic(1)), u32::from(grid.periodic(2)), G as u32],
+            subsamples: subsamples.max(1),
+            n_bodies: scene.bodies.len() as u32,
+            n_spheres: scene.spheres.len() as u32,
+            search: (scene.max_radius() + scene.neighbor.skin) as f32,
+            gravity_dt: [scene.gravity[0] as f32, scene.gravity[1] as f32, scene.gravity[2] as f32, 0.0],
+        }
+    }
+}
+
+/// Per-body coupling state (176 bytes; WGSL twin in `shaders/coupling/types.wgsl`): the motion
+/// `impose` uses, the box of fluid cells the body may own, and the field moments of `reduce`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct BodyCoupling {
+    /// Lowest fluid cell of the box (xyz, may be < 0 or wrap on periodic axes); w = 1 when the
+    /// body takes part (active, with spheres, box not empty).
+    pub box_lo: [i32; 4],
+    /// Highest fluid cell of the box (xyz, inclusive).
+    pub box_hi: [i32; 4],
+    /// Centre of mass X at tⁿ (xyz), m.
+    pub centre: [f32; 4],
+    /// Velocity Uⁿ (xyz), m/s.
+    pub vel: [f32; 4],
+    /// Angular velocity ωⁿ (xyz), rad/s.
+    pub omega: [f32; 4],
+    /// Field moments with w = a_b ρ_f h³ (kg): [0, 3) M_c; [3, 12) B row c = Σ w (r × e_c);
+    /// [12, 18) J = Σ w (r × e_c)(r × e_c)ᵀ as xx, xy, xz, yy, yz, zz; [18, 21) Σ w u_c e_c;
+    /// [21, 24) Σ w u_c (r × e_c).
+    pub sums: [f32; 24],
+}
+const _: () = assert!(std::mem::size_of::<BodyCoupling>() == 176);
+
+impl BodyCoupling {
+    /// The moments as the CPU's [`crate::coupling::rigid::BodyMoments`] (f64; `faces` = 0:
+    /// the GPU does not count them).
+    pub fn moments(&self) -> crate::coupling::rigid::BodyMoments {
+        let s = self.sums.map(|x| x as f64);
+        let mut m = crate::coupling::rigid::BodyMoments::default();
+        for c in 0..3 {
+            m.k[c][c] = s[c];
+            for j in 0..3 {
+                m.k[c][3 + j] = s[3 + 3 * c + j];
+                m.k[3 + j][c] = s[3 + 3 * c + j];
+            }
+            m.rhs[c] = s[18 + c];
+            m.rhs[3 + c] = s[21 + c];
+        }
+        let jj = [(0, 0, 12), (0, 1, 13), (0, 2, 14), (1, 1, 15), (1, 2, 16), (2, 2, 17)];
+        for (a, b, q) in jj {
+            m.k[3 + a][3 + b] = s[q];
+            m.k[3 + b][3 + a] = s[q];
+        }
+        m
+    }
+}
+
+/// The coupling's own device state, by WGSL global name.
+pub struct CouplingBuffers {
+    /// Uniform [`CouplingParams`].
+    pub coupling: wgpu::Buffer,
+    /// f32 per fluid cell (compact, x fastest): particle solid fraction.
+    pub alpha_p: wgpu::Buffer,
+    /// u32 per fluid cell: owner body or NO_OWNER.
+    pub owner: wgpu::Buffer,
+    /// f32 per fluid cell: owner density, kg/m³.
+    pub rho_p: wgpu::Buffer,
+    /// `alpha_p`, `rho_p` in the fluid's padded cell layout (G ghosts), for its properties.
+    pub alpha_pad: wgpu::Buffer,
+    pub rho_pad: wgpu::Buffer,
+    /// [`BodyCoupling`] per body.
+    pub body_c: wgpu::Buffer,
+    /// u32 0/1 per face of each component (compact, x fastest, components in order): the
+    /// faces the fluid step updates ([`Grid::updated_mask`]).
+    pub face_mask: wgpu::Buffer,
+    pub params: CouplingParams,
+}
+
+impl CouplingBuffers {
+    pub fn new(device: &wgpu::Device, grid: &Grid, params: CouplingParams) -> CouplingBuffers {
+        let cells = params.cells[3] as u64;
+        let nb = params.n_bodies as u64;
+        CouplingBuffers {
+            coupling: util::buffer_init(
+                device,
+                "coupling",
+                bytemuck::bytes_of(&params),
+                wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            ),
+            alpha_p: util::buffer(device, "alpha_p", cells * 4, STORAGE),
+            owner: util::buffer(device, "owner", cells * 4, STORAGE),
+            rho_p: util::buffer(device, "rho_p", cells * 4, STORAGE),
+            alpha_pad: util::buffer(device, "alpha_pad", params.padded_cells() * 4, STORAGE),
+            rho_pad: util::buffer(device, "rho_pad", params.padded_cells() * 4, STORAGE),
+            body_c: util::buffer(device, "body_c", nb * std::mem::size_of::<BodyCoupling>() as u64, STORAGE),
+            face_mask: util::buffer_init(
+                device,
+                "face_mask",
+                bytemuck::cast_slice(&(0..3).flat_map(|c| grid.updated_mask(c)).collect::<Vec<u32>>()),
+                STORAGE,
+            ),
+            params,
+        }
+    }
+
+    /// Change the coupled step Δt (s) the next kernels use.
+    pub fn set_dt(&mut self, queue: &wgpu::Queue, dt: f64) {
+        self.params.gravity_dt[3] = dt as f32;
+        queue.write_buffer(&self.coupling, 0, bytemuck::bytes_of(&self.params));
+    }
+
+    /// The buffer bound to the WGSL global `name`.
+    pub fn get(&self, name: &str) -> Option<&wgpu::Buffer> {
+        Some(match name {
+            "coupling" => &self.coupling,
+            "alpha_p" => &self.alpha_p,
+            "owner" => &self.owner,
+            "rho_p" => &self.rho_p,
+            "alpha_pad" => &self.alpha_pad,
+            "rho_pad" => &self.rho_pad,
+            "body_c" => &self.body_c,
+            "face_mask" => &self.face_mask,
+            _ => return None,
+        })
+    }
+}
+
+/// The GPU coupling passes of one coupled step around the fluid step (docs/COUPLING.md §4,
+/// AMENDMENT 2 §1): kernels built once, bound to the DEM's buffers, the coupling's own and the
+/// fluid buffers given at construction. After `record_after_fluid` the DEM's `body_ext` holds
+/// (F_h, T_h): the DEM sub-steps (`Backend::advance(n_sub)`) use it with no host round trip.
+pub struct GpuCoupling {
+    pub buffers: CouplingBuffers,
+    pub fraction: FractionKernel,
+    pub rigid: RigidKernel,
+}
+
+impl GpuCoupling {
+    /// Coupling of the DEM state in `dem` with the fluid on `grid` whose buffers are `fluid`;
+    /// `subsamples` sub-points per cell edge (case `coupling.subsamples`).
+    pub fn new(
+        device: &wgpu::Device,
+        dem: &SimBuffers,
+        grid: &Grid,
+        scene: &Scene,
+        subsamples: u32,
+        fluid: FluidRefs<'_>,
+    ) -> Result<GpuCoupling> {
+        let buffers = CouplingBuffers::new(device, grid, CouplingParams::new(grid, scene, subsamples));
+        let fraction = FractionKernel::new(device, dem, &buffers)?;
+        let rigid = RigidKernel::new(device, dem, &buffers, fluid)?;
+        Ok(GpuCoupling { buffers, fraction, rigid })
+    }
+
+    /// Steps 1–2: `fraction` from the DEM state at tⁿ and its padded copy (`alpha_pad`,
+    /// `rho_pad` for the fluid's properties), the bodies' motion (`prepare`) and `impose` on
+    /// the fluid's faces (its ghost fill runs next, then the fluid step).
+    pub fn record_before_fluid(&self, pass: &mut wgpu::ComputePass<'_>) {
+        for which in [FractionPass::Fraction, FractionPass::Pad] {
+            pass.push_debug_group(&self.fraction.entry(which).label);
+            self.fraction.dispatch(pass, which);
+            pass.pop_debug_group();
+        }
+        for which in [RigidPass::Prepare, RigidPass::Impose] {
+            pass.push_debug_group(&self.rigid.entry(which).label);
+            self.rigid.dispatch(pass, which);
+            pass.pop_debug_group();
+        }
+    }
+
+    /// Step 4: `reduce` of the fluid's u* and `hydro_force` into the DEM's `body_ext` (Δt from
+    /// [`CouplingBuffers::set_dt`]).
+    pub fn record_after_fluid(&self, pass: &mut wgpu::ComputePass<'_>) {
+        for which in [RigidPass::Reduce, RigidPass::HydroForce] {
+            pass.push_debug_group(&self.rigid.entry(which).label);
+            self.rigid.dispatch(pass, which);
+            pass.pop_debug_group();
+        }
+    }
+}

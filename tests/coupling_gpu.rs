@@ -1,0 +1,674 @@
+//! The GPU twin of the coupled step (docs/COUPLING.md), kernel by kernel, against closed forms
+//! and the CPU reference. Skipped out loud without an adapter (`CDEMA_REQUIRE_GPU=1` fails
+//! instead; see `tests/common/gpu.rs`). Scenes are tiny: lavapipe is ~20× slower than native.
+
+mod common;
+
+use cdema::backend::{Backend, ExternalForces};
+use cdema::dem::clump::{recentre, Template};
+use cdema::dem::cpu::CpuBackend;
+use cdema::dem::gpu::GpuBackend;
+use cdema::dem::types::*;
+use cdema::scene::{Material, Scene};
+
+/// A free sphere (r = 5 mm) and a 3-sphere clump far apart, no gravity, no walls: only the
+/// external loads move them.
+fn free_bodies() -> Scene {
+    let mut sc = Scene::empty("ext", [0.0; 3], [0.2, 0.2, 0.2]);
+    let m = sc.add_material(
+        Material { name: "gravel".into(), density: 2650.0, youngs_modulus: 0.0, poisson: 0.0 },
+        common::scenes::glass_law(),
+    );
+    sc.add_sphere([0.05, 0.05, 0.05], 5e-3, m, [0.0; 3], [0.0; 3]);
+    let t = recentre(&Template::new(
+        vec![([0.0, 0.0, 0.0], 5e-3), ([6e-3, 0.0, 0.0], 4e-3), ([0.0, 5e-3, 2e-3], 3.5e-3)],
+        1e-4,
+    ));
+    common::scenes::add_clump(&mut sc, &t, [0.14, 0.14, 0.14], unit_quat([0.1, 0.2, 0.3, 0.9]), [0.0; 3], [0.0; 3], m);
+    sc.time.dt = 1e-5;
+    sc.neighbor.skin = 1e-3;
+    sc
+}
+
+fn unit_quat(q: [f64; 4]) -> [f64; 4] {
+    let n = q.iter().map(|x| x * x).sum::<f64>().sqrt();
+    q.map(|x| x / n)
+}
+
+/// Loads per body: a force and a torque of a few times the weight scale, not along an axis.
+fn loads() -> Vec<ForceTorque> {
+    vec![
+        ForceTorque { force: [0.03, -0.02, 0.05, 0.0], torque: [2e-5, 1e-5, -3e-5, 0.0] },
+        ForceTorque { force: [-0.04, 0.01, 0.02, 0.0], torque: [-1e-5, 4e-5, 2e-5, 0.0] },
+    ]
+}
+
+fn gpu_dem(scene: &Scene) -> Option<GpuBackend> {
+    let ctx = common::gpu::context()?;
+    Some(GpuBackend::new(&ctx, scene).expect("GPU backend"))
+}
+
+/// Constant external force and torque from t = 0 on a free sphere and a clump: KDK leapfrog
+/// gives v = F t / m and L = T t exactly in exact arithmetic (two half kicks of F dt/2 per
+/// step), x − x0 = F t² / (2m); the booked external work equals the kinetic energy gained
+/// (Σ F·v_{n+½} Δt = F² t² / 2m translationally; rotation: the free-body splitting keeps
+/// ½ ω·L to its own accuracy, so the energy check is looser).
+#[test]
+fn gpu_external_force_and_torque_closed_form() {
+    let sc = free_bodies();
+    let Some(mut gpu) = gpu_dem(&sc) else { return };
+    let ext = loads();
+    gpu.set_external(&ext).unwrap();
+    let n = 400u64;
+    let x0: Vec<[f64; 3]> = sc.bodies.iter().map(|b| b.position).collect();
+    gpu.advance(n).unwrap();
+    let snap = gpu.snapshot().unwrap();
+    let work = gpu.external_work().unwrap();
+    let t = n as f64 * sc.time.dt;
+    for (k, (b, e)) in snap.bodies.iter().zip(&ext).enumerate() {
+        let m = b.pos_mass[3] as f64;
+        let x = b.position();
+        let mut ke = 0.0;
+        for c in 0..3 {
+            let f = e.force[c] as f64;
+            // f32 state: 400 additions of F dt / 2m each round by ≤ ½ ulp of v: 400 · 6e-8
+            // relative at most, 2.4e-5; bound 1e-4 relative to |F| t / m.
+            let v_ref = f * t / m;
+            let scale = 0.06 * t / m;
+            assert!((b.vel[c] as f64 - v_ref).abs() < 1e-4 * scale, "body {k} v[{c}] {} vs {v_ref}", b.vel[c]);
+            // Positions in split f32 (hi + lo two-sum): the same 1e-4 of the displacement scale.
+            let dx_ref = f * t * t / (2.0 * m);
+            assert!(
+                ((x[c] - x0[k][c]) - dx_ref).abs() < 1e-4 * 0.06 * t * t / (2.0 * m),
+                "body {k} x[{c}] moved {} vs {dx_ref}",
+                x[c] - x0[k][c]
+            );
+            let l_ref = e.torque[c] as f64 * t;
+            assert!(
+                (b.ang_mom[c] as f64 - l_ref).abs() < 1e-4 * 5e-5 * t,
+                "body {k} L[{c}] {} vs {l_ref}",
+                b.ang_mom[c]
+            );
+            ke += 0.5 * m * (b.vel[c] as f64).powi(2) + 0.5 * b.omega[c] as f64 * b.ang_mom[c] as f64;
+        }
+        // Work–energy: booked work vs kinetic energy gained from rest. Translation is exact in
+        // exact arithmetic; the splitting's energy error for the clump's rotation is O(ω² dt²)
+        // (ω dt ≤ 1e-3 here). Bound 1e-3 relative.
+        assert!((work[k] - ke).abs() < 1e-3 * ke, "body {k}: external work {} vs kinetic energy {ke}", work[k]);
+        println!("body {k}: v = {:?}, L = {:?}, W = {:.6e}, KE = {ke:.6e}", &b.vel[..3], &b.ang_mom[..3], work[k]);
+    }
+}
+
+/// The same loads on both backends, changed once mid-run (held until the next call): the
+/// bodies' state and the booked work agree. Both do the same f32 operations in the same order;
+/// the GPU may fuse multiply-adds and rounds sin/cos/sqrt of the clump's rotation its own way.
+/// Measured on lavapipe (llvmpipe, LLVM 15.0.6): identical bits (all four differences 0). Bounds 1e-6 relative for velocities and
+/// angular momenta and 1e-5 for the work (a few ulps grown over 300 steps, 100× margin), 1e-9 m
+/// for positions (the split position carries ~1e-10 m at 0.14 m).
+#[test]
+fn gpu_external_loads_match_cpu() {
+    let sc = free_bodies();
+    let Some(mut gpu) = gpu_dem(&sc) else { return };
+    let mut cpu = CpuBackend::new(&sc, 1).unwrap();
+    let mut ext = loads();
+    for (phase, steps) in [(0, 200u64), (1, 100)] {
+        if phase == 1 {
+            ext.reverse();
+            ext[0].torque[2] *= -3.0;
+        }
+        gpu.set_external(&ext).unwrap();
+        cpu.set_external(&ext).unwrap();
+        gpu.advance(steps).unwrap();
+        cpu.advance(steps).unwrap();
+    }
+    let (g, c) = (gpu.snapshot().unwrap(), cpu.snapshot().unwrap());
+    let (wg, wc) = (gpu.external_work().unwrap(), cpu.external_work().unwrap());
+    let rel = |a: f32, b: f32, scale: f32| ((a - b).abs() / scale.max(1e-30)) as f64;
+    let (mut dv, mut dl, mut dx, mut dw) = (0f64, 0f64, 0f64, 0f64);
+    for (k, (bg, bc)) in g.bodies.iter().zip(&c.bodies).enumerate() {
+        let vs = bc.vel[..3].iter().fold(0f32, |m, x| m.max(x.abs()));
+        let ls = bc.ang_mom[..3].iter().fold(0f32, |m, x| m.max(x.abs()));
+        for i in 0..3 {
+            dv = dv.max(rel(bg.vel[i], bc.vel[i], vs));
+            dl = dl.max(rel(bg.ang_mom[i], bc.ang_mom[i], ls));
+            dx = dx.max((bg.position()[i] - bc.position()[i]).abs());
+        }
+        dw = dw.max((wg[k] - wc[k]).abs() / wc[k].abs());
+    }
+    println!("GPU vs CPU after 300 steps: v {dv:.2e}, L {dl:.2e} (relative), x {dx:.2e} m, work {dw:.2e} (relative)");
+    assert!(dv < 1e-6 && dl < 1e-6, "velocities {dv:.2e} / angular momenta {dl:.2e} differ");
+    assert!(dx < 1e-9, "positions differ by {dx:.2e} m");
+    assert!(dw < 1e-5, "external work differs by {dw:.2e}");
+}
+
+// ---- fraction -------------------------------------------------------------------------------
+
+use cdema::coupling::fraction::{fraction, Fraction, SolidSphere};
+use cdema::coupling::gpu::{CouplingBuffers, CouplingParams, FractionKernel, FractionPass};
+use cdema::fluid::grid::{Grid, Side};
+
+fn fluid_grid(n: [usize; 3], h: f64, origin: [f64; 3]) -> Grid {
+    Grid { n, h, origin, sides: [[Side::NoSlip; 2]; 3], solid: vec![0.0; n[0] * n[1] * n[2]] }
+}
+
+/// The GPU fraction of the DEM state of `gpu` (after its priming pass or its last step) on `grid`.
+fn gpu_fraction(ctx: &cdema::gpu::GpuContext, gpu: &GpuBackend, sc: &Scene, grid: &Grid, s: u32) -> Fraction {
+    let cb = CouplingBuffers::new(&ctx.device, grid, CouplingParams::new(grid, sc, s));
+    let k = FractionKernel::new(&ctx.device, &gpu.buffers, &cb).expect("fraction kernel");
+    let mut enc = ctx.device.create_command_encoder(&Default::default());
+    {
+        let mut p = enc.begin_compute_pass(&Default::default());
+        k.dispatch(&mut p, FractionPass::Fraction);
+    }
+    ctx.queue.submit([enc.finish()]);
+    let n = grid.cells();
+    let rd = |b: &wgpu::Buffer| cdema::gpu::util::read_pod::<u32>(&ctx.device, &ctx.queue, b, n).unwrap();
+    let f32s = |v: Vec<u32>| v.into_iter().map(|x| f32::from_bits(x) as f64).collect::<Vec<f64>>();
+    Fraction { alpha: f32s(rd(&cb.alpha_p)), owner: rd(&cb.owner), rho_p: f32s(rd(&cb.rho_p)) }
+}
+
+/// The CPU reference on the same DEM state: spheres at their split positions summed in f64,
+/// body density = mass / union volume (what the GPU reads from `bodies`).
+fn cpu_fraction(gpu: &mut GpuBackend, grid: &Grid, s: u32) -> Fraction {
+    let snap = gpu.snapshot().unwrap();
+    let spheres: Vec<SolidSphere> = snap
+        .spheres
+        .iter()
+        .map(|sp| SolidSphere { centre: sp.position(), radius: sp.pos_r[3] as f64, body: sp.ids[0] })
+        .collect();
+    let dens: Vec<f64> = snap.bodies.iter().map(|b| (b.pos_mass[3] / b.ang_mom[3]) as f64).collect();
+    fraction(grid, &spheres, &dens, s)
+}
+
+/// One sphere at a generic offset: the GPU α_p sums to 4/3 π r³ with the CPU's accuracy
+/// (second order in δ = h/s, s = 4; the CPU's measured errors are +3.48e-3, +9.87e-4, +2.40e-4
+/// at d/h = 4, 8, 16) and equals the CPU per cell to f32 rounding of the sub-point distances.
+#[test]
+fn gpu_fraction_one_sphere_volume_and_cpu() {
+    let Some(ctx) = common::gpu::context() else { return };
+    let h = 1.0 / 32.0;
+    let mut errs = Vec::new();
+    for (dh, bound) in [(4.0, 7e-3), (8.0, 2e-3), (16.0, 5e-4)] {
+        let r = 0.5 * dh * h;
+        let n = dh as usize + 6;
+        let c = [3.0 * h + r + 0.123 * h, 3.0 * h + r + 0.377 * h, 3.0 * h + r + 0.71 * h];
+        let mut sc = Scene::empty("frac1", [0.0; 3], [n as f64 * h; 3]);
+        let m = sc.add_material(
+            Material { name: "g".into(), density: 2650.0, youngs_modulus: 0.0, poisson: 0.0 },
+            common::scenes::glass_law(),
+        );
+        sc.add_sphere(c, r, m, [0.0; 3], [0.0; 3]);
+        sc.neighbor.skin = 0.1 * r;
+        let grid = fluid_grid([n; 3], h, [0.0; 3]);
+        let mut dem = GpuBackend::new(&ctx, &sc).unwrap();
+        let g = gpu_fraction(&ctx, &dem, &sc, &grid, 4);
+        let cpu = cpu_fraction(&mut dem, &grid, 4);
+        let exact = 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+        let err = (g.volume(h) - exact) / exact;
+        let dmax = g.alpha.iter().zip(&cpu.alpha).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        println!(
+            "d/h = {dh}: GPU volume error {err:+.3e} (CPU {:+.3e}), max |α_gpu − α_cpu| = {dmax:.2e}",
+            (cpu.volume(h) - exact) / exact
+        );
+        assert!(err.abs() < bound, "d/h = {dh}: volume error {err:e} over {bound:e}");
+        // f32 sub-point distances: |Δψ| ≤ ~ulp(x)/δ ≈ 1e-7 · 0.5 m / 2e-3 m per sub-point; bound 1e-5.
+        assert!(dmax < 1e-5, "d/h = {dh}: α differs from the CPU by {dmax:e}");
+        assert_eq!(g.owner, cpu.owner, "d/h = {dh}: owners differ");
+        errs.push(err.abs());
+    }
+    assert!(errs[2] < errs[0], "no convergence: {errs:?}");
+}
+
+/// Several spheres of different bodies plus a clump, touching and overlapping: α_p, owner and
+/// ρ_p per cell equal the CPU's (α to f32 rounding; owners exactly except where two bodies'
+/// summed values differ by less than that rounding, none here).
+#[test]
+fn gpu_fraction_spheres_and_clump_match_cpu() {
+    let Some(ctx) = common::gpu::context() else { return };
+    let h = 2e-3;
+    let n = [20, 18, 16];
+    let mut sc = Scene::empty("frac", [0.0; 3], [n[0] as f64 * h, n[1] as f64 * h, n[2] as f64 * h]);
+    let m = sc.add_material(
+        Material { name: "g".into(), density: 2650.0, youngs_modulus: 0.0, poisson: 0.0 },
+        common::scenes::glass_law(),
+    );
+    let light = sc.add_material(
+        Material { name: "l".into(), density: 1100.0, youngs_modulus: 0.0, poisson: 0.0 },
+        common::scenes::glass_law(),
+    );
+    sc.add_sphere([0.0113, 0.0121, 0.0102], 5e-3, m, [0.0; 3], [0.0; 3]);
+    sc.add_sphere([0.0201, 0.0130, 0.0141], 4e-3, light, [0.0; 3], [0.0; 3]);
+    sc.add_sphere([0.0305, 0.0072, 0.0083], 3.3e-3, m, [0.0; 3], [0.0; 3]);
+    let t = recentre(&Template::new(
+        vec![([0.0, 0.0, 0.0], 4e-3), ([5e-3, 0.0, 0.0], 3e-3), ([0.0, 4e-3, 1.5e-3], 2.5e-3)],
+        1e-4,
+    ));
+    common::scenes::add_clump(
+        &mut sc,
+        &t,
+        [0.026, 0.025, 0.021],
+        unit_quat([0.3, -0.2, 0.1, 0.9]),
+        [0.0; 3],
+        [0.0; 3],
+        light,
+    );
+    sc.neighbor.skin = 5e-4;
+    let grid = fluid_grid(n, h, [0.0; 3]);
+    let mut dem = GpuBackend::new(&ctx, &sc).unwrap();
+    for s in [4, 3] {
+        let g = gpu_fraction(&ctx, &dem, &sc, &grid, s);
+        let c = cpu_fraction(&mut dem, &grid, s);
+        let dmax = g.alpha.iter().zip(&c.alpha).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        let drho = g.rho_p.iter().zip(&c.rho_p).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        let owners_off = g.owner.iter().zip(&c.owner).filter(|(a, b)| a != b).count();
+        let bodies: std::collections::BTreeSet<u32> = g.owner.iter().copied().filter(|&o| o != u32::MAX).collect();
+        println!(
+            "s = {s}: {} cells with particles, owners {bodies:?}, max |Δα| {dmax:.2e}, max |Δρ_p| {drho:.2e}, owners differing {owners_off}",
+            g.alpha.iter().filter(|&&a| a > 0.0).count()
+        );
+        assert_eq!(bodies.len(), 4, "every body owns cells");
+        assert!(dmax < 1e-5, "α differs by {dmax:e}");
+        assert_eq!(owners_off, 0, "owners differ in {owners_off} cells");
+        // ρ_p = mass / volume in f32 on both sides (the same f32 quotient): equal.
+        assert!(drho == 0.0, "ρ_p differs by {drho:e}");
+    }
+}
+
+/// The rescans: 60 small spheres of 60 bodies crowded around a few cells overflow both the
+/// candidate registers (32) and the owner registers (8), and a periodic x axis wraps a sphere
+/// across the box; the result is still the CPU's (α to f32 rounding, owners exactly).
+#[test]
+fn gpu_fraction_overflow_and_periodic_match_cpu() {
+    let Some(ctx) = common::gpu::context() else { return };
+    let h = 2e-3;
+    let n = [10, 8, 8];
+    let mut sc = Scene::empty("crowd", [0.0; 3], [n[0] as f64 * h, n[1] as f64 * h, n[2] as f64 * h]);
+    let m = sc.add_material(
+        Material { name: "g".into(), density: 2650.0, youngs_modulus: 0.0, poisson: 0.0 },
+        common::scenes::glass_law(),
+    );
+    let mut seed = 7u64;
+    for _ in 0..60 {
+        let p = [0, 1, 2].map(|_| 0.008 + 0.003 * common::scenes::rng(&mut seed));
+        sc.add_sphere(p, 5e-4 + 4e-4 * common::scenes::rng(&mut seed), m, [0.0; 3], [0.0; 3]);
+    }
+    sc.add_sphere([0.0008, 0.004, 0.006], 2.5e-3, m, [0.0; 3], [0.0; 3]);
+    sc.neighbor.skin = 2e-4;
+    sc.neighbor.capacity = 64;
+    // The crowd overlaps: this scene is never stepped, only its priming contact pass runs.
+    sc.blowup.max_overlap_ratio = 1e9;
+    let mut grid = fluid_grid(n, h, [0.0; 3]);
+    grid.sides[0] = [Side::Periodic; 2];
+    let mut dem = GpuBackend::new(&ctx, &sc).unwrap();
+    let g = gpu_fraction(&ctx, &dem, &sc, &grid, 4);
+    let c = cpu_fraction(&mut dem, &grid, 4);
+    // The crowd is dense enough to overflow the GPU's 32 candidate registers: the CPU's bins
+    // (bounding boxes, a slight superset of the GPU's sphere–box test) hold up to 53 spheres.
+    let snap = dem.snapshot().unwrap();
+    let sol: Vec<SolidSphere> = snap
+        .spheres
+        .iter()
+        .map(|sp| SolidSphere { centre: sp.position(), radius: sp.pos_r[3] as f64, body: sp.ids[0] })
+        .collect();
+    let most = cdema::coupling::fraction::bins(&grid, &sol, h / 4.0).iter().map(|b| b.len()).max().unwrap();
+    assert!(most > 32, "no cell overflows the candidate registers (most {most})");
+    let dmax = g.alpha.iter().zip(&c.alpha).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    let owners_off = g.owner.iter().zip(&c.owner).filter(|(a, b)| a != b).count();
+    let wrapped = (0..n[1] * n[2]).filter(|&jk| g.alpha[jk * n[0] + n[0] - 1] > 0.0).count();
+    println!("crowd + periodic: most candidates in a cell {most}, max |Δα| {dmax:.2e}, owners differing {owners_off}, wrapped cells at x = L: {wrapped}");
+    assert!(wrapped > 0, "the periodic image is not seen");
+    assert!(dmax < 1e-5, "α differs by {dmax:e}");
+    assert_eq!(owners_off, 0);
+}
+
+// ---- rigid projection -----------------------------------------------------------------------
+
+use cdema::coupling::gpu::{BodyCoupling, FluidRefs, RigidKernel, RigidPass};
+use cdema::coupling::rigid::{self, RigidMotion};
+use cdema::fluid::case::{Boundaries, FluidSpec};
+use cdema::fluid::cpu::CpuFluid;
+
+/// Two spheres and a clump, moving and spinning, in a box of 14 × 12 × 10 cells; the first
+/// sphere sits at x = `x0` (near 0: across a periodic x boundary).
+fn rigid_scene(h: f64, n: [usize; 3], x0: f64) -> Scene {
+    let mut sc = Scene::empty("rigid", [0.0; 3], [n[0] as f64 * h, n[1] as f64 * h, n[2] as f64 * h]);
+    sc.gravity = [0.0, 0.0, -9.81];
+    let m = sc.add_material(
+        Material { name: "g".into(), density: 2650.0, youngs_modulus: 0.0, poisson: 0.0 },
+        common::scenes::glass_law(),
+    );
+    sc.add_sphere([x0, 0.0093, 0.0102], 3.6e-3, m, [0.12, -0.05, 0.08], [3.0, -1.0, 2.0]);
+    sc.add_sphere([0.0182, 0.0071, 0.0064], 2.9e-3, m, [-0.02, 0.1, -0.15], [0.0, 4.0, -1.5]);
+    let t = recentre(&Template::new(
+        vec![([0.0, 0.0, 0.0], 3e-3), ([4e-3, 0.0, 0.0], 2.4e-3), ([0.0, 3.2e-3, 1.2e-3], 2e-3)],
+        1e-4,
+    ));
+    common::scenes::add_clump(
+        &mut sc,
+        &t,
+        [0.0171, 0.0158, 0.0121],
+        unit_quat([0.3, -0.2, 0.1, 0.9]),
+        [0.05, 0.07, -0.03],
+        [-2.0, 1.0, 5.0],
+        m,
+    );
+    sc.neighbor.skin = 4e-4;
+    sc
+}
+
+/// A padded f64 field rounded to f32 (so both backends start from the same values), as f32s.
+fn to_f32(f: &mut cdema::fluid::grid::Field) -> Vec<f32> {
+    f.data
+        .iter_mut()
+        .map(|x| {
+            let y = *x as f32;
+            *x = y as f64;
+            y
+        })
+        .collect()
+}
+
+struct RigidRun {
+    u: [Vec<f32>; 3],
+    body_c: Vec<BodyCoupling>,
+    ext: Vec<ForceTorque>,
+}
+
+/// fraction → prepare → impose → reduce → hydro_force on the GPU from the CPU fluid's `u`, `rho`.
+fn gpu_rigid(ctx: &cdema::gpu::GpuContext, dem: &GpuBackend, sc: &Scene, fl: &mut CpuFluid, dt: f64) -> RigidRun {
+    let dev = &ctx.device;
+    let mk = |label: &str, v: &[f32]| {
+        cdema::gpu::util::buffer_init(dev, label, bytemuck::cast_slice(v), cdema::gpu::util::STORAGE)
+    };
+    let u: Vec<wgpu::Buffer> = (0..3).map(|c| mk("u", &to_f32(&mut fl.u[c]))).collect();
+    let rho = mk("rho", &to_f32(&mut fl.rho));
+    let mut cb = CouplingBuffers::new(dev, &fl.grid, CouplingParams::new(&fl.grid, sc, 4));
+    cb.set_dt(&ctx.queue, dt);
+    let fk = FractionKernel::new(dev, &dem.buffers, &cb).unwrap();
+    let rk = RigidKernel::new(dev, &dem.buffers, &cb, FluidRefs { u: [&u[0], &u[1], &u[2]], rho: &rho }).unwrap();
+    let mut enc = dev.create_command_encoder(&Default::default());
+    {
+        let mut p = enc.begin_compute_pass(&Default::default());
+        fk.dispatch(&mut p, FractionPass::Fraction);
+        for which in [RigidPass::Prepare, RigidPass::Impose, RigidPass::Reduce, RigidPass::HydroForce] {
+            rk.dispatch(&mut p, which);
+        }
+    }
+    ctx.queue.submit([enc.finish()]);
+    let rd = |b: &wgpu::Buffer, n: usize| cdema::gpu::util::read_pod::<f32>(dev, &ctx.queue, b, n).unwrap();
+    let nb = sc.bodies.len();
+    RigidRun {
+        u: [0, 1, 2].map(|c| rd(&u[c], fl.u[c].data.len())),
+        body_c: cdema::gpu::util::read_pod(dev, &ctx.queue, &cb.body_c, nb).unwrap(),
+        ext: cdema::gpu::util::read_pod(dev, &ctx.queue, &dem.buffers.body_ext, nb).unwrap(),
+    }
+}
+
+/// impose, reduce and hydro_force against `coupling::rigid` on the same DEM state and the same
+/// (random, f32-rounded) face velocities and densities. The CPU works in f64 from its own f64
+/// fraction, the GPU in f32: the bounds are f32 rounding of the sums (~1e-6 relative of each
+/// group's scale; a body has a few hundred faces) with a 10× margin, and for the load the
+/// 6×6 f32 solve (condition ~ (h/r)² · 10) as well: 1e-4 of M |Ũ| / Δt. Twice: a closed
+/// no-slip box, and periodic in x with a sphere across the boundary (images, wrapped faces).
+#[test]
+fn gpu_rigid_projection_matches_cpu() {
+    let Some(ctx) = common::gpu::context() else { return };
+    for periodic in [false, true] {
+        rigid_projection_case(&ctx, periodic);
+    }
+}
+
+fn rigid_projection_case(ctx: &cdema::gpu::GpuContext, periodic: bool) {
+    println!("periodic x: {periodic}");
+    let (h, n) = (2e-3, [14, 12, 10]);
+    let sc = rigid_scene(h, n, if periodic { 0.0012 } else { 0.0081 });
+    let mut dem = GpuBackend::new(ctx, &sc).unwrap();
+    let mut b = Boundaries::all(Side::NoSlip);
+    if periodic {
+        b.x_min = Side::Periodic;
+        b.x_max = Side::Periodic;
+    }
+    let mut fl = CpuFluid::new(&FluidSpec::new(n, h, b, 1.0)).unwrap();
+    let mut seed = 3u64;
+    for c in 0..3 {
+        for x in fl.u[c].data.iter_mut() {
+            *x = 0.3 * (common::scenes::rng(&mut seed) - 0.5);
+        }
+    }
+    for x in fl.rho.data.iter_mut() {
+        *x = 800.0 + 2000.0 * common::scenes::rng(&mut seed);
+    }
+    let dt = 1e-3;
+    let fl0 = (fl.u.clone(), fl.rho.clone());
+    let g = gpu_rigid(ctx, &dem, &sc, &mut fl, dt);
+    // Determinism: the same inputs give the same bits (no atomics, fixed reduction order).
+    let (mut fl2, u0) = (CpuFluid::new(&fl.spec).unwrap(), fl0);
+    (fl2.u, fl2.rho) = u0;
+    let g2 = gpu_rigid(ctx, &dem, &sc, &mut fl2, dt);
+    assert!(
+        bytemuck::cast_slice::<BodyCoupling, u8>(&g.body_c) == bytemuck::cast_slice::<BodyCoupling, u8>(&g2.body_c)
+            && g.u == g2.u
+            && bytemuck::cast_slice::<ForceTorque, u8>(&g.ext) == bytemuck::cast_slice::<ForceTorque, u8>(&g2.ext),
+        "two GPU runs differ"
+    );
+    let snap = dem.snapshot().unwrap();
+    let frac = cpu_fraction(&mut dem, &fl.grid, 4);
+    let motions: Vec<RigidMotion> = snap.bodies.iter().map(RigidMotion::of).collect();
+    rigid::impose(&mut fl, &frac, &motions);
+    let moments = rigid::reduce(&fl, &frac, &motions);
+    let ext = rigid::hydro_force(&snap.bodies, &moments, dt, sc.gravity);
+    // impose: every face the fluid step updates (ghosts are the fluid fill's job).
+    let mut du = 0f64;
+    for c in 0..3 {
+        let d = fl.grid.face_dims(c);
+        for k in 0..d[2] as isize {
+            for j in 0..d[1] as isize {
+                for i in 0..d[0] as isize {
+                    if !fl.grid.face_updated(c, [i, j, k]) {
+                        continue;
+                    }
+                    let id = fl.u[c].id(i, j, k);
+                    du = du.max((g.u[c][id] as f64 - fl.u[c].data[id]).abs());
+                }
+            }
+        }
+    }
+    // Velocity scale 0.3 m/s: f32 rounding 2e-8, α_p differences (≤ 2e-6) × |V − u| ≤ 1e-6.
+    println!("impose: max |u_gpu − u_cpu| = {du:.2e} m/s");
+    assert!(du < 1e-5, "impose differs by {du:e} m/s");
+    for (b, (gc, mc)) in g.body_c.iter().zip(&moments).enumerate() {
+        let gm = gc.moments();
+        let mut worst = 0f64;
+        // K entries relative to √(K_ii K_jj) (the scale of the entry in a rigid-motion basis).
+        for i in 0..6 {
+            for j in 0..6 {
+                let s = (mc.k[i][i] * mc.k[j][j]).sqrt().max(1e-30);
+                worst = worst.max((gm.k[i][j] - mc.k[i][j]).abs() / s);
+            }
+        }
+        // rhs relative to (velocity scale 0.3 m/s) × M (translation) and × √(M J) (rotation).
+        let rhs_scale = 0.3 * mc.k[0][0];
+        let rot_scale = 0.3 * (mc.k[0][0] * mc.k[3][3]).sqrt();
+        let drt = (0..3).map(|i| (gm.rhs[i] - mc.rhs[i]).abs()).fold(0.0, f64::max) / rhs_scale;
+        let drr = (3..6).map(|i| (gm.rhs[i] - mc.rhs[i]).abs()).fold(0.0, f64::max) / rot_scale;
+        let m = snap.bodies[b].pos_mass[3] as f64;
+        let (uu, _) = rigid::rigid_velocity(mc).unwrap();
+        let f_scale = m * uu.iter().map(|x| x * x).sum::<f64>().sqrt() / dt;
+        let df = (0..3).map(|i| (g.ext[b].force[i] - ext[b].force[i]).abs() as f64).fold(0.0, f64::max) / f_scale;
+        let t_scale = ext[b].torque[..3].iter().map(|x| (*x as f64).abs()).fold(0.0, f64::max);
+        let dtq = (0..3).map(|i| (g.ext[b].torque[i] - ext[b].torque[i]).abs() as f64).fold(0.0, f64::max) / t_scale;
+        println!(
+            "body {b}: K {worst:.2e}, rhs {drt:.2e} / {drr:.2e}, F_h {df:.2e}, T_h {dtq:.2e} (relative); F_h gpu {:?} cpu {:?}",
+            &g.ext[b].force[..3],
+            &ext[b].force[..3]
+        );
+        assert!(mc.k[0][0] > 0.0, "body {b} has no faces");
+        assert!(worst < 1e-5 && drt < 1e-5 && drr < 1e-5, "body {b}: moments differ");
+        assert!(df < 1e-4 && dtq < 1e-3, "body {b}: load differs");
+    }
+}
+
+/// Closed form: a field that already moves rigidly with every body (each face set to the
+/// rigid velocity of the body owning its low cell, or its high cell) is a fixed point of
+/// impose, and its rigid motion is the body's own: F_h = −M g, T_h = 0 (to f32 rounding of a
+/// 6×6 solve: 1e-4 of M |U| / Δt and of I |ω| / Δt).
+#[test]
+fn gpu_rigid_field_gives_weight_only() {
+    let Some(ctx) = common::gpu::context() else { return };
+    let (h, n) = (2e-3, [14, 12, 10]);
+    let sc = rigid_scene(h, n, 0.0081);
+    let mut dem = GpuBackend::new(&ctx, &sc).unwrap();
+    let mut fl = CpuFluid::new(&FluidSpec::new(n, h, Boundaries::all(Side::NoSlip), 1.0)).unwrap();
+    let snap = dem.snapshot().unwrap();
+    let frac = cpu_fraction(&mut dem, &fl.grid, 4);
+    let motions: Vec<RigidMotion> = snap.bodies.iter().map(RigidMotion::of).collect();
+    let grid = fl.grid.clone();
+    for c in 0..3 {
+        let d = grid.face_dims(c);
+        for k in 0..d[2] as isize {
+            for j in 0..d[1] as isize {
+                for i in 0..d[0] as isize {
+                    let t = [i, j, k];
+                    let w = rigid::face_weights(&grid, &frac, c, t);
+                    let Some(&(b, _)) = w.iter().find(|e| e.0 != u32::MAX) else { continue };
+                    let m = &motions[b as usize];
+                    let mut x = grid.center(i, j, k);
+                    x[c] -= 0.5 * h;
+                    let r = [0, 1, 2].map(|a| x[a] - m.position[a]);
+                    let v = [
+                        m.velocity[0] + m.omega[1] * r[2] - m.omega[2] * r[1],
+                        m.velocity[1] + m.omega[2] * r[0] - m.omega[0] * r[2],
+                        m.velocity[2] + m.omega[0] * r[1] - m.omega[1] * r[0],
+                    ];
+                    let id = fl.u[c].id(i, j, k);
+                    fl.u[c].data[id] = v[c];
+                }
+            }
+        }
+    }
+    for x in fl.rho.data.iter_mut() {
+        *x = 1500.0;
+    }
+    let dt = 1e-3;
+    let g = gpu_rigid(&ctx, &dem, &sc, &mut fl, dt);
+    for (b, bd) in snap.bodies.iter().enumerate() {
+        let m = bd.pos_mass[3] as f64;
+        let vs = bd.vel[..3].iter().map(|x| (*x as f64).powi(2)).sum::<f64>().sqrt();
+        let ws = bd.omega[..3].iter().map(|x| (*x as f64).powi(2)).sum::<f64>().sqrt();
+        let imax = bd.inertia[..3].iter().fold(0f32, |a, x| a.max(*x)) as f64;
+        let df =
+            (0..3).map(|c| (g.ext[b].force[c] as f64 + m * sc.gravity[c]).abs()).fold(0.0, f64::max) / (m * vs / dt);
+        let dtq = (0..3).map(|c| (g.ext[b].torque[c] as f64).abs()).fold(0.0, f64::max) / (imax * ws / dt);
+        println!("body {b}: |F_h + M g| / (M|U|/Δt) = {df:.2e}, |T_h| / (I|ω|/Δt) = {dtq:.2e}");
+        assert!(df < 1e-4 && dtq < 1e-4, "body {b}: a rigid field gives a load beyond the weight");
+    }
+}
+
+// ---- the chain ------------------------------------------------------------------------------
+
+use cdema::coupling::gpu::GpuCoupling;
+use cdema::coupling::CpuCoupled;
+use cdema::fluid::cpu::ParticleCells;
+
+/// The coupled step with every coupling pass and the DEM on the GPU (`GpuCoupling` + the GPU
+/// DEM holding `body_ext` over its sub-steps) and the fluid step on the CPU reference between
+/// them (u, ρ travel through host copies: the GPU fluid step does not yet take particles), for a
+/// settling sphere (cases/validation/coupled_resting.json lifted off the floor, 16³ cells), 6
+/// steps, against `CpuCoupled` on the same case. Differences come from the f32 coupling kernels
+/// (α_p ~1e-6, moments ~1e-6, the f32 6×6 solve) and the GPU DEM's f32 ulps; the sphere's
+/// velocity (0.16 m/s after 6 steps) must agree to 1e-4 of its size and its position to 1e-7 d.
+/// Measured on lavapipe: |Δv| 3.7e-9 of |v|, |Δx| 4.8e-10 d (the f32 kernels' differences are
+/// ~1e-7 of F_h, and F_h Δt / M is a fraction of v).
+#[test]
+fn gpu_coupling_chain_settling_sphere_matches_cpu_coupled() {
+    let Some(ctx) = common::gpu::context() else { return };
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/validation/coupled_resting.json");
+    let mut sc = cdema::case::load(&path).unwrap();
+    let lift = 0.012;
+    sc.bodies[0].position[2] += lift;
+    let d = 2.0 * sc.spheres[0].radius;
+    let mut cpu = CpuCoupled::new(&sc, 1).unwrap();
+    // The hybrid: a CpuCoupled for its fluid (and time-step rule), the GPU for the rest.
+    let mut host = CpuCoupled::new(&sc, 1).unwrap();
+    let mut dem = GpuBackend::new(&ctx, &sc).unwrap();
+    let grid = host.fluid.grid.clone();
+    let dev = &ctx.device;
+    let mk = |label: &str, n: usize| {
+        cdema::gpu::util::buffer(dev, label, 4 * n as u64, cdema::gpu::util::STORAGE | wgpu::BufferUsages::COPY_DST)
+    };
+    let u: Vec<wgpu::Buffer> = (0..3).map(|c| mk("u", host.fluid.u[c].data.len())).collect();
+    let rho = mk("rho", host.fluid.rho.data.len());
+    let subsamples = sc.coupling.as_ref().unwrap().subsamples;
+    let mut gc =
+        GpuCoupling::new(dev, &dem.buffers, &grid, &sc, subsamples, FluidRefs { u: [&u[0], &u[1], &u[2]], rho: &rho })
+            .unwrap();
+    let upload = |fl: &CpuFluid| {
+        for (buf, f) in u.iter().zip(&fl.u) {
+            let v: Vec<f32> = f.data.iter().map(|&x| x as f32).collect();
+            ctx.queue.write_buffer(buf, 0, bytemuck::cast_slice(&v));
+        }
+        let r: Vec<f32> = fl.rho.data.iter().map(|&x| x as f32).collect();
+        ctx.queue.write_buffer(&rho, 0, bytemuck::cast_slice(&r));
+    };
+    let run = |record: &dyn Fn(&mut wgpu::ComputePass<'_>)| {
+        let mut enc = dev.create_command_encoder(&Default::default());
+        {
+            let mut p = enc.begin_compute_pass(&Default::default());
+            record(&mut p);
+        }
+        ctx.queue.submit([enc.finish()]);
+    };
+    let rd = |b: &wgpu::Buffer, n: usize| cdema::gpu::util::read_pod::<f32>(dev, &ctx.queue, b, n).unwrap();
+    for step in 0..6 {
+        let snap = dem.snapshot().unwrap();
+        let (dt, n_sub, speed) = host.time_step(&snap);
+        gc.buffers.set_dt(&ctx.queue, dt);
+        // 1–2 on the GPU: fraction, impose.
+        upload(&host.fluid);
+        run(&|p| gc.record_before_fluid(p));
+        let n = grid.cells();
+        let alpha: Vec<f64> = rd(&gc.buffers.alpha_p, n).into_iter().map(f64::from).collect();
+        let rho_p: Vec<f64> = rd(&gc.buffers.rho_p, n).into_iter().map(f64::from).collect();
+        // The GPU's padded copy is the CPU's `from_compact` of the same cells, bit for bit.
+        let np = host.fluid.rho.data.len();
+        let padded = ParticleCells {
+            alpha: rd(&gc.buffers.alpha_pad, np).into_iter().map(f64::from).collect(),
+            rho_p: rd(&gc.buffers.rho_pad, np).into_iter().map(f64::from).collect(),
+        };
+        assert_eq!(padded, ParticleCells::from_compact(&grid, &alpha, &rho_p), "step {step}: padded α_p, ρ_p");
+        host.fluid.set_particles(Some(padded));
+        for (buf, f) in u.iter().zip(host.fluid.u.iter_mut()) {
+            let v = rd(buf, f.data.len());
+            for (x, y) in f.data.iter_mut().zip(v) {
+                *x = y as f64;
+            }
+        }
+        cdema::fluid::grid::fill_velocity(&grid, &mut host.fluid.u);
+        // 2b–3 on the CPU: projection of the imposed field, VOF, flow.
+        host.fluid.project_velocity(dt);
+        let clamp = host.fluid.advect_vof(dt);
+        host.fluid.step_flow(dt, speed, clamp).unwrap();
+        // 4–5 on the GPU: reduce, hydro_force into body_ext, n_sub DEM steps.
+        upload(&host.fluid);
+        run(&|p| gc.record_after_fluid(p));
+        dem.advance(n_sub).unwrap();
+        let cst = cpu.step().unwrap().clone();
+        assert_eq!((cst.n_sub, cst.dt), (n_sub, dt), "step {step}: the time step rule differs");
+    }
+    let (g, c) = (dem.snapshot().unwrap(), cpu.snapshot().unwrap());
+    let (bg, bc) = (&g.bodies[0], &c.bodies[0]);
+    let vs = bc.vel[..3].iter().map(|x| (*x as f64).powi(2)).sum::<f64>().sqrt();
+    let dv = (0..3).map(|k| (bg.vel[k] - bc.vel[k]).abs() as f64).fold(0.0, f64::max);
+    let dx = (0..3).map(|k| (bg.position()[k] - bc.position()[k]).abs()).fold(0.0, f64::max);
+    let x0 = sc.bodies[0].position;
+    println!(
+        "after 6 coupled steps: CPU v = {:?}, moved {:.3e} d; GPU chain |Δv| = {dv:.2e} m/s ({:.2e} of |v|), |Δx| = {:.2e} d",
+        &bc.vel[..3],
+        (bc.position()[2] - x0[2]).abs() / d,
+        dv / vs,
+        dx / d
+    );
+    assert!(vs > 1e-3, "the sphere does not settle ({vs:e} m/s)");
+    assert!(dv < 1e-4 * vs, "velocity differs by {dv:e} m/s");
+    assert!(dx < 1e-7 * d, "position differs by {dx:e} m");
+}
