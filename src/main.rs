@@ -60,11 +60,12 @@ struct RunArgs {
     /// Output directory [default: out/<case name>].
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Steps to run instead of the case's (water: fluid steps, whatever the case's end time).
+    /// Steps to run instead of the case's (water: fluid steps, coupled: coupled steps, whatever
+    /// the case's end time).
     #[arg(long, conflicts_with = "until")]
     steps: Option<u64>,
     /// Simulated time to run to instead of the case's, s (DEM: ceil(T / dt) steps; water: its
-    /// last step lands on T).
+    /// last step lands on T; coupled: the last coupled step ends within one DEM step past T).
     #[arg(long, value_parser = positive_seconds)]
     until: Option<f64>,
     /// CPU threads [default: all cores].
