@@ -672,3 +672,110 @@ fn gpu_coupling_chain_settling_sphere_matches_cpu_coupled() {
     assert!(dv < 1e-4 * vs, "velocity differs by {dv:e} m/s");
     assert!(dx < 1e-7 * d, "position differs by {dx:e} m");
 }
+
+// ---- the whole coupled step on the GPU ------------------------------------------------------
+
+use cdema::coupling::gpu::GpuCoupled;
+
+/// GpuCoupled and CpuCoupled on `sc` for `steps` coupled steps: the same (Δt, n_sub) each step
+/// (asserted), then per body the largest |Δv| relative to the body's speed and |Δx| relative to
+/// the smallest sphere diameter, and the relative water volume difference.
+fn coupled_pair(ctx: cdema::gpu::GpuContext, sc: &Scene, steps: usize) -> (Vec<(f64, f64, f64)>, f64, GpuCoupled) {
+    let mut cpu = CpuCoupled::new(sc, 1).unwrap();
+    let mut gpu = GpuCoupled::new(ctx, sc).unwrap();
+    let dv0 = (gpu.water_volume() - cpu.water_volume()).abs() / cpu.water_volume();
+    println!("t = 0: water volume CPU {:.9e}, GPU {:.9e} ({dv0:.2e})", cpu.water_volume(), gpu.water_volume());
+    for step in 0..steps {
+        let c = cpu.step().unwrap().clone();
+        let g = gpu.step().unwrap().clone();
+        assert_eq!((g.n_sub, g.dt), (c.n_sub, c.dt), "step {step}: the time step rule differs");
+    }
+    let (g, c) = (gpu.snapshot().unwrap(), cpu.snapshot().unwrap());
+    let d = sc.spheres.iter().map(|s| 2.0 * s.radius).fold(f64::INFINITY, f64::min);
+    let per_body = g
+        .bodies
+        .iter()
+        .zip(&c.bodies)
+        .map(|(bg, bc)| {
+            let vs = bc.vel[..3].iter().map(|x| (*x as f64).powi(2)).sum::<f64>().sqrt();
+            let dv = (0..3).map(|k| (bg.vel[k] - bc.vel[k]).abs() as f64).fold(0.0, f64::max);
+            let dx = (0..3).map(|k| (bg.position()[k] - bc.position()[k]).abs()).fold(0.0, f64::max);
+            (vs, dv / vs, dx / d)
+        })
+        .collect();
+    let dvol = (gpu.water_volume() - cpu.water_volume()).abs() / cpu.water_volume();
+    (per_body, dvol, gpu)
+}
+
+/// The settling sphere of the chain test (coupled_resting.json lifted 12 mm off the floor, 16³
+/// cells, one phase), 10 coupled steps fully on the GPU (DEM, coupling, fluid with particles)
+/// against CpuCoupled. The differences are now those of the f32 fluid step against the CPU's
+/// f64 one: the PCG stops at the same relative tolerance on f32 residuals (pressure to ~1e-6
+/// relative), the mixture ρ in f32 (1e-7), so u* and F_h differ by ~1e-7 of their size, and
+/// F_h Δt / M is a fraction of v. Measured on lavapipe: |Δv| 5.3e-9 of |v|, |Δx| 5.0e-10 d,
+/// water volume 4.8e-8 (f32 Σ φ h³ over 4096 cells vs f64). Bounds: velocity 1e-6 of |v| and
+/// position 1e-7 d (~100× the measured: other adapters' f32 rounding), water volume 1e-6
+/// (~10 f32 ulps of the sum).
+#[test]
+fn gpu_coupled_settling_sphere_matches_cpu_coupled() {
+    let Some(ctx) = common::gpu::context() else { return };
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/validation/coupled_resting.json");
+    let mut sc = cdema::case::load(&path).unwrap();
+    sc.bodies[0].position[2] += 0.012;
+    let (b, dvol, _) = coupled_pair(ctx, &sc, 10);
+    let (vs, dv, dx) = b[0];
+    println!("settling sphere, 10 coupled steps: |v| = {vs:.4e} m/s, GPU vs CPU |Δv| {dv:.2e} of |v|, |Δx| {dx:.2e} d, water volume {dvol:.2e}");
+    assert!(vs > 1e-3, "the sphere does not settle ({vs:e} m/s)");
+    assert!(dv < 1e-6, "velocity differs by {dv:e} of |v|");
+    assert!(dx < 1e-7, "position differs by {dx:e} d");
+    assert!(dvol < 1e-6, "water volume differs by {dvol:e}");
+}
+
+/// Three clumps (2000 kg/m³) sinking in the two-phase column of coupled_light_sphere.json
+/// (16×16×40 cells, free surface: the VOF and the air part of the mixture take part), 8
+/// coupled steps on both backends. Besides the settling sphere's sources, the f32 VOF (THINC
+/// fluxes) moves the surface and the air–water mixture differently at ~1e-7, and the clumps'
+/// rotation enters through ω × r in impose and the f32 6×6 solve. Measured on lavapipe: |Δv|
+/// ≤ 1.15e-6 of |v|, |Δx| ≤ 4.5e-7 d, water volume 1.3e-7. Bounds: 2e-5 of |v|, 1e-5 d
+/// (~20× the measured), water volume 1e-6 (~10 f32 ulps of the sum).
+/// Then a GPU rerun of the same case gives the same bits (no float atomics in any pass).
+#[test]
+fn gpu_coupled_clumps_match_cpu_coupled_and_rerun_bits() {
+    let Some(ctx) = common::gpu::context() else { return };
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/validation/coupled_light_sphere.json");
+    let mut sc = cdema::case::load(&path).unwrap();
+    sc.bodies.clear();
+    sc.spheres.clear();
+    let m = 0;
+    sc.materials[m].density = 2000.0;
+    let t = recentre(&Template::new(
+        vec![([0.0, 0.0, 0.0], 4e-3), ([5e-3, 0.0, 0.0], 3.5e-3), ([0.0, 4e-3, 2e-3], 3e-3)],
+        1e-4,
+    ));
+    let q = [unit_quat([0.1, 0.2, 0.3, 0.9]), unit_quat([0.5, -0.2, 0.1, 0.8]), unit_quat([-0.3, 0.4, 0.2, 0.7])];
+    for (k, x) in [[0.012, 0.012, 0.03], [0.026, 0.014, 0.038], [0.018, 0.027, 0.046]].iter().enumerate() {
+        common::scenes::add_clump(&mut sc, &t, *x, q[k], [0.0; 3], [0.0, 0.0, 2.0 * k as f64], m);
+    }
+    let (b, dvol, gpu1) = coupled_pair(common::gpu::context().unwrap(), &sc, 8);
+    for (k, (vs, dv, dx)) in b.iter().enumerate() {
+        println!("clump {k}, 8 coupled steps: |v| = {vs:.4e} m/s, GPU vs CPU |Δv| {dv:.2e} of |v|, |Δx| {dx:.2e} d");
+        assert!(*vs > 1e-3, "clump {k} does not sink ({vs:e} m/s)");
+        assert!(*dv < 2e-5, "clump {k}: velocity differs by {dv:e} of |v|");
+        assert!(*dx < 1e-5, "clump {k}: position differs by {dx:e} d");
+    }
+    println!("water volume GPU vs CPU {dvol:.2e}");
+    assert!(dvol < 1e-6, "water volume differs by {dvol:e}");
+    let mut gpu1 = gpu1;
+    let mut gpu2 = GpuCoupled::new(ctx, &sc).unwrap();
+    gpu2.run_to(gpu1.time()).unwrap();
+    assert_eq!(gpu2.steps(), gpu1.steps());
+    let (s1, s2) = (gpu1.snapshot().unwrap(), gpu2.snapshot().unwrap());
+    assert_eq!(bytemuck::cast_slice::<_, u8>(&s1.bodies), bytemuck::cast_slice::<_, u8>(&s2.bodies), "bodies' bits");
+    gpu1.download().unwrap();
+    gpu2.download().unwrap();
+    for c in 0..3 {
+        assert_eq!(gpu1.fluid.host.u[c].data, gpu2.fluid.host.u[c].data, "u{c} bits");
+    }
+    assert_eq!(gpu1.fluid.host.phi.data, gpu2.fluid.host.phi.data, "φ bits");
+    assert_eq!(gpu1.water_volume().to_bits(), gpu2.water_volume().to_bits());
+}

@@ -3,6 +3,10 @@
 //!
 //! * `properties` (padded cells; r `phi`, w `rho`, `mu`): ρ = φρ_w + (1−φ)ρ_a, μ likewise,
 //!   φ clamped to [0, 1], ghosts included (φ's ghosts are filled).
+//! * `properties_mixture` (padded cells; r `phi`, `alpha_p`, `rho_p`, w `rho`, `mu`): the coupled
+//!   step's mixture, twin of `CpuFluid::mixture`: α = clamp(α_p, 0, 1), water = clamp(φ, 0, 1 − α),
+//!   ρ = α ρ_p + water ρ_w + (1 − α − water) ρ_a, μ of the non-solid part's water fraction
+//!   water/(1 − α) (μ_w where 1 − α ≤ 1e-9). `properties` is the water-only path (unchanged bits).
 //! * `rhs` (faces of component c = `mp.n.w`; r `u0`, `u1`, `u2`, `rho`, `mu`, `mask`, w `f`):
 //!   F = −(Σ_d (a₊q₊ − a₋q₋) − u_c Σ_d (a₊ − a₋))/h + Σ_d (μ₊(u₊ − u) − μ₋(u − u₋))/(ρ_f h²) + g_c
 //!   on the faces `mask` marks (updated faces), 0 on the others; MUSCL face values q with the
@@ -41,6 +45,8 @@ struct Momentum {
 @group(0) @binding(10) var<storage, read> us: array<f32>;
 @group(0) @binding(11) var<storage, read> base: array<f32>;
 @group(0) @binding(12) var<storage, read_write> pred: array<f32>;
+@group(0) @binding(13) var<storage, read> alpha_p: array<f32>;
+@group(0) @binding(14) var<storage, read> rho_p: array<f32>;
 
 /// Twin of `fluid::gpu_momentum::StageParams`.
 struct Stage {
@@ -111,6 +117,23 @@ fn properties(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgr
     let s = clamp(phi[id], 0.0, 1.0);
     rho[id] = s * mp.phase.x + (1.0 - s) * mp.phase.y;
     mu[id] = s * mp.phase.z + (1.0 - s) * mp.phase.w;
+}
+
+@compute @workgroup_size(WG_FLUID)
+fn properties_mixture(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nw: vec3<u32>) {
+    let id = gid.x + gid.y * nw.x * WG_FLUID;
+    if id >= mp.axes.w {
+        return;
+    }
+    let a = clamp(alpha_p[id], 0.0, 1.0);
+    let free = 1.0 - a;
+    let water = clamp(phi[id], 0.0, free);
+    rho[id] = a * rho_p[id] + water * mp.phase.x + (free - water) * mp.phase.y;
+    var fw = 1.0;
+    if free > 1e-9 {
+        fw = clamp(water / free, 0.0, 1.0);
+    }
+    mu[id] = fw * mp.phase.z + (1.0 - fw) * mp.phase.w;
 }
 
 @compute @workgroup_size(WG_FLUID)

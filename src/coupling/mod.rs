@@ -165,30 +165,7 @@ impl CpuCoupled {
 
     /// Step 0: (Δt, n_sub, face speeds with the bodies') — see the module doc.
     pub fn time_step(&self, snap: &Snapshot) -> (f64, u64, [f64; 3]) {
-        let mut speed = self.fluid.max_speed();
-        for (b, init) in snap.bodies.iter().zip(&self.scene.bodies) {
-            if b.members[2] != BODY_ACTIVE {
-                continue;
-            }
-            let reach = (init.first_sphere..init.first_sphere + init.sphere_count)
-                .map(|s| {
-                    let o = self.scene.spheres[s].offset;
-                    (o[0] * o[0] + o[1] * o[1] + o[2] * o[2]).sqrt() + self.scene.spheres[s].radius
-                })
-                .fold(0.0, f64::max);
-            let w = (0..3).map(|k| (b.omega[k] as f64).powi(2)).sum::<f64>().sqrt();
-            for (c, sp) in speed.iter_mut().enumerate() {
-                *sp = sp.max((b.vel[c] as f64).abs() + w * reach);
-            }
-        }
-        let dt_dem = self.scene.time.dt;
-        let dt_f = self.fluid.stable_dt_for(speed);
-        let mut n = ((dt_f / dt_dem).floor() as u64).max(1);
-        let left = self.fluid.spec.time.end - self.fluid.t;
-        if left > 0.0 {
-            n = n.min(((left / dt_dem).ceil() as u64).max(1));
-        }
-        (n as f64 * dt_dem, n, speed)
+        time_step(&self.scene, &self.fluid, self.fluid.max_speed(), self.fluid.t, snap)
     }
 
     /// Step 1: α_p, owner, ρ_p from the DEM state; the fluid's particle cells.
@@ -249,4 +226,41 @@ impl CpuCoupled {
     pub fn hydro_work(&mut self) -> Result<Vec<f64>> {
         self.dem.external_work()
     }
+}
+
+/// Step 0 of both backends: the fluid's stable Δt (the rule of `fluid`, a [`CpuFluid`] or the
+/// GPU's host mirror) for its max face speeds `fluid_speed` (m/s) raised to the active bodies'
+/// |U_c| + |ω| r_reach, n_sub = max(1, ⌊Δt_f / dt_DEM⌋) at most the DEM steps left from `t` (s)
+/// to the fluid's end time; returns (n_sub dt_DEM, n_sub, the raised speeds).
+pub fn time_step(
+    scene: &Scene,
+    fluid: &CpuFluid,
+    fluid_speed: [f64; 3],
+    t: f64,
+    snap: &Snapshot,
+) -> (f64, u64, [f64; 3]) {
+    let mut speed = fluid_speed;
+    for (b, init) in snap.bodies.iter().zip(&scene.bodies) {
+        if b.members[2] != BODY_ACTIVE {
+            continue;
+        }
+        let reach = (init.first_sphere..init.first_sphere + init.sphere_count)
+            .map(|s| {
+                let o = scene.spheres[s].offset;
+                (o[0] * o[0] + o[1] * o[1] + o[2] * o[2]).sqrt() + scene.spheres[s].radius
+            })
+            .fold(0.0, f64::max);
+        let w = (0..3).map(|k| (b.omega[k] as f64).powi(2)).sum::<f64>().sqrt();
+        for (c, sp) in speed.iter_mut().enumerate() {
+            *sp = sp.max((b.vel[c] as f64).abs() + w * reach);
+        }
+    }
+    let dt_dem = scene.time.dt;
+    let dt_f = fluid.stable_dt_for(speed);
+    let mut n = ((dt_f / dt_dem).floor() as u64).max(1);
+    let left = fluid.spec.time.end - t;
+    if left > 0.0 {
+        n = n.min(((left / dt_dem).ceil() as u64).max(1));
+    }
+    (n as f64 * dt_dem, n, speed)
 }

@@ -7,12 +7,14 @@
 //! | `rigid.rs` | [`RigidKernel`] | `shaders/coupling/rigid.wgsl` |
 //! | (here) | [`CouplingBuffers`] | the per-cell and per-body coupling state |
 //! | (here) | [`GpuCoupling`] | the passes before and after the fluid step, in order |
+//! | `stepped.rs` | [`GpuCoupled`] | the whole coupled step: GPU DEM, GPU fluid with particles, the coupling |
 //!
 //! Kernels bind the DEM's [`SimBuffers`](crate::dem::gpu::SimBuffers) and the coupling's own
 //! buffers by WGSL global name; fluid buffers are passed in as explicit `&wgpu::Buffer`s.
 
 pub mod fraction;
 pub mod rigid;
+pub mod stepped;
 
 use bytemuck::{Pod, Zeroable};
 
@@ -20,6 +22,7 @@ use crate::dem::gpu::SimBuffers;
 use crate::error::Result;
 pub use fraction::{FractionKernel, FractionPass};
 pub use rigid::{FluidRefs, RigidKernel, RigidPass};
+pub use stepped::GpuCoupled;
 
 pub use super::fraction::{DEFAULT_SUBSAMPLES, NO_OWNER};
 use crate::fluid::grid::{Grid, G};

@@ -242,6 +242,11 @@ pub struct FluidBuffers {
     pub phi: wgpu::Buffer,
     pub rho: wgpu::Buffer,
     pub mu: wgpu::Buffer,
+    /// Particle cells of a coupled step (padded cell layout): solid fraction α_p and owner
+    /// density ρ_p (kg/m³), copied from the coupling's `alpha_pad`, `rho_pad` each step; zero
+    /// and unread in a water-only run.
+    pub alpha_p: wgpu::Buffer,
+    pub rho_p: wgpu::Buffer,
     /// α_s per cell, compact: the one copy (a coupling pass may rewrite it between steps).
     pub solid: wgpu::Buffer,
     pub mask: [wgpu::Buffer; 3],
@@ -337,6 +342,8 @@ impl FluidBuffers {
             phi: cell_buf("phi"),
             rho: cell_buf("rho"),
             mu: cell_buf("mu"),
+            alpha_p: cell_buf("alpha_p"),
+            rho_p: cell_buf("rho_p"),
             solid: buffer_init(device, "fluid.solid", bytemuck::cast_slice(&grid.solid), STORAGE),
             mask: [0, 1, 2].map(|c| {
                 buffer_init(device, &format!("fluid.mask{c}"), bytemuck::cast_slice(&grid.updated_mask(c)), STORAGE)
@@ -391,6 +398,8 @@ impl FluidBuffers {
             "phi" => &self.phi,
             "rho" => &self.rho,
             "mu" => &self.mu,
+            "alpha_p" => &self.alpha_p,
+            "rho_p" => &self.rho_p,
             "solid" => &self.solid,
             "phic" => &self.phic,
             "flux" => &self.flux,

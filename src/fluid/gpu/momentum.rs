@@ -4,6 +4,7 @@
 //! `tests/fluid_gpu_momentum.rs` compares them), and the SSP-RK2 stage combination.
 //!
 //! Passes and buffers (names of [`FluidBuffers`]): `properties` (r `phi` → w `rho`, `mu`);
+//! `properties_mixture` (r `phi`, `alpha_p`, `rho_p` → w `rho`, `mu`: the coupled step's);
 //! `rhs` per component c (r `u0..2`, `rho`, `mu`, `mask{c}` → w `f{c}`; 0 on faces not
 //! updated); `stage` per component (r `u{c}`, `f{c}`, `ubase{c}`, uniform `stage` → w
 //! `pred{c}` = s_a·ubase + s_b·(u + Δt f); ghosts not written).
@@ -75,6 +76,8 @@ pub fn params(grid: &Grid, spec: &FluidSpec) -> [MomentumParams; 3] {
 /// The pipelines of `momentum.wgsl`: `properties`, and `rhs`, `stage` per face component.
 pub struct MomentumKernel {
     pub properties: Entry,
+    /// The coupled step's mixture with the particle cells `alpha_p`, `rho_p`.
+    pub properties_mixture: Entry,
     pub rhs: [Entry; 3],
     pub stage: [Entry; 3],
     padded: u64,
@@ -88,6 +91,7 @@ impl MomentumKernel {
         let mut rhs = Vec::new();
         let mut stage = Vec::new();
         let mut properties = None;
+        let mut mixture = None;
         for c in 0..3 {
             let map = [
                 ("mp", format!("momentum{c}")),
@@ -103,10 +107,12 @@ impl MomentumKernel {
             stage.push(Entry::new(device, &m, "stage", &look)?);
             if c == 0 {
                 properties = Some(Entry::new(device, &m, "properties", &look)?);
+                mixture = Some(Entry::new(device, &m, "properties_mixture", &look)?);
             }
         }
         Ok(MomentumKernel {
             properties: util::entry_once(properties, "fluid momentum.properties")?,
+            properties_mixture: util::entry_once(mixture, "fluid momentum.properties_mixture")?,
             rhs: util::entry_array(rhs, "fluid momentum.rhs")?,
             stage: util::entry_array(stage, "fluid momentum.stage")?,
             padded: b.padded_cells,
@@ -118,6 +124,11 @@ impl MomentumKernel {
     /// Record `properties` (ρ, μ from φ).
     pub fn dispatch_properties(&self, pass: &mut wgpu::ComputePass<'_>) {
         self.properties.dispatch(pass, groups(self.padded, self.max_dim));
+    }
+
+    /// Record `properties_mixture` (ρ, μ from φ and the particle cells `alpha_p`, `rho_p`).
+    pub fn dispatch_properties_mixture(&self, pass: &mut wgpu::ComputePass<'_>) {
+        self.properties_mixture.dispatch(pass, groups(self.padded, self.max_dim));
     }
 
     /// Record the three `rhs` passes.

@@ -92,6 +92,11 @@ pub struct GpuFluid {
     check_every: u32,
     /// PCG iterations of each stage's last solve (sizes the next solve's first batch).
     last_iterations: [u32; 2],
+    /// Coupled step: the properties use the particle cells `alpha_p`, `rho_p` (the mixture of
+    /// `CpuFluid::mixture`); false in a water-only run (the `properties` pass, unchanged bits).
+    particles: bool,
+    /// PCG iterations of the last [`GpuFluid::project_velocity`] solve.
+    last_project_iterations: u32,
 }
 
 impl GpuFluid {
@@ -114,6 +119,8 @@ impl GpuFluid {
             step: 0,
             check_every: spec.solver.check_every,
             last_iterations: [0; 2],
+            particles: false,
+            last_project_iterations: 0,
         };
         f.upload(ctx);
         Ok(f)
@@ -191,7 +198,7 @@ impl GpuFluid {
             if let Some(v) = &k.vof {
                 v.dispatch(&mut pass, &k.fill, self.step);
             }
-            k.momentum.dispatch_properties(&mut pass);
+            self.record_properties(&mut pass);
             k.weights.dispatch(&mut pass);
             self.record_eddy_viscosity(&mut pass);
             k.momentum.dispatch_rhs(&mut pass);
@@ -247,6 +254,87 @@ impl GpuFluid {
         enc.copy_buffer_to_buffer(&b.stats_out, 0, &b.staging, 16, 16);
     }
 
+    /// ρ, μ: the water–air mixture of φ, or with the particle cells in a coupled step.
+    fn record_properties(&self, pass: &mut wgpu::ComputePass<'_>) {
+        if self.particles {
+            self.pipelines.momentum.dispatch_properties_mixture(pass);
+        } else {
+            self.pipelines.momentum.dispatch_properties(pass);
+        }
+    }
+
+    /// Use the particle cells `alpha_p`, `rho_p` of [`FluidBuffers`] in the properties of the
+    /// next passes (a coupled run; the caller keeps them current), or not (water only).
+    pub fn set_particles(&mut self, on: bool) {
+        self.particles = on;
+    }
+
+    /// Whether the properties use the particle cells.
+    pub fn particles(&self) -> bool {
+        self.particles
+    }
+
+    /// φ ← min(φ, 1 − α_p) in every padded cell, ghosts refilled (`alpha_pad`: the padded
+    /// particle fraction read back from the device): the start of a coupled run, through the
+    /// host mirror's `CpuFluid::displace_water` (download, the CPU's rule, upload; f32 → f64 →
+    /// f32 is exact).
+    pub fn displace_water(&mut self, ctx: &GpuContext, alpha_pad: &[f64]) -> Result<()> {
+        self.download(ctx)?;
+        let p = cpu::ParticleCells { alpha: alpha_pad.to_vec(), rho_p: vec![0.0; alpha_pad.len()] };
+        self.host.displace_water(&p);
+        let (t, step) = (self.t, self.step);
+        self.upload(ctx);
+        (self.t, self.step) = (t, step);
+        Ok(())
+    }
+
+    /// Project the current `u` (its ghosts refilled first) with τ = `dt` (s) and the properties
+    /// of the current φ and particle cells, into the stage-1 guess `guess1` (warm start and
+    /// result): twin of `CpuFluid::project_velocity`, the coupled step's projection of the
+    /// imposed field before the VOF moves φ.
+    pub fn project_velocity(&mut self, ctx: &GpuContext, dt: f64) -> Result<crate::fluid::mg::SolveStats> {
+        let (b, k) = (&self.buffers, &self.pipelines);
+        b.set_dt(ctx, dt);
+        let dev = &ctx.device;
+        let encoder = |label| dev.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some(label) });
+        let mut enc = encoder("fluid.project");
+        {
+            let mut pass = Self::pass(&mut enc, "fluid.project.rhs");
+            k.fillu.dispatch(&mut pass);
+            self.record_properties(&mut pass);
+            k.weights.dispatch(&mut pass);
+        }
+        b.solver.copy_fine_weights(&mut enc, &b.w);
+        {
+            let mut pass = Self::pass(&mut enc, "fluid.project.levels");
+            k.mg.dispatch_levels(&mut pass);
+            k.divergence.dispatch(&mut pass, 0);
+        }
+        self.record_solve_inputs(&mut enc, &b.guess1);
+        let first = self.last_project_iterations.saturating_sub(self.check_every);
+        let st = k.pcg.solve_recorded(&k.mg, ctx, &b.solver, enc, self.check_every, first)?;
+        let mut enc = encoder("fluid.project.correct");
+        {
+            let mut pass = Self::pass(&mut enc, "fluid.project.correct");
+            k.correct.dispatch(&mut pass, 0);
+            k.fillu.dispatch(&mut pass);
+        }
+        enc.copy_buffer_to_buffer(&b.solver.sol, 0, &b.guess1, 0, b.cells * 4);
+        ctx.queue.submit([enc.finish()]);
+        self.last_project_iterations = st.iterations;
+        Ok(st)
+    }
+
+    /// The fluid part of a coupled step of `dt` (s) after the impose, in the CPU's order
+    /// (`CpuCoupled::fluid_step`): [`GpuFluid::project_velocity`], then the VOF with that field
+    /// and the flow (mixture properties when [`GpuFluid::set_particles`] is on, weights, RK2
+    /// predictor, two projections). `speed`: the face speeds (with the bodies') Δt was chosen
+    /// from, for the speed guard.
+    pub fn step_coupled(&mut self, ctx: &GpuContext, dt: f64, speed: [f64; 3]) -> Result<StepStats> {
+        self.project_velocity(ctx, dt)?;
+        self.step_checked(ctx, dt, speed)
+    }
+
     /// Smagorinsky μ and its ghosts (when the case has a constant).
     fn record_eddy_viscosity(&self, pass: &mut wgpu::ComputePass<'_>) {
         if let Some(sm) = &self.pipelines.smagorinsky {
@@ -265,7 +353,11 @@ impl GpuFluid {
     /// Advance one step of a given Δt (s): for replaying another run's step sequence (the
     /// GPU-vs-CPU comparisons use the CPU's Δt, so both reach the same times).
     pub fn step_dt(&mut self, ctx: &GpuContext, dt: f64) -> Result<StepStats> {
-        let before = self.max_speed;
+        self.step_checked(ctx, dt, self.max_speed)
+    }
+
+    /// [`GpuFluid::step_dt`] with the speeds `before` (m/s) the speed guard compares with.
+    fn step_checked(&mut self, ctx: &GpuContext, dt: f64, before: [f64; 3]) -> Result<StepStats> {
         let mut st = StepStats { dt, ..Default::default() };
         let (b, k) = (&self.buffers, &self.pipelines);
         b.set_dt(ctx, dt);

@@ -1,0 +1,152 @@
+//! [`GpuCoupled`]: the whole coupled step on the GPU (docs/COUPLING.md), the twin of
+//! [`crate::coupling::CpuCoupled`], passes in the CPU's order:
+//! 0. host: `snapshot` of the DEM (bodies' speeds) and the fluid's max speeds read back after
+//!    its last step → [`crate::coupling::time_step`] (the CPU's rule) → Δt, n_sub.
+//! 1–2. [`GpuCoupling::record_before_fluid`] (fraction, padded copy, prepare, impose), then
+//!    `alpha_pad`, `rho_pad` copied into the fluid's `alpha_p`, `rho_p` (one submit).
+//! 2b–3. [`GpuFluid::step_coupled`]: projection of the imposed field, VOF, flow with the
+//!    mixture properties.
+//! 4. [`GpuCoupling::record_after_fluid`]: reduce and `hydro_force` into the DEM's `body_ext`.
+//! 5. `advance(n_sub)` of the GPU DEM with that load (no host round trip for the load).
+//!
+//! At t = 0 the water is displaced (φ ← min(φ, 1 − α_p), [`GpuFluid::displace_water`]) with the
+//! GPU's α_p.
+
+use crate::backend::{Backend, ExternalForces, Snapshot};
+use crate::coupling::case::{self, CouplingSpec};
+use crate::coupling::gpu::{FluidRefs, FractionPass, GpuCoupling};
+use crate::coupling::CoupledStats;
+use crate::dem::gpu::GpuBackend;
+use crate::dem::types::ForceTorque;
+use crate::error::{Error, Result};
+use crate::fluid::gpu::GpuFluid;
+use crate::gpu::{util, GpuContext};
+use crate::scene::Scene;
+
+/// The coupled water + DEM simulation on the GPU.
+pub struct GpuCoupled {
+    pub ctx: GpuContext,
+    /// The water (its `t` is the coupled time; `host` is the mirror for frames).
+    pub fluid: GpuFluid,
+    /// The DEM bodies.
+    pub dem: GpuBackend,
+    /// The coupling kernels and buffers, bound to `dem` and `fluid`.
+    pub coupling: GpuCoupling,
+    scene: Scene,
+    spec: CouplingSpec,
+    steps: u64,
+    last: CoupledStats,
+}
+
+impl GpuCoupled {
+    /// A coupled run of `scene` on `ctx`'s device (needs `fluid` and `coupling`; the checks of
+    /// [`case::check_scene`] apply). The water is displaced by the bodies at t = 0.
+    pub fn new(ctx: GpuContext, scene: &Scene) -> Result<GpuCoupled> {
+        let spec = scene.coupling.clone().ok_or_else(|| {
+            Error::case(&scene.source, "coupling", "a coupled run needs a `coupling` section (and `fluid`)")
+        })?;
+        let fspec = scene.fluid.as_ref().ok_or_else(|| {
+            Error::case(&scene.source, "fluid", "a coupled run needs a `fluid` section (the water grid)")
+        })?;
+        case::check_scene(scene)?;
+        let mut fluid = GpuFluid::new(&ctx, fspec)?;
+        let dem = GpuBackend::new(&ctx, scene)?;
+        let b = &fluid.buffers;
+        let refs = FluidRefs { u: [&b.u[0], &b.u[1], &b.u[2]], rho: &b.rho };
+        let coupling = GpuCoupling::new(&ctx.device, &dem.buffers, &fluid.host.grid, scene, spec.subsamples, refs)?;
+        fluid.set_particles(true);
+        let mut c =
+            GpuCoupled { ctx, fluid, dem, coupling, scene: scene.clone(), spec, steps: 0, last: Default::default() };
+        c.record(|c, pass| {
+            for which in [FractionPass::Fraction, FractionPass::Pad] {
+                c.coupling.fraction.dispatch(pass, which);
+            }
+        });
+        let alpha = c.read_f32(&c.coupling.buffers.alpha_pad, c.fluid.buffers.padded_cells as usize)?;
+        c.fluid.displace_water(&c.ctx, &alpha)?;
+        Ok(c)
+    }
+
+    /// One compute pass recorded by `f`, then the particle cells copied into the fluid's, submitted.
+    fn record(&self, f: impl FnOnce(&Self, &mut wgpu::ComputePass<'_>)) {
+        let mut enc =
+            self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("coupled") });
+        {
+            let mut pass =
+                enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("coupled"), timestamp_writes: None });
+            f(self, &mut pass);
+        }
+        let (cb, fb) = (&self.coupling.buffers, &self.fluid.buffers);
+        let bytes = fb.padded_cells * 4;
+        enc.copy_buffer_to_buffer(&cb.alpha_pad, 0, &fb.alpha_p, 0, bytes);
+        enc.copy_buffer_to_buffer(&cb.rho_pad, 0, &fb.rho_p, 0, bytes);
+        self.ctx.queue.submit([enc.finish()]);
+    }
+
+    fn read_f32(&self, buf: &wgpu::Buffer, n: usize) -> Result<Vec<f64>> {
+        Ok(util::read_pod::<f32>(&self.ctx.device, &self.ctx.queue, buf, n)?.into_iter().map(f64::from).collect())
+    }
+
+    /// Coupled time, s.
+    pub fn time(&self) -> f64 {
+        self.fluid.t
+    }
+    /// Coupled steps done.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+    /// The last step's statistics (`fluid.vof_clamp` is not measured on the GPU: 0).
+    pub fn stats(&self) -> &CoupledStats {
+        &self.last
+    }
+    /// The scene it runs.
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+    /// The coupling parameters.
+    pub fn spec(&self) -> &CouplingSpec {
+        &self.spec
+    }
+    /// DEM state (bodies, spheres, accounts).
+    pub fn snapshot(&mut self) -> Result<Snapshot> {
+        self.dem.snapshot()
+    }
+    /// Water volume Σ φ h³ (m³) read back after the last step (at t = 0: after the displacement).
+    pub fn water_volume(&self) -> f64 {
+        self.fluid.volume
+    }
+    /// Work of the hydrodynamic loads on each body since t = 0, J.
+    pub fn hydro_work(&mut self) -> Result<Vec<f64>> {
+        self.dem.external_work()
+    }
+    /// Download the fluid's fields into its host mirror (`fluid.host`) for frames.
+    pub fn download(&mut self) -> Result<()> {
+        self.fluid.download(&self.ctx)
+    }
+
+    /// One coupled step (module doc, steps 0–5).
+    pub fn step(&mut self) -> Result<&CoupledStats> {
+        let snap = self.dem.snapshot()?;
+        let (dt, n_sub, speed) =
+            crate::coupling::time_step(&self.scene, &self.fluid.host, self.fluid.max_speed, self.fluid.t, &snap);
+        self.coupling.buffers.set_dt(&self.ctx.queue, dt);
+        self.record(|c, pass| c.coupling.record_before_fluid(pass));
+        let fst = self.fluid.step_coupled(&self.ctx, dt, speed)?;
+        self.record(|c, pass| c.coupling.record_after_fluid(pass));
+        let nb = self.scene.bodies.len();
+        let hydro = util::read_pod::<ForceTorque>(&self.ctx.device, &self.ctx.queue, &self.dem.buffers.body_ext, nb)?;
+        self.dem.advance(n_sub)?;
+        self.steps += 1;
+        self.last = CoupledStats { dt, n_sub, fluid: fst, hydro };
+        Ok(&self.last)
+    }
+
+    /// Step until the fluid's end time or `t_end` (s), whichever is earlier.
+    pub fn run_to(&mut self, t_end: f64) -> Result<()> {
+        let end = t_end.min(self.fluid.host.spec.time.end);
+        while self.time() < end - 1e-12 * end.abs().max(1.0) {
+            self.step()?;
+        }
+        Ok(())
+    }
+}
