@@ -337,6 +337,76 @@ fn compare_water(a: &CompareArgs, scene: &Scene, spec: &cdema::fluid::FluidSpec)
     }
 }
 
+/// Coupled steps `compare` takes on a coupled case by default.
+const COUPLED_COMPARE_STEPS: u64 = 10;
+/// Tolerance of the water volume in `compare` on a coupled case (relative): the GPU's volume is
+/// an f32 sum over the cells (measured 4.8e-8 on a 16³ settling sphere, 1.3e-7 with a free
+/// surface), the CPU's f64; 1e-5 as for water cases.
+const COUPLED_VOLUME_TOL: f64 = 1e-5;
+
+/// `compare` on a coupled case: `CpuCoupled` and `GpuCoupled` the same number of coupled steps
+/// (each by its own time-step rule on its own speeds: the (Δt, n_sub) sequences must be equal),
+/// then the DEM snapshots field by field ([`sim::compare_snapshots`], the DEM's tolerances:
+/// the measured GPU–CPU differences of the coupled step, ≤ 1.2e-6 of |v| over 8–10 steps, are
+/// far inside them), the water volume and the water fields ([`cdema::fluid::fluid_diff`], the
+/// water cases' tolerances: the fluid step is the same f32 vs f64 pair).
+fn compare_coupled(a: &CompareArgs, scene: &Scene) -> Result<ExitCode> {
+    let ctx = GpuContext::new()?;
+    gpu_limits_ok(scene, &ctx)?;
+    let steps = a.steps.unwrap_or(COUPLED_COMPARE_STEPS);
+    let mut cpu = cdema::coupling::CpuCoupled::new(scene, threads_or_all(a.threads))?;
+    let mut gpu = cdema::coupling::gpu::GpuCoupled::new(ctx.clone(), scene)?;
+    println!("case: {} ({}), coupled, {steps} coupled steps", scene.name, a.case.display());
+    println!("cpu: CPU reference path (fluid f64, DEM {})", cpu.dem.adapter());
+    println!("gpu: {} (f32)", ctx.adapter_info());
+    let end = scene.fluid.as_ref().map_or(f64::INFINITY, |f| f.time.end);
+    let (mut t_cpu, mut t_gpu, mut dt_differs) = (0.0, 0.0, 0u64);
+    while cpu.steps() < steps && cpu.time() < end * (1.0 - 1e-12) {
+        let t0 = Instant::now();
+        let c = cpu.step()?.clone();
+        t_cpu += t0.elapsed().as_secs_f64();
+        let t0 = Instant::now();
+        let g = gpu.step()?.clone();
+        t_gpu += t0.elapsed().as_secs_f64();
+        dt_differs += u64::from((c.dt, c.n_sub) != (g.dt, g.n_sub));
+    }
+    println!("wall time: cpu {t_cpu:.3} s, gpu {t_gpu:.3} s; t = {:.6e} s", cpu.time());
+    let report = sim::compare_snapshots(scene, &cpu.snapshot()?, &gpu.snapshot()?);
+    print!("{report}");
+    let mut bad: Vec<String> = report.rows.iter().filter(|r| !r.pass()).map(|r| r.field.clone()).collect();
+    gpu.download()?;
+    let d = cdema::fluid::fluid_diff(&gpu.fluid.host, &cpu.fluid);
+    let vol = (gpu.water_volume() - cpu.water_volume()).abs() / cpu.water_volume().max(f64::MIN_POSITIVE);
+    let rows = [
+        ("coupled steps with another (dt, n_sub)", dt_differs as f64, Some(0.0)),
+        ("water volume (relative)", vol, Some(COUPLED_VOLUME_TOL)),
+        ("water displaced (sum|dphi| / sum phi)", d.phi_l1, Some(WATER_PHI_L1)),
+        ("water velocity (phi-weighted L2)", d.u_water_l2, Some(WATER_U_L2)),
+        ("pressure (L2, relative)", d.p_l2, Some(WATER_P_L2)),
+        ("max|du| / max|u| (faces, air incl.)", d.u_max, None),
+    ];
+    println!("{:<40} {:>12} {:>10}  verdict", "quantity", "difference", "tolerance");
+    for (name, v, tol) in rows {
+        match tol {
+            Some(t) => {
+                let ok = v <= t;
+                println!("{name:<40} {v:>12.3e} {t:>10.1e}  {}", if ok { "ok" } else { "FAIL" });
+                if !ok {
+                    bad.push(name.into());
+                }
+            }
+            None => println!("{name:<40} {v:>12.3e} {:>10}  (informative)", "-"),
+        }
+    }
+    if bad.is_empty() {
+        println!("compare: ok");
+        Ok(ExitCode::SUCCESS)
+    } else {
+        println!("compare: FAIL ({})", bad.join(", "));
+        Ok(ExitCode::from(1))
+    }
+}
+
 /// The adapter limits `run` checks before building anything: the water grid's buffers for a
 /// case with water, the DEM's buffers for a case with spheres, the coupling's for a case with
 /// both.
@@ -368,24 +438,15 @@ fn is_coupled(scene: &Scene) -> bool {
     scene.fluid.is_some() && scene.coupling.is_some() && !scene.spheres.is_empty()
 }
 
-/// The device of a coupled run: the CPU (the GPU coupled step is not available yet). `gpu` is
-/// an error (exit 2) saying so, after the case's buffers were checked against the adapter's
-/// limits when there is one (so an over-limits case names its buffer); `auto` says on stderr
-/// that it runs on the CPU.
+/// The device of a coupled run, chosen as for any run ([`gpu_for`]: `gpu` the adapter, `auto` a
+/// hardware adapter, else the CPU), with the case's buffers checked against the adapter's
+/// limits (an over-limits case names its buffer, exit 2).
 fn coupled_gpu_for(scene: &Scene, choice: BackendChoice) -> Result<Option<GpuContext>> {
-    match choice {
-        BackendChoice::Cpu => Ok(None),
-        BackendChoice::Gpu => {
-            if let Ok(ctx) = GpuContext::new() {
-                gpu_limits_ok(scene, &ctx)?;
-            }
-            Err(sim::coupled::gpu_not_available(scene))
-        }
-        BackendChoice::Auto => {
-            eprintln!("note: coupled case: running on the CPU (the GPU coupled step is not available yet)");
-            Ok(None)
-        }
+    let ctx = gpu_for(choice)?;
+    if let Some(ctx) = &ctx {
+        gpu_limits_ok(scene, ctx)?;
     }
+    Ok(ctx)
 }
 
 fn cmd_run(a: RunArgs) -> Result<ExitCode> {
@@ -637,19 +698,13 @@ fn check_coupled(a: &CheckArgs, scene: &Scene) -> Result<ExitCode> {
     report_gpu_limits(a.backend, |ctx| {
         gpu_limits_ok(scene, ctx).map(|()| format!(" (largest buffer {})", human_bytes(big)))
     })?;
-    println!("gpu coupled step: not available yet (`run` takes this case on --backend cpu)");
     Ok(ExitCode::SUCCESS)
 }
 
 fn cmd_compare(a: CompareArgs) -> Result<ExitCode> {
     let scene = case::load(&a.case)?;
     if is_coupled(&scene) {
-        return Err(cdema::Error::case(
-            &a.case,
-            "coupling",
-            "compare runs a case on the CPU and the GPU, and this coupled case has no GPU coupled step yet; \
-             run it with `cdema run --backend cpu` (reruns give the same bits)",
-        ));
+        return compare_coupled(&a, &scene);
     }
     if let Some(spec) = &scene.fluid {
         return compare_water(&a, &scene, spec);

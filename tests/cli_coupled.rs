@@ -294,36 +294,63 @@ fn coupled_run_honours_until_and_no_frames() {
     assert_eq!(column(&out.join("coupled_series.csv"), "step").len() as u64, s["steps"].as_u64().unwrap() + 1);
 }
 
-/// A coupled case on `--backend gpu` is refused (exit 2) saying the GPU coupled step is not
-/// available and to use the CPU — not run on the CPU silently; `compare` names why it cannot
-/// compare; `check` reports the parts, the memory per backend and the coupling.
+/// A coupled case on `--backend gpu` runs the GPU coupled step (exit 0, backend "gpu", the
+/// coupled outputs) and ends where the CPU run does: the same coupled steps (Δt, n_sub), the
+/// body's centre within 1e-7 of the sphere's diameter and its velocity within 1e-4 of its
+/// speed (the GPU twin's measured difference is ~1e-6 of |v|, tests/coupling_gpu.rs: the f32
+/// fluid step; the series are written with 16 digits). `compare` on it passes; `check` reports
+/// the parts, the memory per backend and the coupling. Skipped without an adapter unless
+/// CDEMA_REQUIRE_GPU=1.
 #[test]
 fn coupled_case_on_the_gpu_compare_and_check() {
     let d = scratch("cli_coupled_gpu");
     let case = small_case(&d);
-    let o = cdema(&[
-        "run",
-        case.to_str().unwrap(),
-        "--backend",
-        "gpu",
-        "--steps",
-        "1",
-        "--out",
-        d.join("o").to_str().unwrap(),
-    ]);
+    let run = |backend: &str, out: &str| {
+        cdema(&[
+            "run",
+            case.to_str().unwrap(),
+            "--backend",
+            backend,
+            "--steps",
+            "3",
+            "--out",
+            d.join(out).to_str().unwrap(),
+        ])
+    };
+    let o = run("gpu", "g");
     let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(
-        err.contains("coupled_small.json")
-            && err.contains("GPU coupled step is not available")
-            && err.contains("--backend cpu"),
-        "{err}"
-    );
-    assert!(!d.join("o").join("summary.json").exists(), "nothing ran");
-    let o = cdema(&["compare", case.to_str().unwrap(), "--steps", "1"]);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(err.contains("coupled_small.json") && err.contains("no GPU coupled step"), "{err}");
+    if o.status.code() != Some(0) && !gpu_required() && err.contains("adapter") {
+        println!("SKIPPED: no GPU adapter ({err})");
+        return;
+    }
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    let o = run("cpu", "c");
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let (g, c) = (d.join("g"), d.join("c"));
+    assert_eq!(summary(&g)["backend"], "gpu");
+    assert_eq!(summary(&g)["coupling"]["steps"], 3);
+    for f in ["coupled.pvd", "fluid_00000.vti", "coupled_series.csv", "fluid_series.csv", "series.csv"] {
+        assert!(g.join(f).exists(), "{f}");
+    }
+    let col = |dir: &Path, name: &str| -> Vec<f64> {
+        column(&dir.join("coupled_series.csv"), name).iter().map(|x| x.parse().unwrap()).collect()
+    };
+    for name in ["t_s", "dt_s", "n_sub"] {
+        assert_eq!(col(&g, name), col(&c, name), "{name}");
+    }
+    let r = case_json("validation/coupled_light_sphere.json")["spheres"][0]["radius"].as_f64().unwrap();
+    let last = |dir: &Path, name: &str| *col(dir, name).last().unwrap();
+    let speed = ["b0_vx_m_s", "b0_vy_m_s", "b0_vz_m_s"].map(|n| last(&c, n)).iter().map(|v| v * v).sum::<f64>().sqrt();
+    assert!(speed > 1e-3, "the light sphere rises ({speed:e} m/s)");
+    for k in ["x", "y", "z"] {
+        let (x, v) = (format!("b0_{k}_m"), format!("b0_v{k}_m_s"));
+        assert!((last(&g, &x) - last(&c, &x)).abs() < 1e-7 * 2.0 * r, "{x}");
+        assert!((last(&g, &v) - last(&c, &v)).abs() < 1e-4 * speed, "{v}");
+    }
+    let o = cdema(&["compare", case.to_str().unwrap(), "--steps", "2"]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(0), "{text}{}", String::from_utf8_lossy(&o.stderr));
+    assert!(text.contains("compare: ok") && text.contains("water volume (relative)"), "{text}");
     let o = cdema(&["check", case.to_str().unwrap(), "--backend", "cpu"]);
     let text = String::from_utf8_lossy(&o.stdout);
     assert_eq!(o.status.code(), Some(0), "{text}{}", String::from_utf8_lossy(&o.stderr));

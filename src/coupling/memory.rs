@@ -78,9 +78,10 @@ pub fn run_gpu_sizes(scene: &Scene) -> Vec<(&'static str, u64)> {
 const BODY_COUPLING_BYTES: u64 = 176;
 
 /// The coupling's own GPU buffers for `scene` (the GPU coupled step's `CouplingBuffers`):
-/// `alpha_p`, `owner`, `rho_p` (4 bytes per water cell each), `body_c` (one `BodyCoupling`
-/// per body) and `face_mask` (4 bytes per face of each component). Empty for a scene that is
-/// not coupled.
+/// `alpha_p`, `owner`, `rho_p` (4 bytes per water cell each), their padded copies `alpha_pad`,
+/// `rho_pad` and the fluid's particle cells (`FluidBuffers::alpha_p`, `rho_p`; 4 bytes per
+/// padded cell each), `body_c` (one `BodyCoupling` per body) and `face_mask` (4 bytes per face
+/// of each component). Empty for a scene that is not coupled.
 pub fn gpu_buffer_sizes(scene: &Scene) -> Vec<(&'static str, u64)> {
     let Some(f) = &scene.fluid else { return Vec::new() };
     if scene.coupling.is_none() {
@@ -88,6 +89,8 @@ pub fn gpu_buffer_sizes(scene: &Scene) -> Vec<(&'static str, u64)> {
     }
     let n = f.cells.map(|x| x as u64);
     let cells = n[0] * n[1] * n[2];
+    let g = 2 * crate::fluid::grid::G as u64;
+    let padded = (n[0] + g) * (n[1] + g) * (n[2] + g);
     let faces: u64 = (0..3)
         .map(|a| {
             let mut e = n;
@@ -99,6 +102,8 @@ pub fn gpu_buffer_sizes(scene: &Scene) -> Vec<(&'static str, u64)> {
         ("alpha_p", 4 * cells),
         ("owner", 4 * cells),
         ("rho_p", 4 * cells),
+        ("alpha_pad, rho_pad", 8 * padded),
+        ("fluid particle cells (alpha_p, rho_p)", 8 * padded),
         ("body_c", BODY_COUPLING_BYTES * scene.bodies.len().max(1) as u64),
         ("face_mask", 4 * faces),
     ]

@@ -14,6 +14,7 @@
 use crate::error::{Error, Result};
 
 /// An adapter with its device and queue.
+#[derive(Clone)]
 pub struct GpuContext {
     pub instance: wgpu::Instance,
     pub adapter: wgpu::Adapter,

@@ -23,8 +23,9 @@
 //! The checks at each stop: non-finite DEM state, the DEM energy balance net of the
 //! hydrodynamic work (`blowup.energy_growth`), and the fluid step's own bounds inside the step.
 //!
-//! The GPU coupled step is not available through the driver yet: a coupled case on
-//! `--backend gpu` is an error ([`gpu_not_available`]).
+//! On a GPU context the run steps [`GpuCoupled`] (the DEM, the coupling and the fluid with
+//! particles on the device; the host reads back the bodies and the fluid's max speeds per step
+//! and downloads the fields for frames); else [`CpuCoupled`].
 
 use std::fs::File;
 use std::io::{BufWriter, Write as _};
@@ -35,7 +36,8 @@ use super::water::WaterRecord;
 use super::{Backends, Cadence, Clock, End, Frames, Length, Stepper};
 use super::{COUPLED_PVD_FILE, COUPLED_SERIES_FILE};
 use crate::backend::{Backend, Snapshot};
-use crate::coupling::{CoupledStats, CpuCoupled};
+use crate::coupling::gpu::GpuCoupled;
+use crate::coupling::{CoupledStats, CouplingSpec, CpuCoupled};
 use crate::dem::types::BODY_ACTIVE;
 use crate::error::{Error, Result};
 use crate::fluid::FluidSpec;
@@ -46,15 +48,100 @@ use crate::scene::Scene;
 /// Bodies up to which `coupled_series.csv` has a centre and velocity column set per body.
 pub const BODY_COLUMNS_MAX: usize = 16;
 
-/// The error of a coupled case on the GPU (exit 2): the GPU coupled step is not wired into
-/// the driver yet.
-pub fn gpu_not_available(scene: &Scene) -> Error {
-    Error::case(
-        &scene.source,
-        "--backend",
-        "this is a coupled case (water and DEM bodies) and the GPU coupled step is not available yet: \
-         run it with --backend cpu",
-    )
+/// The coupled simulation a run steps: the CPU reference or the GPU twin.
+pub enum CoupledSim {
+    Cpu(Box<CpuCoupled>),
+    Gpu(Box<GpuCoupled>),
+}
+
+impl CoupledSim {
+    /// `scene` on the GPU of `gpu` when given, else on the CPU with `threads` threads.
+    pub fn new(scene: &Scene, gpu: Option<&crate::gpu::GpuContext>, threads: usize) -> Result<CoupledSim> {
+        Ok(match gpu {
+            Some(ctx) => CoupledSim::Gpu(Box::new(GpuCoupled::new(ctx.clone(), scene)?)),
+            None => CoupledSim::Cpu(Box::new(CpuCoupled::new(scene, threads)?)),
+        })
+    }
+    /// One coupled step.
+    pub fn step(&mut self) -> Result<CoupledStats> {
+        Ok(match self {
+            CoupledSim::Cpu(c) => c.step()?.clone(),
+            CoupledSim::Gpu(g) => g.step()?.clone(),
+        })
+    }
+    /// Coupled time, s.
+    pub fn time(&self) -> f64 {
+        match self {
+            CoupledSim::Cpu(c) => c.time(),
+            CoupledSim::Gpu(g) => g.time(),
+        }
+    }
+    /// Coupled steps done.
+    pub fn steps(&self) -> u64 {
+        match self {
+            CoupledSim::Cpu(c) => c.steps(),
+            CoupledSim::Gpu(g) => g.steps(),
+        }
+    }
+    /// Water volume Σ φ h³, m³.
+    pub fn water_volume(&self) -> f64 {
+        match self {
+            CoupledSim::Cpu(c) => c.water_volume(),
+            CoupledSim::Gpu(g) => g.water_volume(),
+        }
+    }
+    /// (water volume m³, max face speeds m/s, max |∇·u| 1/s) after the last step.
+    pub fn fluid_state(&self) -> (f64, [f64; 3], f64) {
+        match self {
+            CoupledSim::Cpu(c) => (c.fluid.water_volume(), c.fluid.max_speed(), c.fluid.max_divergence()),
+            CoupledSim::Gpu(g) => (g.fluid.volume, g.fluid.max_speed, g.fluid.max_divergence),
+        }
+    }
+    /// DEM state.
+    pub fn snapshot(&mut self) -> Result<Snapshot> {
+        match self {
+            CoupledSim::Cpu(c) => c.snapshot(),
+            CoupledSim::Gpu(g) => g.snapshot(),
+        }
+    }
+    /// Hydrodynamic work per body since t = 0, J.
+    pub fn hydro_work(&mut self) -> Result<Vec<f64>> {
+        match self {
+            CoupledSim::Cpu(c) => c.hydro_work(),
+            CoupledSim::Gpu(g) => g.hydro_work(),
+        }
+    }
+    /// The DEM backend.
+    pub fn dem(&self) -> &dyn Backend {
+        match self {
+            CoupledSim::Cpu(c) => &c.dem,
+            CoupledSim::Gpu(g) => &g.dem,
+        }
+    }
+    /// The coupling parameters.
+    pub fn spec(&self) -> &CouplingSpec {
+        match self {
+            CoupledSim::Cpu(c) => c.spec(),
+            CoupledSim::Gpu(g) => g.spec(),
+        }
+    }
+    /// The fluid's fields on the host (the GPU's downloaded first).
+    pub fn fluid_host(&mut self) -> Result<&crate::fluid::CpuFluid> {
+        match self {
+            CoupledSim::Cpu(c) => Ok(&c.fluid),
+            CoupledSim::Gpu(g) => {
+                g.download()?;
+                Ok(&g.fluid.host)
+            }
+        }
+    }
+    /// "cpu" or "gpu".
+    pub fn backend(&self) -> &'static str {
+        match self {
+            CoupledSim::Cpu(_) => "cpu",
+            CoupledSim::Gpu(_) => "gpu",
+        }
+    }
 }
 
 /// The scene a coupled run of `length` steps: the case's own end (`fluid.time.end`), `--until
@@ -83,12 +170,12 @@ fn scene_for(scene: &Scene, length: Length) -> Result<(Scene, End)> {
     Ok((sc, end))
 }
 
-/// A coupled run on the CPU reference path.
+/// A coupled run on the CPU reference path or the GPU.
 pub struct CoupledStepper<'a> {
     scene: &'a Scene,
     /// The water part with the run's end time.
     spec: FluidSpec,
-    sim: CpuCoupled,
+    sim: CoupledSim,
     end: End,
     dem: DemRecord,
     water: WaterRecord,
@@ -98,16 +185,13 @@ pub struct CoupledStepper<'a> {
 }
 
 impl<'a> CoupledStepper<'a> {
-    /// `length` of the coupled `scene` on `backends` (the CPU on its threads; a GPU context is
-    /// [`gpu_not_available`]).
+    /// `length` of the coupled `scene` on `backends` (the GPU when it has a context, else the
+    /// CPU on its threads).
     pub fn new(scene: &'a Scene, backends: Backends<'a>, length: Length) -> Result<CoupledStepper<'a>> {
-        if backends.gpu.is_some() {
-            return Err(gpu_not_available(scene));
-        }
         let (sc, end) = scene_for(scene, length)?;
         let spec = sc.fluid.clone().expect("scene_for checked the water part");
-        let sim = CpuCoupled::new(&sc, backends.threads)?;
-        let water = WaterRecord::starting(&spec, sim.water_volume(), sim.fluid.max_speed());
+        let sim = CoupledSim::new(&sc, backends.gpu, backends.threads)?;
+        let water = WaterRecord::starting(&spec, sim.water_volume(), sim.fluid_state().1);
         let coupling = CouplingRecord::new(scene, &spec, sim.water_volume());
         Ok(CoupledStepper {
             scene,
@@ -127,10 +211,10 @@ impl Stepper for CoupledStepper<'_> {
         Parts { dem: true, fluid: true }
     }
     fn backend(&self) -> &'static str {
-        "cpu"
+        self.sim.backend()
     }
     fn adapter(&self) -> String {
-        self.sim.dem.adapter()
+        self.sim.dem().adapter()
     }
     fn describe(&self) -> String {
         let s = &self.spec;
@@ -140,7 +224,7 @@ impl Stepper for CoupledStepper<'_> {
             _ => "no end".into(),
         };
         format!(
-            "{} (coupled: {} bodies of {} spheres, DEM dt {:.3e} s; water {}×{}×{} cells of {:.3e} m; {length}) on cpu: {}",
+            "{} (coupled: {} bodies of {} spheres, DEM dt {:.3e} s; water {}×{}×{} cells of {:.3e} m; {length}) on {}: {}",
             self.scene.name,
             self.scene.bodies.len(),
             self.scene.spheres.len(),
@@ -149,7 +233,8 @@ impl Stepper for CoupledStepper<'_> {
             s.cells[1],
             s.cells[2],
             s.cell_size,
-            self.sim.dem.adapter()
+            self.sim.backend(),
+            self.sim.dem().adapter()
         )
     }
     fn cadence(&self) -> Cadence {
@@ -172,9 +257,8 @@ impl Stepper for CoupledStepper<'_> {
     }
     fn advance(&mut self, steps: u64) -> Result<()> {
         for _ in 0..steps {
-            let st = self.sim.step()?.clone();
-            let f = &self.sim.fluid;
-            self.water.after_step(&st.fluid, f.t, (f.water_volume(), f.max_speed(), f.max_divergence()));
+            let st = self.sim.step()?;
+            self.water.after_step(&st.fluid, self.sim.time(), self.sim.fluid_state());
             self.coupling.after_step(&st);
         }
         Ok(())
@@ -198,7 +282,7 @@ impl Stepper for CoupledStepper<'_> {
         if let Some(file) = self.dem.frame(dir, index, t)? {
             parts.push(PvdPart { part: 0, name: "spheres".into(), file });
         }
-        if let Some(file) = self.water.frame(&self.sim.fluid, dir, index)? {
+        if let Some(file) = self.water.frame(self.sim.fluid_host()?, dir, index)? {
             parts.push(PvdPart { part: 1, name: "water".into(), file });
         }
         if !parts.is_empty() {
@@ -220,7 +304,7 @@ impl Stepper for CoupledStepper<'_> {
     fn summary(&self, s: &mut Summary) {
         // The DEM's rate counts its own steps: n_sub per coupled step.
         let dem_steps_per_s = if s.wall_time_s > 0.0 { self.coupling.substeps as f64 / s.wall_time_s } else { 0.0 };
-        s.dem = Some(self.dem.summary(self.scene, &self.sim.dem, dem_steps_per_s, s.series_rows, s.frames));
+        s.dem = Some(self.dem.summary(self.scene, self.sim.dem(), dem_steps_per_s, s.series_rows, s.frames));
         let volume = self.sim.water_volume();
         s.water = Some(self.water.summary(&self.spec, volume, self.end.time, s.wall_time_s));
         s.coupling = Some(self.coupling.summary(self.sim.spec().subsamples));

@@ -229,7 +229,7 @@ pub struct RunReport {
 
 /// The stepper for `scene` on `backends`, sized by `length`: DEM for a case without water,
 /// water for a case with only water, coupled for a case with both (its `coupling` section);
-/// errors name the case file (a coupled case on a GPU: [`coupled::gpu_not_available`]).
+/// errors name the case file.
 pub fn stepper<'a>(scene: &'a Scene, backends: Backends<'a>, length: Length) -> Result<Box<dyn Stepper + 'a>> {
     match &scene.fluid {
         None => Ok(Box::new(DemStepper::on(scene, backends, length)?)),

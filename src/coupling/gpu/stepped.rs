@@ -49,12 +49,11 @@ impl GpuCoupled {
             Error::case(&scene.source, "fluid", "a coupled run needs a `fluid` section (the water grid)")
         })?;
         case::check_scene(scene)?;
-        let mut fluid = GpuFluid::new(&ctx, fspec)?;
+        let fluid = GpuFluid::new_coupled(&ctx, fspec)?;
         let dem = GpuBackend::new(&ctx, scene)?;
         let b = &fluid.buffers;
         let refs = FluidRefs { u: [&b.u[0], &b.u[1], &b.u[2]], rho: &b.rho };
         let coupling = GpuCoupling::new(&ctx.device, &dem.buffers, &fluid.host.grid, scene, spec.subsamples, refs)?;
-        fluid.set_particles(true);
         let mut c =
             GpuCoupled { ctx, fluid, dem, coupling, scene: scene.clone(), spec, steps: 0, last: Default::default() };
         c.record(|c, pass| {

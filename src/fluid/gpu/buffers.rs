@@ -243,8 +243,8 @@ pub struct FluidBuffers {
     pub rho: wgpu::Buffer,
     pub mu: wgpu::Buffer,
     /// Particle cells of a coupled step (padded cell layout): solid fraction α_p and owner
-    /// density ρ_p (kg/m³), copied from the coupling's `alpha_pad`, `rho_pad` each step; zero
-    /// and unread in a water-only run.
+    /// density ρ_p (kg/m³), copied from the coupling's `alpha_pad`, `rho_pad` each step. A
+    /// water-only set ([`FluidBuffers::new`]) holds 4-byte placeholders (bound, never read).
     pub alpha_p: wgpu::Buffer,
     pub rho_p: wgpu::Buffer,
     /// α_s per cell, compact: the one copy (a coupling pass may rewrite it between steps).
@@ -283,6 +283,18 @@ impl FluidBuffers {
     /// The buffers of `spec` on `grid`, with the solver's for `mg` (fields zero; the step
     /// uploads the initial state).
     pub fn new(device: &wgpu::Device, grid: &Grid, spec: &FluidSpec, mg: &Multigrid) -> FluidBuffers {
+        FluidBuffers::with_particles(device, grid, spec, mg, false)
+    }
+
+    /// [`FluidBuffers::new`], with the particle cells `alpha_p`, `rho_p` sized for a coupled
+    /// step when `particles`.
+    pub fn with_particles(
+        device: &wgpu::Device,
+        grid: &Grid,
+        spec: &FluidSpec,
+        mg: &Multigrid,
+        particles: bool,
+    ) -> FluidBuffers {
         let max_dim = device.limits().max_compute_workgroups_per_dimension;
         let padded = Field::new(grid.n).data.len() as u64;
         let cells = grid.cells() as u64;
@@ -342,8 +354,8 @@ impl FluidBuffers {
             phi: cell_buf("phi"),
             rho: cell_buf("rho"),
             mu: cell_buf("mu"),
-            alpha_p: cell_buf("alpha_p"),
-            rho_p: cell_buf("rho_p"),
+            alpha_p: buffer(device, "fluid.alpha_p", if particles { padded * 4 } else { 4 }, STORAGE),
+            rho_p: buffer(device, "fluid.rho_p", if particles { padded * 4 } else { 4 }, STORAGE),
             solid: buffer_init(device, "fluid.solid", bytemuck::cast_slice(&grid.solid), STORAGE),
             mask: [0, 1, 2].map(|c| {
                 buffer_init(device, &format!("fluid.mask{c}"), bytemuck::cast_slice(&grid.updated_mask(c)), STORAGE)

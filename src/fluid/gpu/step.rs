@@ -103,9 +103,19 @@ impl GpuFluid {
     /// Build the initial state on the host (water boxes, initial velocity) and upload it.
     /// Refused with a clear error: buffers over the device limits.
     pub fn new(ctx: &GpuContext, spec: &FluidSpec) -> Result<GpuFluid> {
+        GpuFluid::build(ctx, spec, false)
+    }
+
+    /// [`GpuFluid::new`] for a coupled step: the particle cells `alpha_p`, `rho_p` allocated
+    /// and used by the properties ([`GpuFluid::set_particles`] on).
+    pub fn new_coupled(ctx: &GpuContext, spec: &FluidSpec) -> Result<GpuFluid> {
+        GpuFluid::build(ctx, spec, true)
+    }
+
+    fn build(ctx: &GpuContext, spec: &FluidSpec, particles: bool) -> Result<GpuFluid> {
         check_limits(spec, &ctx.device.limits())?;
         let host = CpuFluid::new(spec)?;
-        let buffers = FluidBuffers::new(&ctx.device, &host.grid, spec, host.multigrid());
+        let buffers = FluidBuffers::with_particles(&ctx.device, &host.grid, spec, host.multigrid(), particles);
         let two_phase = host.spec.water != host.spec.air;
         let pipelines = FluidPipelines::new(&ctx.device, &buffers, two_phase)?;
         let mut f = GpuFluid {
@@ -119,7 +129,7 @@ impl GpuFluid {
             step: 0,
             check_every: spec.solver.check_every,
             last_iterations: [0; 2],
-            particles: false,
+            particles,
             last_project_iterations: 0,
         };
         f.upload(ctx);
@@ -264,9 +274,10 @@ impl GpuFluid {
     }
 
     /// Use the particle cells `alpha_p`, `rho_p` of [`FluidBuffers`] in the properties of the
-    /// next passes (a coupled run; the caller keeps them current), or not (water only).
+    /// next passes (a coupled run; the caller keeps them current), or not. Only a set built by
+    /// [`GpuFluid::new_coupled`] has them: on a water-only set `on` is ignored.
     pub fn set_particles(&mut self, on: bool) {
-        self.particles = on;
+        self.particles = on && self.buffers.alpha_p.size() >= self.buffers.padded_cells * 4;
     }
 
     /// Whether the properties use the particle cells.
