@@ -6,8 +6,8 @@
 //! spheres, grading curves, sediment feed, outflow and passage counting); bonded concrete with
 //! energy-driven fracture ratios and abrasion-depth maps (abraded volume per lattice-column
 //! area, `output::abrasion`). The water solver runs water-only
-//! cases on both backends; water and DEM bodies are coupled by the rigid projection on the CPU
-//! reference path ([`coupling`], docs/COUPLING.md).
+//! cases on both backends; water and DEM bodies are coupled by the rigid projection on both
+//! backends ([`coupling::CpuCoupled`], [`coupling::gpu::GpuCoupled`]; docs/COUPLING.md).
 //!
 //! ## Parts
 //! | module | role |
@@ -18,13 +18,13 @@
 //! | [`gpu`] | physics-free GPU plumbing: adapter/device creation, WGSL files, assembly and naga validation, compute entries (pipelines and bind groups built once), buffers, readback, pass timing, the prefix scan; the DEM's GPU backend is [`dem::gpu`], the water's [`fluid::gpu`] |
 //! | [`shaders`] | the one shader registry: every kernel module (DEM, fluid, coupling) with the generated constant preludes (from [`gpu::scan`], [`dem::gpu`], [`fluid::gpu`]) and common files it lists |
 //! | [`backend`] | the `Backend` trait and `Snapshot` |
-//! | [`sim`] | the one driver of every kind of run: [`sim::run`] builds the scene's [`sim::Stepper`] (DEM: [`sim::DemStepper`] over a `Backend`; water: [`sim::WaterStepper`] over [`fluid::Solver`]; coupled: [`sim::CoupledStepper`] over [`coupling::CpuCoupled`], the DEM's and the water's outputs at one cadence, `coupled.pvd` pairing their frames) and drives it with one cadence of series rows, frames, progress line and summary.json (the order of one run is in its module doc); blow-up stops; `cdema compare`'s snapshot comparison |
+//! | [`sim`] | the one driver of every kind of run: [`sim::run`] builds the scene's [`sim::Stepper`] (DEM: [`sim::DemStepper`] over a `Backend`; water: [`sim::WaterStepper`] over [`fluid::Solver`]; coupled: [`sim::CoupledStepper`] over [`coupling::CpuCoupled`] or [`coupling::gpu::GpuCoupled`], the DEM's and the water's outputs at one cadence, `coupled.pvd` pairing their frames) and drives it with one cadence of series rows, frames, progress line and summary.json (the order of one run is in its module doc); blow-up stops; `cdema compare`'s snapshot comparison |
 //! | [`pool`] | the CPU path's persistent worker pool (DEM passes and water loops) |
 //! | [`memory`] | host memory (`/proc/meminfo`, `CDEMA_MEMORY_LIMIT_BYTES`) against a case's estimate: `check` warns, `run` refuses (exit 2) unless `--force` |
 //! | [`output`] | series.csv, summary.json (typed: the driver's header, the DEM section, the `water` and `coupling` sections), VTK `.vtp` frames + `.pvd` collections (one part, or several per time: [`output::vtk::write_pvd_parts`]) |
 //! | [`reference`] | published reference tables (Martin & Moyce, Ghia, ten Cate), built in from `cases/validation/reference/` |
 //! | [`validate`] | `cdema validate`: the bundled validation cases (`cases/validation/`) run against their references, one table, `validation.md` / `validation.json` |
-//! | [`coupling`] | water + DEM bodies (APM rigid projection, docs/COUPLING.md): [`coupling::fraction`] (α_p, owner, ρ_p per water cell), [`coupling::rigid`] (impose, reduce, hydrodynamic load), [`coupling::CpuCoupled`] (the coupled step on the CPU; its passes and the buffers each reads and writes are in the [`coupling`] module doc), [`coupling::gpu`] (the GPU twins: fraction, impose, reduce, hydro_force into the DEM's `body_ext`, chained by [`coupling::gpu::GpuCoupling`]), [`coupling::memory`] (its host bytes and GPU buffers for `check` and `run`'s gates); DEM loads through [`backend::ExternalForces`] |
+//! | [`coupling`] | water + DEM bodies (APM rigid projection, docs/COUPLING.md): [`coupling::fraction`] (α_p, owner, ρ_p per water cell), [`coupling::rigid`] (impose, reduce, hydrodynamic load), [`coupling::CpuCoupled`] (the coupled step on the CPU; its passes and the buffers each reads and writes are in the [`coupling`] module doc), [`coupling::gpu`] (the GPU twins: fraction, impose, reduce, hydro_force into the DEM's `body_ext`, chained by [`coupling::gpu::GpuCoupling`]; [`coupling::gpu::GpuCoupled`]: the whole coupled step on the GPU — GPU DEM, [`fluid::gpu::GpuFluid::step_coupled`] with the mixture properties of the particle cells, the coupling kernels), [`coupling::memory`] (its host bytes and GPU buffers for `check` and `run`'s gates); DEM loads through [`backend::ExternalForces`] |
 //! | [`fluid`] | the free-surface water solver: CPU reference step and the same step on the GPU ([`fluid::gpu::GpuFluid`], shaped like the DEM's: buffer set [`fluid::gpu::FluidBuffers`] bound by name, one kernel struct per WGSL file); its passes in order and the buffers each reads and writes are in the [`fluid`], [`fluid::gpu::step`] and [`fluid::gpu::buffers`] module docs; water-only cases run through `cdema run/check/compare` and the same driver as DEM cases (a scene without water runs no fluid pass, a scene with only water no DEM pass) |
 //!
 //! ## State (buffers; the CPU path holds the same arrays in `Vec`s)
@@ -162,6 +162,14 @@
 //! | fluid step (VOF, properties, RK2 + projections) | `u`, `phi`, `alpha`, `rho_p` | `phi`, `rho`, `mu`, `u`, `p`, `p1` |
 //! | `reduce` + `hydro_force` | `u`, `rho`, `alpha`, `owner`, DEM `bodies` | per-body (F_h, T_h) |
 //! | `dem_substeps` | (F_h, T_h) | DEM `ext` (held load), then the DEM step above n_sub times, `ext_work` |
+//!
+//! On the GPU ([`coupling::gpu::GpuCoupled::step`]) the same passes in the same order: the host
+//! reads back the DEM bodies and the fluid's max speeds for `time_step` (the shared rule
+//! [`coupling::time_step`]); `fraction`, `pad`, `prepare`, `impose` in one submit with
+//! `alpha_pad`, `rho_pad` copied into the fluid's `alpha_p`, `rho_p`; then
+//! [`fluid::gpu::GpuFluid::step_coupled`] (ghost fill, `properties_mixture`, weights, MG-PCG
+//! into `guess1`, correction = `project_velocity`; then VOF and the flow with
+//! `properties_mixture`); `reduce`, `hydro_force` → DEM `body_ext`; n_sub GPU DEM steps.
 //!
 //! ## Determinism
 //! Cell lists are sorted by index, neighbour lists built in a fixed cell order, forces gathered

@@ -7,7 +7,7 @@
 //!
 //! | file | kernel struct | shader |
 //! |---|---|---|
-//! | `momentum.rs` | [`MomentumKernel`] | `shaders/fluid/momentum.wgsl`: ρ, μ from φ; F(u); RK stage |
+//! | `momentum.rs` | [`MomentumKernel`] | `shaders/fluid/momentum.wgsl`: ρ, μ from φ (or the coupled mixture with the particle cells); F(u); RK stage |
 //! | `vof.rs` | [`VofKernel`] | `shaders/fluid/vof.wgsl`: THINC indicator, fluxes, update per axis |
 //! | `fill.rs` | [`FillKernel`] | `shaders/fluid/fill.wgsl`: scalar ghosts of φ and (Smagorinsky) μ |
 //! | `fillu.rs` | [`FillVelocityKernel`] | `shaders/fluid/fillu.wgsl`: velocity ghosts, boundary faces, outflow extrapolation |

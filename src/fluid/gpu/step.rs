@@ -22,6 +22,12 @@
 //! 4. pass `correct2`: `correct` (τ = Δt/2), ghost fill, max speed (r `u` → `smax`),
 //!    statistics (r `u`, `phi`, `solid` → `stats_out`); copy `pcg_sol` → `guess2`, `smax` and
 //!    `stats_out` → staging; read 32 bytes.
+//!
+//! A coupled step ([`GpuFluid::step_coupled`], set built by [`GpuFluid::new_coupled`], called
+//! by `coupling::gpu::GpuCoupled` after the impose): first [`GpuFluid::project_velocity`]
+//! (ghost fill, properties, weights, MG levels, divergence τ = Δt, MG-PCG from `guess1` into
+//! `guess1`, correction, ghost fill: `CpuFluid::project_velocity`), then 2–4 above with the
+//! mixture entry `properties_mixture` (r `phi`, `alpha_p`, `rho_p`) in place of `properties`.
 
 use super::{FluidBuffers, FluidPipelines, SpeedKernel};
 use crate::error::{Error, Result};
