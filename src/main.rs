@@ -200,7 +200,11 @@ fn gpu_for(choice: BackendChoice) -> Result<Option<GpuContext>> {
 /// buffers in host memory too, so they are added.
 fn memory_need(scene: &Scene, software_gpu: bool) -> (u64, &'static str) {
     if is_coupled(scene) {
-        let total: u64 = cdema::coupling::memory::run_host_sizes(scene).iter().map(|(_, b)| b).sum();
+        // The GPU coupled step keeps the same host mirror (fluid fields, DEM snapshots).
+        let mut total: u64 = cdema::coupling::memory::run_host_sizes(scene).iter().map(|(_, b)| b).sum();
+        if software_gpu {
+            total += cdema::coupling::memory::run_gpu_sizes(scene).iter().map(|(_, b)| b).sum::<u64>();
+        }
         return (total, "the coupled step (water grid, DEM state, coupling arrays)");
     }
     match &scene.fluid {
