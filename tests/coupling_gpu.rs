@@ -572,7 +572,8 @@ use cdema::fluid::cpu::ParticleCells;
 
 /// The coupled step with every coupling pass and the DEM on the GPU (`GpuCoupling` + the GPU
 /// DEM holding `body_ext` over its sub-steps) and the fluid step on the CPU reference between
-/// them (u, ρ travel through host copies: the GPU fluid step does not yet take particles), for a
+/// them (u, ρ travel through host copies: this isolates the coupling kernels from the f32 fluid
+/// step, which `gpu_coupled_*` below add), for a
 /// settling sphere (cases/validation/coupled_resting.json lifted off the floor, 16³ cells), 6
 /// steps, against `CpuCoupled` on the same case. Differences come from the f32 coupling kernels
 /// (α_p ~1e-6, moments ~1e-6, the f32 6×6 solve) and the GPU DEM's f32 ulps; the sphere's
@@ -778,4 +779,31 @@ fn gpu_coupled_clumps_match_cpu_coupled_and_rerun_bits() {
     }
     assert_eq!(gpu1.fluid.host.phi.data, gpu2.fluid.host.phi.data, "φ bits");
     assert_eq!(gpu1.water_volume().to_bits(), gpu2.water_volume().to_bits());
+}
+
+/// The mixture entry point at α_p = 0 is the water-only `properties` bit for bit (0·ρ_p plus
+/// φ ρ_w plus (1 − φ) ρ_a, and μ of φ/1, are the same f32 operations): a fluid set built for a coupled
+/// step with its particle cells on but zero steps the dam break (two phases, VOF) to the same
+/// bits as the water-only set, which runs the unchanged `properties` pass.
+#[test]
+fn gpu_mixture_without_particles_is_the_water_step_bit_for_bit() {
+    let Some(ctx) = common::gpu::context() else { return };
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/validation/dam_break_martin_moyce.json");
+    let sc = cdema::case::load(&path).unwrap();
+    let spec = sc.fluid.as_ref().unwrap();
+    let mut water = cdema::fluid::gpu::GpuFluid::new(&ctx, spec).unwrap();
+    let mut mixed = cdema::fluid::gpu::GpuFluid::new_coupled(&ctx, spec).unwrap();
+    assert!(!water.particles() && mixed.particles());
+    for _ in 0..5 {
+        let dt = water.host.stable_dt_for(water.max_speed);
+        water.step_dt(&ctx, dt).unwrap();
+        mixed.step_dt(&ctx, dt).unwrap();
+    }
+    water.download(&ctx).unwrap();
+    mixed.download(&ctx).unwrap();
+    for c in 0..3 {
+        assert_eq!(water.host.u[c].data, mixed.host.u[c].data, "u{c}");
+    }
+    assert_eq!(water.host.phi.data, mixed.host.phi.data, "φ");
+    assert_eq!(water.host.p, mixed.host.p, "p");
 }
