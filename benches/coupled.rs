@@ -8,7 +8,7 @@
 //! water 14 cm deep, air above, open top) with graded 8–16 mm gravel clumps (the five templates
 //! and the grading of `cases/gravel_in_water.json`, `clump_pack` by `count`) placed at rest
 //! under the surface. At N = 64 (h = 2.5 mm) the cells are finer than the smallest member
-//! sphere (d_min / h ≈ 2.6, printed); a smaller N sets `allow_coarse_cells`.
+//! sphere (d_min / h ≈ 2.3 with 1000 clumps, printed); a smaller N sets `allow_coarse_cells`.
 //!
 //! The CPU rows call `CpuCoupled`'s public passes in `step()`'s order (a check first runs one
 //! step both ways from the same start and requires the same bodies, spheres and water volume,
@@ -60,7 +60,7 @@ fn gpu() -> Option<GpuContext> {
 /// The tank of `cells`³ water cells with `clumps` gravel clumps submerged at rest.
 fn scene(cells: usize, clumps: usize) -> Scene {
     let h = TANK / cells as f64;
-    // A shrunk smoke grid may be coarser than the 6.6 mm smallest sphere; 64³ (2.5 mm) is not.
+    // A shrunk smoke grid may be coarser than the smallest sphere (5.8 mm at 1000 clumps); 64³ (2.5 mm) is not.
     let coarse = cells < 64;
     let json = format!(
         r#"{{
