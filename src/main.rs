@@ -317,27 +317,38 @@ fn compare_water(a: &CompareArgs, scene: &Scene, spec: &cdema::fluid::FluidSpec)
         ("max|du| / max|u| (faces, air incl.)", d.u_max, None),
         ("max|dphi| (cells)", d.phi_max, None),
     ];
-    println!("{:<40} {:>12} {:>10}  verdict", "quantity", "difference", "tolerance");
     let mut bad = Vec::new();
-    for (name, v, tol) in rows {
+    verdict_table(&rows, &mut bad);
+    println!("PCG iterations: cpu {it_c}, gpu {it_g}");
+    Ok(compare_exit(&bad))
+}
+
+/// Print `rows` (quantity, difference, tolerance or `None` for an informative row) as the
+/// compare table; the names of rows over their tolerance go into `bad`.
+fn verdict_table(rows: &[(&str, f64, Option<f64>)], bad: &mut Vec<String>) {
+    println!("{:<40} {:>12} {:>10}  verdict", "quantity", "difference", "tolerance");
+    for &(name, v, tol) in rows {
         match tol {
             Some(t) => {
                 let ok = v <= t;
                 println!("{name:<40} {v:>12.3e} {t:>10.1e}  {}", if ok { "ok" } else { "FAIL" });
                 if !ok {
-                    bad.push(name);
+                    bad.push(name.into());
                 }
             }
             None => println!("{name:<40} {v:>12.3e} {:>10}  (informative)", "-"),
         }
     }
-    println!("PCG iterations: cpu {it_c}, gpu {it_g}");
+}
+
+/// `compare`'s closing line and exit code: 0 when nothing failed, 1 otherwise.
+fn compare_exit(bad: &[String]) -> ExitCode {
     if bad.is_empty() {
         println!("compare: ok");
-        Ok(ExitCode::SUCCESS)
+        ExitCode::SUCCESS
     } else {
         println!("compare: FAIL ({})", bad.join(", "));
-        Ok(ExitCode::from(1))
+        ExitCode::from(1)
     }
 }
 
@@ -389,26 +400,8 @@ fn compare_coupled(a: &CompareArgs, scene: &Scene) -> Result<ExitCode> {
         ("pressure (L2, relative)", d.p_l2, Some(WATER_P_L2)),
         ("max|du| / max|u| (faces, air incl.)", d.u_max, None),
     ];
-    println!("{:<40} {:>12} {:>10}  verdict", "quantity", "difference", "tolerance");
-    for (name, v, tol) in rows {
-        match tol {
-            Some(t) => {
-                let ok = v <= t;
-                println!("{name:<40} {v:>12.3e} {t:>10.1e}  {}", if ok { "ok" } else { "FAIL" });
-                if !ok {
-                    bad.push(name.into());
-                }
-            }
-            None => println!("{name:<40} {v:>12.3e} {:>10}  (informative)", "-"),
-        }
-    }
-    if bad.is_empty() {
-        println!("compare: ok");
-        Ok(ExitCode::SUCCESS)
-    } else {
-        println!("compare: FAIL ({})", bad.join(", "));
-        Ok(ExitCode::from(1))
-    }
+    verdict_table(&rows, &mut bad);
+    Ok(compare_exit(&bad))
 }
 
 /// The adapter limits `run` checks before building anything: the water grid's buffers for a
@@ -732,15 +725,8 @@ fn cmd_compare(a: CompareArgs) -> Result<ExitCode> {
     println!("wall time: cpu {t_cpu:.3} s, gpu {t_gpu:.3} s");
     let report = sim::compare_snapshots(&scene, &a_snap, &b_snap);
     print!("{report}");
-    if report.pass() {
-        println!("compare: ok");
-        Ok(ExitCode::SUCCESS)
-    } else {
-        let bad: Vec<&str> =
-            report.rows.iter().filter(|r| !r.pass()).map(|r| r.field.as_str()).collect();
-        println!("compare: FAIL ({})", bad.join(", "));
-        Ok(ExitCode::from(1))
-    }
+    let bad: Vec<String> = report.rows.iter().filter(|r| !r.pass()).map(|r| r.field.clone()).collect();
+    Ok(compare_exit(&bad))
 }
 
 fn cmd_info() -> Result<ExitCode> {
