@@ -103,11 +103,22 @@ impl PcgKernel {
     }
 
     fn mean_z(&self, pass: &mut wgpu::ComputePass<'_>) {
+        self.mean_free(pass, "sum_z", "mean_sub_z");
+    }
+
+    /// Keep r mean-free when the operator is singular: f32 row sums of A are not exactly 0 at
+    /// 1000:1.
+    fn mean_r(&self, pass: &mut wgpu::ComputePass<'_>) {
+        self.mean_free(pass, "sum_r", "mean_sub_r");
+    }
+
+    /// Subtract a vector's mean (singular operator only): `sum` → `finish_mean` → `sub`.
+    fn mean_free(&self, pass: &mut wgpu::ComputePass<'_>, sum: &str, sub: &str) {
         if self.singular {
             let g = groups(self.cells, self.max_dim);
-            self.entry("sum_z").dispatch(pass, g);
+            self.entry(sum).dispatch(pass, g);
             self.entry("finish_mean").dispatch(pass, [1, 1, 1]);
-            self.entry("mean_sub_z").dispatch(pass, g);
+            self.entry(sub).dispatch(pass, g);
         }
     }
 
@@ -121,12 +132,7 @@ impl PcgKernel {
         p("finish_dq").dispatch(pass, one);
         p("alpha").dispatch(pass, one);
         p("update_xr").dispatch(pass, g);
-        if self.singular {
-            // keep r mean-free: f32 row sums of A are not exactly 0 at 1000:1
-            p("sum_r").dispatch(pass, g);
-            p("finish_mean").dispatch(pass, one);
-            p("mean_sub_r").dispatch(pass, g);
-        }
+        self.mean_r(pass);
         p("dot_rr").dispatch(pass, g);
         p("finish_rr").dispatch(pass, one);
         p("check").dispatch(pass, one);
@@ -143,11 +149,7 @@ impl PcgKernel {
         let g = groups(self.cells, self.max_dim);
         let one = [1, 1, 1];
         let p = |k: &str| self.entry(k);
-        if self.singular {
-            p("sum_r").dispatch(pass, g);
-            p("finish_mean").dispatch(pass, one);
-            p("mean_sub_r").dispatch(pass, g);
-        }
+        self.mean_r(pass);
         p("dot_rr").dispatch(pass, g);
         p("finish_bb").dispatch(pass, one);
         p("apply_sol").dispatch(pass, g);
