@@ -13,6 +13,7 @@ use cdema::backend::Backend;
 use cdema::dem::cpu::CpuBackend;
 use cdema::dem::setup::buffer_sizes;
 use cdema::memory::{self, human_bytes};
+use cdema::fluid::case::ViscousScheme;
 use cdema::scene::Scene;
 use cdema::output::summary::Summary;
 use cdema::sim::{self, Backends, Length, RunOptions};
@@ -453,8 +454,18 @@ fn cmd_run(a: RunArgs) -> Result<ExitCode> {
         (None, Some(t)) => Length::Until(t),
         (None, None) => Length::Case,
     };
-    let ctx = if is_coupled(&scene) { coupled_gpu_for(&scene, a.backend)? } else { gpu_for(a.backend)? };
+    let cpu_only = scene.fluid.as_ref().is_some_and(|f| f.solver.viscous == ViscousScheme::Implicit);
+    let choice = if cpu_only && a.backend == BackendChoice::Auto {
+        eprintln!("note: fluid.solver.viscous = \"implicit\" runs on the CPU path only; running on the CPU");
+        BackendChoice::Cpu
+    } else {
+        a.backend
+    };
+    let ctx = if is_coupled(&scene) { coupled_gpu_for(&scene, choice)? } else { gpu_for(choice)? };
     if let Some(ctx) = &ctx {
+        if let Some(f) = &scene.fluid {
+            cdema::fluid::gpu::check_supported(f, &scene.source)?;
+        }
         gpu_limits_ok(&scene, ctx)?;
     }
     memory_gate(&scene, ctx.as_ref(), a.force)?;

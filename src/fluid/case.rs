@@ -54,6 +54,9 @@ fn check_every() -> u32 {
 fn smoothing() -> u32 {
     2
 }
+fn viscous_tolerance() -> f64 {
+    1e-10
+}
 fn beta() -> f64 {
     3.5
 }
@@ -125,6 +128,26 @@ pub struct SolverSpec {
     /// Gauss-Seidel sweeps before and after each coarse correction. Default 2.
     #[serde(default = "smoothing")]
     pub smoothing: u32,
+    /// Time integration of the viscous term: `"explicit"` (default; Δt ≤ 0.9 h²/(2dν)) or
+    /// `"implicit"` (backward Euler per RK stage, solved by Jacobi-PCG per velocity component;
+    /// no viscous Δt limit: for low-Reynolds flows such as the ten Cate settling sphere, where
+    /// the explicit limit is 20–50× below the advective one). CPU path only so far.
+    #[serde(default)]
+    pub viscous: ViscousScheme,
+    /// Relative residual of the implicit viscous solve ‖b − Aδ‖/‖b‖. Default 1e-10.
+    #[serde(default = "viscous_tolerance")]
+    pub viscous_tolerance: f64,
+}
+
+/// How the viscous term is stepped ([`SolverSpec::viscous`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ViscousScheme {
+    /// In the explicit RK stages (the default; bounds Δt by the viscous limit).
+    #[default]
+    Explicit,
+    /// Backward Euler within each RK stage (no viscous Δt limit).
+    Implicit,
 }
 
 impl Default for SolverSpec {
@@ -134,6 +157,8 @@ impl Default for SolverSpec {
             max_iterations: max_iterations(),
             check_every: check_every(),
             smoothing: smoothing(),
+            viscous: ViscousScheme::Explicit,
+            viscous_tolerance: viscous_tolerance(),
         }
     }
 }
@@ -274,8 +299,19 @@ impl FluidSpec {
 
     /// The adaptive Δt rule (s) for face speeds `speed` = max |u_c| per component (m/s):
     /// min(cfl·h/Σ_c s_c with inflow and lid velocities included, f_ν h²/(2 d ν_max) with Smagorinsky's
-    /// ν_t bound, √(cfl·h/|g|), `max_dt`); f_ν = 0.9, 0.75 with an outflow side.
+    /// ν_t bound (explicit viscosity only), √(cfl·h/|g|), `max_dt`); f_ν = 0.9, 0.75 with an
+    /// outflow side. With none of them binding (still fluid, no gravity): `max_dt`, else h/(1 m/s).
     pub fn adaptive_dt(&self, speed: [f64; 3]) -> f64 {
+        let dt = self.limits_dt(speed);
+        if dt.is_finite() {
+            dt
+        } else {
+            self.time.max_dt.unwrap_or(self.cell_size)
+        }
+    }
+
+    /// The limits of [`FluidSpec::adaptive_dt`] without its fallback (∞ when none binds).
+    fn limits_dt(&self, speed: [f64; 3]) -> f64 {
         let ts = &self.time;
         let h = self.cell_size;
         let sides = self.boundaries.sides();
@@ -304,7 +340,7 @@ impl FluidSpec {
             // |S| ≤ Σ|u|/h scale: ν_t ≤ (C_s h)² · 2 Σ max|u| / h
             nu += (cs * h).powi(2) * 2.0 * s / h;
         }
-        if nu > 0.0 {
+        if nu > 0.0 && self.solver.viscous == ViscousScheme::Explicit {
             // next to an outflow side 0.9 of the interior bound grows a 2h-mode in x near the
             // outlet (tests/fluid_open.rs Poiseuille, Re_h = 0.5); 0.8 was stable, 0.75 is used
             let outflow = sides.iter().flatten().any(|s| *s == Side::Outflow);
@@ -318,9 +354,6 @@ impl FluidSpec {
         if let Some(m) = ts.max_dt {
             dt = dt.min(m);
         }
-        if !dt.is_finite() {
-            dt = ts.max_dt.unwrap_or(h);
-        }
         dt
     }
 
@@ -332,7 +365,8 @@ impl FluidSpec {
         free.gravity = [0.0; 3];
         free.time.max_dt = None;
         free.time.dt = None;
-        free.adaptive_dt(self.initial_velocity.map(f64::abs))
+        // no limit at all (fluid at rest, implicit or no viscosity): any fixed Δt may start
+        free.limits_dt(self.initial_velocity.map(f64::abs))
     }
 
     /// Check every field; errors name `fluid.<path>` and what is expected.
@@ -457,7 +491,7 @@ impl FluidSpec {
                     "time.dt",
                     format!(
                         "{dt} s is above the stable step {lim:.4e} s (CFL {} with the initial, inflow and lid \
-                         speeds, explicit viscosity): use time.dt ≤ {lim:.4e} s or remove it for the \
+                         speeds, and the viscous limit unless solver.viscous is implicit): use time.dt ≤ {lim:.4e} s or remove it for the \
                          adaptive rule",
                         t.cfl
                     ),
@@ -484,6 +518,12 @@ impl FluidSpec {
         }
         if s.smoothing == 0 || s.smoothing > 16 {
             return err("solver.smoothing", format!("must be in 1..=16, got {}", s.smoothing));
+        }
+        if !(s.viscous_tolerance > 0.0 && s.viscous_tolerance < 1.0) {
+            return err(
+                "solver.viscous_tolerance",
+                format!("must be in (0, 1), got {} (default 1e-10)", s.viscous_tolerance),
+            );
         }
         let b = self.advection.thinc_beta;
         if !(b > 0.0 && b <= 20.0) {

@@ -11,11 +11,15 @@
 //!    F = −(u·∇)u (MUSCL, advective form of the flux-form divergence) + (1/ρ)∇·(μ∇u) + g.
 //!    P_τ solves Σ_f w_f (p_c − p_nb) = −(h/τ) Σ_out u*_f by MG-PCG ([`super::mg`]) and sets
 //!    u_f ← u*_f − (τ/h) w_f (p_R − p_L); the second stage's p is the reported pressure.
+//!    With `solver.viscous = "implicit"` the viscous term leaves F and each stage takes it
+//!    backward Euler over its weight (Δt, Δt/2) before its projection ([`super::viscous`]); the
+//!    viscous Δt bound of step 1 goes.
 
-use super::case::{FluidSpec, Limiter};
+use super::case::{FluidSpec, Limiter, ViscousScheme};
 use super::grid::{fill_scalar, fill_velocity, Field, Grid, Side, G};
 use super::mg::{Multigrid, SolveStats};
 use super::par;
+use super::viscous::{self, ViscousStats};
 use super::vof;
 use crate::error::{Error, Result};
 
@@ -27,6 +31,8 @@ pub struct StepStats {
     pub solves: [SolveStats; 2],
     /// Largest clamp of φ into [0, 1] in the VOF sweeps.
     pub vof_clamp: f64,
+    /// Implicit viscous solve of each RK stage (default/zero with the explicit scheme).
+    pub viscous: [ViscousStats; 2],
 }
 
 /// The CPU fluid state and its work arrays.
@@ -636,8 +642,9 @@ impl CpuFluid {
         self.mg.set_weights(w);
     }
 
-    /// F(u) on the updated faces into `out`.
+    /// F(u) on the updated faces into `out` (without the viscous term when it is implicit).
     fn rhs(&self, u: &[Field; 3], mu: &Field, out: &mut [Field; 3]) {
+        let explicit_visc = self.spec.solver.viscous == ViscousScheme::Explicit;
         let g = &self.grid;
         let h = g.h;
         let lim = self.spec.advection.limiter;
@@ -664,7 +671,7 @@ impl CpuFluid {
                         let uc = fc.data[p];
                         let ca = rho.id(i, j, k);
                         let cb = ca - rho.stride(c);
-                        let (mut adv, mut div, mut visc) = (0.0, 0.0, 0.0);
+                        let (mut adv, mut div) = (0.0, 0.0);
                         for &d in active {
                             let sd = fc.stride(d);
                             let (am, ap) = if d == c {
@@ -682,19 +689,14 @@ impl CpuFluid {
                             let qm = if am >= 0.0 { recon(lim, um2, um1, uc) } else { recon(lim, up1, uc, um1) };
                             adv += ap * qp - am * qm;
                             div += ap - am;
-                            let (mum, mup) = if d == c {
-                                (mu.data[cb], mu.data[ca])
-                            } else {
-                                let s = mu.stride(d);
-                                (
-                                    0.25 * (mu.data[ca] + mu.data[cb] + mu.data[ca - s] + mu.data[cb - s]),
-                                    0.25 * (mu.data[ca] + mu.data[cb] + mu.data[ca + s] + mu.data[cb + s]),
-                                )
-                            };
-                            visc += mup * (up1 - uc) - mum * (uc - um1);
                         }
                         let rf = 0.5 * (rho.data[ca] + rho.data[cb]);
-                        piece[p - base] = -(adv - uc * div) / h + visc / (rf * h * h) + grav;
+                        if explicit_visc {
+                            let visc = viscous::flux_sum(fc, mu, c, p, ca, cb, active);
+                            piece[p - base] = -(adv - uc * div) / h + visc / (rf * h * h) + grav;
+                        } else {
+                            piece[p - base] = -(adv - uc * div) / h + grav;
+                        }
                     }
                 }
             });
@@ -708,6 +710,27 @@ impl CpuFluid {
         let mut out = [0, 1, 2].map(|c| Field::new(self.grid.face_dims(c)));
         self.rhs(&self.u, &self.mu, &mut out);
         out
+    }
+
+    /// With `solver.viscous = "implicit"`: the backward-Euler viscous correction of weight
+    /// `tau` (s) on `u` (`which` = 0) or `u1` (1), ghosts filled before and after
+    /// ([`super::viscous`]). `None` with the explicit scheme.
+    fn implicit_viscous(&mut self, which: usize, mu: &Field, tau: f64) -> Option<ViscousStats> {
+        if self.spec.solver.viscous != ViscousScheme::Implicit {
+            return None;
+        }
+        let stage = viscous::Stage {
+            grid: &self.grid,
+            rho: &self.rho,
+            mu,
+            upd: &self.upd,
+            tau,
+            tolerance: self.spec.solver.viscous_tolerance,
+            max_iterations: self.spec.solver.max_iterations,
+            threads: self.threads,
+        };
+        let u = if which == 1 { &mut self.u1 } else { &mut self.u };
+        Some(viscous::implicit_step(&stage, u))
     }
 
     /// Project `u` (ghosts filled) with coefficient τ; `p` is the initial guess and result.
@@ -862,6 +885,9 @@ impl CpuFluid {
         }
         extrapolate_outflow(&self.grid, &mut self.u1);
         fill_velocity(&self.grid, &mut self.u1);
+        if let Some(v) = self.implicit_viscous(1, &mu, dt) {
+            st.viscous[0] = v;
+        }
         st.solves[0] = self.project(1, dt);
         // stage 2
         if let Some(cs) = self.spec.smagorinsky {
@@ -878,10 +904,13 @@ impl CpuFluid {
                 }
             });
         }
-        self.mu = mu;
         self.f = out;
         extrapolate_outflow(&self.grid, &mut self.u);
         fill_velocity(&self.grid, &mut self.u);
+        if let Some(v) = self.implicit_viscous(0, &mu, 0.5 * dt) {
+            st.viscous[1] = v;
+        }
+        self.mu = mu;
         st.solves[1] = self.project(0, 0.5 * dt);
         self.t += dt;
         self.step += 1;

@@ -44,6 +44,7 @@ pub mod gpu;
 pub mod grid;
 pub mod mg;
 pub mod par;
+pub mod viscous;
 pub mod vof;
 pub mod vti;
 

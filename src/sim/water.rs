@@ -57,7 +57,10 @@ impl<'a> WaterStepper<'a> {
             }
         };
         let backend = match backends.gpu {
-            Some(ctx) => FluidBackend::Gpu(ctx),
+            Some(ctx) => {
+                crate::fluid::gpu::check_supported(&spec, &scene.source)?;
+                FluidBackend::Gpu(ctx)
+            }
             None => FluidBackend::Cpu { threads: backends.threads },
         };
         let solver = Solver::new(&spec, backend, |_| {})?;

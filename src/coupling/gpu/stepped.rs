@@ -49,6 +49,7 @@ impl GpuCoupled {
             Error::case(&scene.source, "fluid", "a coupled run needs a `fluid` section (the water grid)")
         })?;
         case::check_scene(scene)?;
+        crate::fluid::gpu::check_supported(fspec, &scene.source)?;
         let fluid = GpuFluid::new_coupled(&ctx, fspec)?;
         let dem = GpuBackend::new(&ctx, scene)?;
         let b = &fluid.buffers;

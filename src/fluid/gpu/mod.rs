@@ -61,7 +61,7 @@ pub use pcg::PcgKernel;
 pub use smagorinsky::SmagorinskyKernel;
 pub use speed::SpeedKernel;
 pub use stats::StatsKernel;
-pub use step::{buffer_sizes, check_limits, GpuFluid};
+pub use step::{buffer_sizes, check_limits, check_supported, GpuFluid};
 pub use vof::VofKernel;
 pub use weights::WeightsKernel;
 

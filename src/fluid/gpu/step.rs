@@ -80,6 +80,20 @@ pub fn check_limits(spec: &FluidSpec, limits: &wgpu::Limits) -> Result<()> {
     Ok(())
 }
 
+/// Refuse what the GPU fluid step does not implement (exit 2, naming `file`'s field and the
+/// fix): the implicit viscous scheme runs on the CPU path only so far.
+pub fn check_supported(spec: &FluidSpec, file: &std::path::Path) -> Result<()> {
+    if spec.solver.viscous == crate::fluid::case::ViscousScheme::Implicit {
+        return Err(Error::case(
+            file,
+            "fluid.solver.viscous",
+            "\"implicit\" runs on the CPU path only (the GPU fluid step steps viscosity explicitly): \
+             use --backend cpu, or \"explicit\" (the default) for the GPU",
+        ));
+    }
+    Ok(())
+}
+
 /// The GPU fluid state: the buffer set and the kernels bound to it once, plus a host mirror
 /// (a [`CpuFluid`] holding the grid, the case and the fields last downloaded).
 pub struct GpuFluid {
@@ -119,6 +133,7 @@ impl GpuFluid {
     }
 
     fn build(ctx: &GpuContext, spec: &FluidSpec, particles: bool) -> Result<GpuFluid> {
+        check_supported(spec, std::path::Path::new("<fluid spec>"))?;
         check_limits(spec, &ctx.device.limits())?;
         let host = CpuFluid::new(spec)?;
         let buffers = FluidBuffers::with_particles(&ctx.device, &host.grid, spec, host.multigrid(), particles);
