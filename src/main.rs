@@ -41,6 +41,31 @@ enum Cmd {
     /// Run the bundled validation cases against their references; one table, validation.md
     /// and validation.json; exit 1 when a metric is outside its tolerance.
     Validate(ValidateArgs),
+    /// Write the paper's figures of a run directory into DIR/figures/ (also while the run goes
+    /// on): Fig. 5 scene picture (PNG), Fig. 6 depth map (PNG, SVG), Fig. 7 rate profile and
+    /// history (PNG, SVG), the abraded-volume history.
+    Plot(PlotArgs),
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum RendererChoice {
+    /// The wgpu render pipeline on any adapter (a software one counts), else the CPU.
+    Auto,
+    Cpu,
+    Gpu,
+}
+
+#[derive(Args)]
+struct PlotArgs {
+    /// Run directory (what `cdema run --out` wrote).
+    dir: PathBuf,
+    /// Frame index of the Fig. 5 picture [default: the last complete frame]; writes
+    /// fig5_scene_NNNNN.png.
+    #[arg(long)]
+    frame: Option<usize>,
+    /// Renderer of the Fig. 5 picture.
+    #[arg(long, value_enum, default_value_t = RendererChoice::Auto)]
+    renderer: RendererChoice,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -152,6 +177,7 @@ fn main() -> ExitCode {
         Cmd::Compare(a) => cmd_compare(a),
         Cmd::Info => cmd_info(),
         Cmd::Validate(a) => cmd_validate(a),
+        Cmd::Plot(a) => cmd_plot(a),
     };
     match result {
         Ok(code) => code,
@@ -160,6 +186,28 @@ fn main() -> ExitCode {
             ExitCode::from(e.exit_code().clamp(1, 255) as u8)
         }
     }
+}
+
+fn cmd_plot(a: PlotArgs) -> Result<ExitCode> {
+    use cdema::output::plot::{plot_dir, PlotOptions, Renderer};
+    let ctx = match a.renderer {
+        RendererChoice::Cpu => None,
+        RendererChoice::Gpu => Some(GpuContext::new()?),
+        RendererChoice::Auto => GpuContext::new().ok(),
+    };
+    let renderer = ctx.as_ref().map_or(Renderer::Cpu, Renderer::Gpu);
+    match &ctx {
+        Some(c) => println!("renderer: wgpu on {}", c.adapter_info()),
+        None => println!("renderer: CPU rasteriser"),
+    }
+    let done = plot_dir(&a.dir, &PlotOptions { frame: a.frame, renderer })?;
+    for f in &done.written {
+        println!("wrote {}", f.display());
+    }
+    for s in &done.skipped {
+        println!("skipped {s}");
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 fn threads_or_all(t: Option<u64>) -> usize {

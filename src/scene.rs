@@ -105,6 +105,21 @@ pub struct OutputSpec {
     pub frame_every: u64,
     /// Steps between rows of series.csv (≥ 1).
     pub series_every: u64,
+    /// When `cdema run` writes the figures into `figures/` (default: at the end).
+    pub figures: FiguresWhen,
+}
+
+/// When a run writes the figures (`output.figures`; [`crate::output::plot`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum FiguresWhen {
+    /// None (`cdema plot DIR` still makes them).
+    Off,
+    /// Once, after the last step.
+    #[default]
+    End,
+    /// At every frame (Fig. 5 of frame N as `fig5_scene_NNNNN.png`, the others rewritten) and
+    /// at the end.
+    Frames,
 }
 
 /// Neighbour-list settings (Verlet lists with a skin, rebuilt when any sphere moved skin/2).
@@ -271,7 +286,7 @@ impl Scene {
             bodies: Vec::new(),
             spheres: Vec::new(),
             walls: Vec::new(),
-            output: OutputSpec { frame_every: 0, series_every: 1 },
+            output: OutputSpec { frame_every: 0, series_every: 1, figures: FiguresWhen::End },
             neighbor: NeighborSpec { skin: 0.0, capacity: 24 },
             blowup: BlowupSpec { max_overlap_ratio: 0.5, energy_growth: 0.05, check_every: 100 },
             outflows: Vec::new(),

@@ -72,6 +72,8 @@ pub const MODULES: &[ModuleSpec] = &[
     ModuleSpec { main: "fluid/smagorinsky.wgsl", preludes: FLUID, includes: &[] },
     ModuleSpec { main: "coupling/fraction.wgsl", preludes: COUPLING, includes: COUPLING_BASE },
     ModuleSpec { main: "coupling/rigid.wgsl", preludes: COUPLING, includes: COUPLING_BASE.split_at(3).0 },
+    // The figure renderer (Fig. 5): a render module, no physics constants.
+    ModuleSpec { main: "output/render.wgsl", preludes: &[], includes: &[] },
 ];
 
 /// The registered module whose main file is `main` (path under `shaders/`).

@@ -26,11 +26,11 @@ use crate::dem::types::{
 use crate::dem::restitution;
 use crate::error::{Error, Result};
 use crate::scene::{
-    BlowupSpec, BodyInit, Concrete, FeedInfo, Material, NeighborSpec, OutputSpec, Scene, SphereInit,
+    BlowupSpec, BodyInit, Concrete, FeedInfo, FiguresWhen, Material, NeighborSpec, OutputSpec, Scene, SphereInit,
     TimeStepInfo, Wall, WallShape,
 };
 use generate::{Grid, Placed};
-use schema::{CaseFile, ContactSpec, DtSpec, GeneratorSpec, ModelSpec, Units, WallSpec, V3};
+use schema::{CaseFile, ContactSpec, DtSpec, FiguresIn, GeneratorSpec, ModelSpec, Units, WallSpec, V3};
 use timestep::LawEstimate;
 
 /// Default steps per shortest contact of the auto time step.
@@ -1050,6 +1050,11 @@ impl<'a> Resolver<'a> {
             output: OutputSpec {
                 frame_every,
                 series_every,
+                figures: match case.output.figures {
+                    Some(FiguresIn::Off) => FiguresWhen::Off,
+                    Some(FiguresIn::Frames) => FiguresWhen::Frames,
+                    Some(FiguresIn::End) | None => FiguresWhen::End,
+                },
             },
             neighbor: NeighborSpec { skin, capacity },
             blowup: BlowupSpec {

@@ -568,6 +568,18 @@ pub struct OutputIn {
     pub frame_interval: Option<f64>,
     /// Steps between series.csv rows, ≥ 1. Default max(1, steps / 1000).
     pub series_every: Option<u64>,
+    /// When `cdema run` writes the figures (`figures/`): "end" (default), "frames" (every
+    /// frame and the end) or "off".
+    pub figures: Option<FiguresIn>,
+}
+
+/// `output.figures`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FiguresIn {
+    Off,
+    End,
+    Frames,
 }
 
 /// Neighbour lists.

@@ -55,6 +55,7 @@ pub const FILES: &[ShaderFile] = &[
     shader_file!("coupling/types.wgsl"),
     shader_file!("coupling/fraction.wgsl"),
     shader_file!("coupling/rigid.wgsl"),
+    shader_file!("output/render.wgsl"),
 ];
 
 /// A generated constant prelude: WGSL `const` declarations made from Rust definitions by the

@@ -313,6 +313,58 @@ impl DepthMap {
         s
     }
 
+    /// Read back [`Self::to_csv`]'s text (`cdema plot`): the grid from the cell centres (x
+    /// fastest; the cell edge from two neighbouring centres, or from the covered area of a 1 × 1
+    /// map), `max` and `mean` recomputed as [`depth_map`] does. A last line without its newline
+    /// (a file being rewritten) or with a wrong field count is left out; `None` when the header
+    /// is not the writer's or no row reads.
+    pub fn from_csv(text: &str) -> Option<DepthMap> {
+        let mut lines = text.split_inclusive('\n');
+        if lines.next()?.trim_end() != "x_m,y_m,depth_m,radius_depth_m,area_m2" {
+            return None;
+        }
+        let mut rows: Vec<[f64; 5]> = Vec::new();
+        for l in lines {
+            let Some(l) = l.strip_suffix('\n') else { break };
+            let v: Vec<f64> = l.trim_end().split(',').filter_map(|x| x.parse().ok()).collect();
+            let Ok(r) = <[f64; 5]>::try_from(v) else { break };
+            rows.push(r);
+        }
+        let first = rows.first()?;
+        let nx = rows.iter().take_while(|r| r[1] == first[1]).count();
+        if nx == 0 || !rows.len().is_multiple_of(nx) {
+            return None;
+        }
+        let ny = rows.len() / nx;
+        let cell = if nx > 1 {
+            rows[1][0] - rows[0][0]
+        } else if ny > 1 {
+            rows[nx][1] - rows[0][1]
+        } else {
+            first[4].sqrt()
+        };
+        if !(cell > 0.0) {
+            return None;
+        }
+        let col = |k: usize| rows.iter().map(|r| r[k]).collect::<Vec<f64>>();
+        let (depth, radius_depth, area) = (col(2), col(3), col(4));
+        let max = depth.iter().copied().fold(0.0, f64::max);
+        let covered: f64 = area.iter().sum();
+        let vol: f64 = depth.iter().zip(&area).map(|(d, a)| d * a).sum();
+        Some(DepthMap {
+            nx,
+            ny,
+            cell,
+            x0: first[0] - 0.5 * cell,
+            y0: first[1] - 0.5 * cell,
+            depth,
+            radius_depth,
+            area,
+            max,
+            mean: if covered > 0.0 { vol / covered } else { 0.0 },
+        })
+    }
+
     pub fn write_csv(&self, path: &Path) -> Result<()> {
         std::fs::write(path, self.to_csv()).map_err(|e| Error::io(path, e))
     }
@@ -550,8 +602,9 @@ impl DepthMap {
     }
 }
 
-/// Colour of a fraction f in [0, 1]: white → yellow → orange → red → dark purple.
-fn colour(f: f64) -> String {
+/// Colour of a fraction f in [0, 1]: white → yellow → orange → red → dark purple (the depth
+/// map's scale, in the SVG and the PNG).
+pub fn colour_rgb(f: f64) -> [u8; 3] {
     const STOPS: [(f64, [f64; 3]); 5] = [
         (0.0, [255.0, 255.0, 255.0]),
         (0.25, [250.0, 228.0, 110.0]),
@@ -570,12 +623,17 @@ fn colour(f: f64) -> String {
     }
     let (a, b) = (STOPS[k], STOPS[k + 1]);
     let t = (f - a.0) / (b.0 - a.0);
-    let c = [0, 1, 2].map(|i| (a.1[i] + t * (b.1[i] - a.1[i])).round() as u8);
+    [0, 1, 2].map(|i| (a.1[i] + t * (b.1[i] - a.1[i])).round() as u8)
+}
+
+/// [`colour_rgb`] as an SVG colour `#rrggbb`.
+fn colour(f: f64) -> String {
+    let c = colour_rgb(f);
     format!("#{:02x}{:02x}{:02x}", c[0], c[1], c[2])
 }
 
 /// "Nice" ticks (1, 2, 5 × 10ⁿ, about 5 of them) in [lo, hi] with labels.
-fn ticks(lo: f64, hi: f64) -> Vec<(f64, String)> {
+pub fn ticks(lo: f64, hi: f64) -> Vec<(f64, String)> {
     let range = hi - lo;
     if !(range > 0.0 && range.is_finite()) {
         return vec![(lo, format!("{lo}"))];

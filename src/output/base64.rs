@@ -1,5 +1,6 @@
-//! Standard base64 (RFC 4648 §4, with `=` padding), encode only: what VTK XML inline binary
-//! data needs. Written here rather than taken from a crate: it is twenty lines.
+//! Standard base64 (RFC 4648 §4, with `=` padding): the encoder VTK XML inline binary data
+//! needs, and the decoder `cdema plot` reads the frames back with. Written here rather than
+//! taken from a crate: it is twenty lines each way.
 
 const ALPHABET: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
 
@@ -38,9 +39,34 @@ pub fn encode(bytes: &[u8]) -> String {
     s
 }
 
+/// Decode base64 text (whitespace ignored); `None` on a character outside the alphabet or a
+/// length that is not a whole number of 4-character groups.
+pub fn decode(text: &str) -> Option<Vec<u8>> {
+    let val = |c: u8| ALPHABET.iter().position(|&a| a == c).map(|v| v as u32);
+    let chars: Vec<u8> = text.bytes().filter(|c| !c.is_ascii_whitespace()).collect();
+    if !chars.len().is_multiple_of(4) {
+        return None;
+    }
+    let mut out = Vec::with_capacity(chars.len() / 4 * 3);
+    for g in chars.chunks_exact(4) {
+        let pad = g.iter().rev().take_while(|&&c| c == b'=').count();
+        if pad > 2 {
+            return None;
+        }
+        let mut n = 0u32;
+        for &c in &g[..4 - pad] {
+            n = n << 6 | val(c)?;
+        }
+        n <<= 6 * pad as u32;
+        let bytes = [(n >> 16) as u8, (n >> 8) as u8, n as u8];
+        out.extend_from_slice(&bytes[..3 - pad]);
+    }
+    Some(out)
+}
+
 #[cfg(test)]
 mod tests {
-    use super::encode;
+    use super::{decode, encode};
 
     /// Test vectors of RFC 4648 §10.
     #[test]
@@ -56,6 +82,7 @@ mod tests {
         ];
         for (plain, coded) in cases {
             assert_eq!(encode(plain.as_bytes()), coded, "{plain:?}");
+            assert_eq!(decode(coded).as_deref(), Some(plain.as_bytes()), "{coded:?}");
         }
     }
 
@@ -66,5 +93,8 @@ mod tests {
         assert_eq!(s.len(), 344);
         assert!(s.starts_with("AAECAwQFBgcICQoLDA0ODxAREhMUFRYXGBkaGxwdHh8g"));
         assert!(s.ends_with("+/w=="));
+        assert_eq!(decode(&s), Some(bytes));
+        assert_eq!(decode("Zm9v!"), None);
+        assert_eq!(decode("Zm9"), None);
     }
 }

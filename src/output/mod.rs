@@ -5,7 +5,15 @@
 
 pub mod abrasion;
 pub mod base64;
+pub mod canvas;
+pub mod figures;
+pub mod font;
+pub mod plot;
+pub mod png;
 pub mod progress;
+pub mod render;
+pub mod render_gpu;
 pub mod series;
 pub mod summary;
 pub mod vtk;
+pub mod vtkread;

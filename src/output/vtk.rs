@@ -75,9 +75,20 @@ pub fn frame_xml(snap: &Snapshot, time_s: f64) -> String {
     frame_xml_with(snap, time_s, None)
 }
 
-/// The `.vtp` document with the concrete arrays: `abrasion_energy` (the sphere's Σ ΔE_nm from
-/// the contacts that feed abrasion, J) and `fracture_ratio` (γ_f) when `gamma` is given.
-pub fn frame_xml_with(snap: &Snapshot, time_s: f64, gamma: Option<&[f64]>) -> String {
+/// What a frame of a scene with concrete adds: γ_f per sphere (0 for other spheres) and the
+/// concrete's material index.
+#[derive(Clone, Copy, Debug)]
+pub struct ConcreteArrays<'a> {
+    pub gamma: &'a [f64],
+    pub material: u32,
+}
+
+/// The `.vtp` document with the concrete arrays when `concrete` is given: point data
+/// `abrasion_energy` (the sphere's Σ ΔE_nm from the contacts that feed abrasion, J) and
+/// `fracture_ratio` (γ_f), field data `concrete_material` (UInt32, the material index of the
+/// concrete spheres, so a reader of the frame alone — `cdema plot` — tells concrete from gravel).
+pub fn frame_xml_with(snap: &Snapshot, time_s: f64, concrete: Option<ConcreteArrays>) -> String {
+    let gamma = concrete.map(|c| c.gamma);
     let n = snap.spheres.len();
     let sp = &snap.spheres;
     // Energy accounts may be missing in a hand-made snapshot: pad with zeros.
@@ -231,6 +242,19 @@ pub fn frame_xml_with(snap: &Snapshot, time_s: f64, gamma: Option<&[f64]>) -> St
             bytes: snap.step.to_le_bytes().to_vec(),
         },
     );
+    if let Some(c) = concrete {
+        push_array(
+            &mut out,
+            "      ",
+            &Array {
+                vtk_type: "UInt32",
+                name: Some("concrete_material"),
+                components: 1,
+                tuples: Some(1),
+                bytes: c.material.to_le_bytes().to_vec(),
+            },
+        );
+    }
     out.push_str("    </FieldData>\n");
     let _ = writeln!(
         out,
@@ -261,8 +285,8 @@ pub fn write_frame(path: &Path, snap: &Snapshot, time_s: f64) -> Result<()> {
 }
 
 /// [`write_frame`] with the concrete arrays (see [`frame_xml_with`]).
-pub fn write_frame_with(path: &Path, snap: &Snapshot, time_s: f64, gamma: Option<&[f64]>) -> Result<()> {
-    std::fs::write(path, frame_xml_with(snap, time_s, gamma)).map_err(|e| Error::io(path, e))
+pub fn write_frame_with(path: &Path, snap: &Snapshot, time_s: f64, concrete: Option<ConcreteArrays>) -> Result<()> {
+    std::fs::write(path, frame_xml_with(snap, time_s, concrete)).map_err(|e| Error::io(path, e))
 }
 
 /// Escape a string for an XML attribute value.

@@ -195,6 +195,8 @@ pub struct DemRecord {
     snap_counts: (u64, u32, u32),
     flow: Option<flow::Flow>,
     wear: Option<AbrasionSummary>,
+    /// The concrete's material index, for the frames (scenes with concrete; set by `open`).
+    concrete_material: Option<u32>,
 }
 
 impl DemRecord {
@@ -219,6 +221,7 @@ impl DemRecord {
     }
     /// series.csv in `dir` (header written), and `frames/` when `frames`.
     pub fn open(&mut self, scene: &Scene, dir: Option<&Path>, frames: bool) -> Result<()> {
+        self.concrete_material = scene.concrete.as_ref().map(|c| c.material as u32);
         if let Some(dir) = dir {
             self.series = Some(SeriesWriter::create(&dir.join(SERIES_FILE), &extra_columns(scene, self.external))?);
             if frames {
@@ -288,7 +291,11 @@ impl DemRecord {
     pub fn frame(&mut self, dir: &Path, index: usize, t: f64) -> Result<Option<String>> {
         let Some(fd) = &self.frames_dir else { return Ok(None) };
         let name = vtk::frame_name(index);
-        vtk::write_frame_with(&fd.join(&name), &self.snap, t, self.worn.as_ref().map(|w| w.gamma.as_slice()))?;
+        let concrete = self.worn.as_ref().zip(self.concrete_material).map(|(w, material)| vtk::ConcreteArrays {
+            gamma: w.gamma.as_slice(),
+            material,
+        });
+        vtk::write_frame_with(&fd.join(&name), &self.snap, t, concrete)?;
         let file = format!("{FRAMES_DIR}/{name}");
         self.pvd.push((t, file.clone()));
         vtk::write_pvd(&dir.join(PVD_FILE), &self.pvd)?;

@@ -15,13 +15,15 @@
 //!    [`Stepper::observe`] reads the state back (non-finite state stops the run here) →
 //!    [`Stepper::series_row`] when a row is due → [`Stepper::frame`] when a frame is due →
 //!    [`Stepper::state_files`] at frame stops and the end (files rewritten in place: the DEM's
-//!    breaks.csv and depth map, written even with `--no-frames`) → [`Stepper::check`] (the
-//!    kind's blow-up test, after this stop's outputs, so the state that failed is on disk) →
-//!    the progress line.
+//!    breaks.csv and depth map, written even with `--no-frames`) → at a frame stop with
+//!    `output.figures` = "frames", the figures ([`crate::output::plot`], from the files just
+//!    written) → [`Stepper::check`] (the kind's blow-up test, after this stop's outputs, so
+//!    the state that failed is on disk) → the progress line.
 //! 3. The next stop is the nearest of the next series row, the next frame and the end;
 //!    [`Stepper::advance`] goes there, in chunks of about [`MIN_INTERVAL`] of work when the
 //!    progress line is drawn.
-//! 4. After the last stop [`Stepper::finish`] flushes; summary.json ([`Summary`]) gets the
+//! 4. After the last stop [`Stepper::finish`] flushes and the figures are written into
+//!    `figures/` (`output.figures` "end" or "frames"; CPU renderer); summary.json ([`Summary`]) gets the
 //!    driver's header (case, backend, status, steps, times, rows, frames) and each part's typed
 //!    section from [`Stepper::summary`] — also when the run fails: status "failed", the error,
 //!    what was reached; every file written so far stays.
@@ -70,9 +72,10 @@ pub use water::WaterStepper;
 
 use crate::error::{Error, Result};
 use crate::gpu::GpuContext;
+use crate::output::plot;
 use crate::output::progress::{Goal, Progress};
 use crate::output::summary::{self, CaseInfo, Parts, Summary};
-use crate::scene::Scene;
+use crate::scene::{FiguresWhen, Scene};
 
 /// File names inside the output directory.
 pub const SERIES_FILE: &str = "series.csv";
@@ -270,7 +273,13 @@ pub fn drive(scene: &Scene, stepper: &mut dyn Stepper, opts: &RunOptions) -> Res
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     }
     let mut tally = Tally::default();
-    let result = stops(stepper, opts, &mut tally);
+    let figures = scene.output.figures;
+    let result = stops(stepper, opts, figures, &mut tally);
+    // The figures of the finished run (from the files just written; `output.figures`).
+    let result = match (&opts.out_dir, result) {
+        (Some(dir), Ok(())) if figures != FiguresWhen::Off => figures_of(dir, None),
+        (_, r) => r,
+    };
     let mut summary = header(scene, &*stepper, &tally, start.elapsed());
     stepper.summary(&mut summary);
     if let Err(e) = &result {
@@ -316,7 +325,13 @@ fn series_due(c: &Cadence, s: u64) -> bool {
     s.is_multiple_of(c.series_every.max(1))
 }
 
-fn stops(st: &mut dyn Stepper, opts: &RunOptions, tally: &mut Tally) -> Result<()> {
+/// Write the figures of run directory `dir` on the CPU renderer (`frame`: the Fig. 5 picture of
+/// that frame index, else of the last frame).
+fn figures_of(dir: &Path, frame: Option<usize>) -> Result<()> {
+    plot::plot_dir(dir, &plot::PlotOptions { frame, renderer: plot::Renderer::Cpu }).map(|_| ())
+}
+
+fn stops(st: &mut dyn Stepper, opts: &RunOptions, figures: FiguresWhen, tally: &mut Tally) -> Result<()> {
     let cadence = st.cadence();
     let end = st.end();
     let dir = opts.out_dir.as_deref();
@@ -355,6 +370,9 @@ fn stops(st: &mut dyn Stepper, opts: &RunOptions, tally: &mut Tally) -> Result<(
         }
         if let (Some(d), true) = (dir, frame_due || last) {
             st.state_files(d)?;
+        }
+        if let (Some(d), true, FiguresWhen::Frames) = (dir, frame_due, figures) {
+            figures_of(d, Some(tally.frames as usize - 1))?;
         }
         st.check()?;
         progress.update(at.step, at.time);
