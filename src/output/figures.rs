@@ -27,7 +27,7 @@ pub fn gamma_colour(g: f64) -> Rgb {
 
 /// A vertical colour bar: `height` rows from `top`, row r painted with `map(1 − r/(height − 1))`
 /// (so the top row is exactly `map(1)`, the bottom row `map(0)`), framed, ticks of [lo, hi] on
-/// its right with labels, `label` under it.
+/// its right with labels, `label` above it.
 #[allow(clippy::too_many_arguments)]
 pub fn colour_bar(c: &mut Canvas, x: f64, top: f64, width: f64, height: usize, lo: f64, hi: f64, label: &str, map: impl Fn(f64) -> Rgb) {
     let h = height.max(2);
@@ -42,7 +42,7 @@ pub fn colour_bar(c: &mut Canvas, x: f64, top: f64, width: f64, height: usize, l
         c.line(x + width + 1.0, y, x + width + 5.0, y, 1.0, BLACK);
         c.text(x + width + 8.0, y, &text, 1, Align::Start, BLACK);
     }
-    c.text(x + width / 2.0, top + h as f64 + 16.0, label, 1, Align::Middle, BLACK);
+    c.text(x + width / 2.0, top - 12.0, label, 1, Align::Middle, BLACK);
 }
 
 /// The depth map's contour picture as PNG pixels: cells coloured by depth (the SVG's scale,

@@ -2,6 +2,9 @@
 //! of run), VTK `.vtp` frames
 //! and the `.pvd` collection ([`vtk`], inline binary through [`base64`]), and the terminal
 //! progress line ([`progress`]). The driver in [`crate::sim`] decides when each is written.
+//! The figures ([`plot`], `cdema plot`) read a run directory back ([`vtkread`], CSV tables) and
+//! draw PNG ([`png`], [`canvas`], [`font`], [`figures`]) and SVG; Fig. 5 is rendered by
+//! [`render`] (CPU) or [`render_gpu`] (wgpu).
 
 pub mod abrasion;
 pub mod base64;

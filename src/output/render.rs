@@ -401,7 +401,7 @@ pub fn annotate(scene: &RenderScene, view: &Canvas) -> Canvas {
     }
     c.text(12.0, 14.0, &format!("t = {:.4} s", scene.time), 1, Align::Start, BLACK);
     let x = view.width as f64 + 16.0;
-    let mut y = 30.0;
+    let mut y = 40.0;
     if scene.has_concrete {
         let bar_h = (view.height as f64 * 0.55) as usize;
         colour_bar(&mut c, x, y, 18.0, bar_h, 0.0, 1.0, "concrete γ_f", gamma_colour);

@@ -6,7 +6,8 @@
 //! energy account, `kahan_value(energy.acc)`, J; it includes the sphere's share of what its
 //! springs hold now), `body_dissipated_energy` (Σ over the sphere's body, J),
 //! `elastic_energy` (that share, J), `body`, `material`, `active` and `contacts`
-//! (sphere + wall contacts now). Field data: `TimeValue` (s, which ParaView shows) and `step`.
+//! (sphere + wall contacts now). Field data: `TimeValue` (s, which ParaView shows) and `step`
+//! (and `concrete_material` in scenes with concrete: [`frame_xml_with`]).
 //!
 //! Arrays are inline binary (`format="binary"`, `header_type="UInt64"`): base64 of one stream
 //! holding a little-endian UInt64 byte count followed by the little-endian values, which is the
