@@ -141,3 +141,25 @@ fn coupling_twins_match_rust_layout() {
     }
     assert!(errs.is_empty(), "layout mismatches:\n{}", errs.join("\n"));
 }
+
+/// The figure renderer's host structs (`src/output/render.rs`, `render_gpu.rs`) against
+/// `shaders/output/render.wgsl` (the vertex-input structs laid out as 32-byte elements).
+#[test]
+fn render_twins_match_rust_layout() {
+    use cdema::output::render::{Sprite, WaterVertex};
+    use cdema::output::render_gpu::ViewUniform;
+    let src = cdema::shaders::assemble("output/render.wgsl").unwrap();
+    let (module, _) = shaders::validate("output/render.wgsl", &src).unwrap();
+    let structs = vec![
+        fields!(ViewUniform { size, depth_per_px, ambient, light }),
+        fields!(Sprite { centre_depth_radius, colour }),
+        fields!(WaterVertex { position, colour }),
+    ];
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(module.to_ctx()).unwrap();
+    let mut errs = Vec::new();
+    for (name, size, f) in &structs {
+        errs.extend(check(&module, &layouter, name, *size, f));
+    }
+    assert!(errs.is_empty(), "layout mismatches:\n{}", errs.join("\n"));
+}

@@ -25,6 +25,22 @@ fn to_clip(px: vec2<f32>, depth: f32) -> vec4<f32> {
     return vec4<f32>(px.x / view.size.x * 2.0 - 1.0, 1.0 - px.y / view.size.y * 2.0, depth, 1.0);
 }
 
+/// One sphere on the screen (instance vertex buffer; Rust `render::Sprite`).
+struct Sprite {
+    /// Centre x, y (px, y down), depth of the centre in [0, 1], radius (px).
+    @location(0) centre_depth_radius: vec4<f32>,
+    /// Colour 0–1 (alpha unused).
+    @location(1) colour: vec4<f32>,
+}
+
+/// One vertex of a water triangle (vertex buffer; Rust `render::WaterVertex`).
+struct WaterVertex {
+    /// x, y (px, y down), depth in [0, 1], unused.
+    @location(0) position: vec4<f32>,
+    /// Colour 0–1 and opacity.
+    @location(1) colour: vec4<f32>,
+}
+
 struct SpriteOut {
     @builtin(position) position: vec4<f32>,
     /// Centre x, y (px), centre depth, radius (px).
@@ -33,17 +49,14 @@ struct SpriteOut {
 }
 
 @vertex
-fn sphere_vertex(
-    @builtin(vertex_index) v: u32,
-    @location(0) centre_depth_radius: vec4<f32>,
-    @location(1) colour: vec4<f32>,
-) -> SpriteOut {
+fn sphere_vertex(@builtin(vertex_index) v: u32, sprite: Sprite) -> SpriteOut {
     let corner = vec2<f32>(f32(v & 1u), f32(v >> 1u)) * 2.0 - 1.0;
-    let px = centre_depth_radius.xy + corner * (centre_depth_radius.w + 1.0);
+    let c = sprite.centre_depth_radius;
+    let px = c.xy + corner * (c.w + 1.0);
     var out: SpriteOut;
     out.position = to_clip(px, 0.0);
-    out.sprite = centre_depth_radius;
-    out.colour = colour;
+    out.sprite = c;
+    out.colour = sprite.colour;
     return out;
 }
 
@@ -80,10 +93,10 @@ struct WaterOut {
 }
 
 @vertex
-fn water_vertex(@location(0) position: vec4<f32>, @location(1) colour: vec4<f32>) -> WaterOut {
+fn water_vertex(vertex: WaterVertex) -> WaterOut {
     var out: WaterOut;
-    out.position = to_clip(position.xy, position.z);
-    out.colour = colour;
+    out.position = to_clip(vertex.position.xy, vertex.position.z);
+    out.colour = vertex.colour;
     return out;
 }
 
