@@ -403,3 +403,31 @@ fn plot_fig7_from_the_rate_files() {
     assert_eq!(segments(&histsvg), 2, "3 profiles with a rate: 2 segments");
     assert!(said.contains("skipped fig5"), "no frames here: {said}");
 }
+
+/// `output.figures`: "frames" writes Fig. 5 of every frame (fig5_scene_NNNNN.png) and the
+/// others at the end; "off" writes none; a wrong value is bad input (exit 2, the file named,
+/// the allowed values listed).
+#[test]
+fn output_figures_field() {
+    let d = scratch("field");
+    let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(case("concrete_rain.json")).unwrap()).unwrap();
+    v["output"] = serde_json::json!({ "frame_every": 200, "figures": "frames" });
+    let p = d.join("frames.json");
+    std::fs::write(&p, v.to_string()).unwrap();
+    let out = d.join("run");
+    run_ok(&["run", p.to_str().unwrap(), "--backend", "cpu", "--out", out.to_str().unwrap(), "--steps", "600"]);
+    // Frames at steps 0, 200, 400, 600.
+    let pngs = ["fig5_scene_00000.png", "fig5_scene_00001.png", "fig5_scene_00002.png", "fig5_scene_00003.png", "fig5_scene.png", "fig6_depth.png"];
+    assert_figures(&out, &pngs, &[]);
+    v["output"]["figures"] = "off".into();
+    std::fs::write(&p, v.to_string()).unwrap();
+    let off = d.join("off");
+    run_ok(&["run", p.to_str().unwrap(), "--backend", "cpu", "--out", off.to_str().unwrap(), "--steps", "10"]);
+    assert!(!off.join("figures").exists());
+    v["output"]["figures"] = "always".into();
+    std::fs::write(&p, v.to_string()).unwrap();
+    let o = cdema(&["run", p.to_str().unwrap(), "--backend", "cpu", "--out", d.join("bad").to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("frames.json") && err.contains("figures") && err.contains("frames"), "{err}");
+}

@@ -18,8 +18,8 @@
 //! water triangles in order: a pixel centre inside the triangle (edge functions, either
 //! winding) with an interpolated depth less than the buffer's is blended over (no depth write).
 //! [`rasterise`] does this on the CPU; [`super::render_gpu`] runs the same primitives through a
-//! wgpu render pipeline. The colour bar, title and legend are drawn afterwards on the CPU
-//! ([`annotate`]), so both renderers share them.
+//! wgpu render pipeline. The water domain's box edges, the colour bar, title and legend are
+//! drawn afterwards on the CPU ([`annotate`]), so both renderers share them.
 
 use super::canvas::{blend, Align, Canvas, Rgb, BLACK};
 use super::figures::{colour_bar, gamma_colour};
@@ -161,6 +161,9 @@ pub struct RenderScene {
     /// Simulated time of the frame, s (the title).
     pub time: f64,
     pub has_concrete: bool,
+    /// The water domain's 12 box edges on the screen (px), drawn thin over the picture by
+    /// [`annotate`] (empty without water).
+    pub box_edges: Vec<[[f64; 2]; 2]>,
 }
 
 fn rgb_f32(c: Rgb) -> [f32; 4] {
@@ -233,8 +236,11 @@ pub fn surface_triangles(w: &WaterFrame) -> Vec<[[f64; 3]; 3]> {
 }
 
 impl RenderScene {
-    /// The primitives of `spheres` and `water` (either may be absent) seen from azimuth −60°,
-    /// elevation 30° (from the −y side, downstream to the right for a channel along +x).
+    /// The primitives of `spheres` and `water` (either may be absent), the camera fitted to the
+    /// active spheres and the water's box, seen from azimuth −60°, elevation 30° (from the −y
+    /// side, downstream to the right for a channel along +x); a scene thin in y (a 2-D water
+    /// case: y extent under 5 % of the larger of x and z) from the −y side, azimuth −90°,
+    /// elevation 20°.
     pub fn build(spheres: Option<&SphereFrame>, water: Option<&WaterFrame>) -> RenderScene {
         let tris = water.map(surface_triangles).unwrap_or_default();
         let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
@@ -251,16 +257,22 @@ impl RenderScene {
                 }
             }
         }
-        for t in &tris {
-            for p in t {
-                grow(*p, 0.0);
-            }
+        let water_box = water.map(|w| (w.origin, [0, 1, 2].map(|i| w.origin[i] + w.n[i] as f64 * w.h)));
+        if let Some((a, b)) = water_box {
+            grow(a, 0.0);
+            grow(b, 0.0);
         }
         if lo[0] > hi[0] {
             (lo, hi) = ([-1.0; 3], [1.0; 3]);
         }
-        let cam = Camera::fit(lo, hi, -60.0, 30.0, VIEW_W, VIEW_H);
-        Self::with_camera(&cam, spheres, &tris, water.map_or(0.0, |w| w.time))
+        let ext = [0, 1, 2].map(|i| hi[i] - lo[i]);
+        let (azimuth, elevation) = if ext[1] < 0.05 * ext[0].max(ext[2]) { (-90.0, 20.0) } else { (-60.0, 30.0) };
+        let cam = Camera::fit(lo, hi, azimuth, elevation, VIEW_W, VIEW_H);
+        let mut scene = Self::with_camera(&cam, spheres, &tris, water.map_or(0.0, |w| w.time));
+        if let Some((a, b)) = water_box {
+            scene.box_edges = box_edges(&cam, a, b);
+        }
+        scene
     }
 
     /// The primitives for camera `cam` of `spheres` and the surface triangles `tris` (world).
@@ -308,8 +320,26 @@ impl RenderScene {
             water,
             time: spheres.map_or(water_time, |s| s.time),
             has_concrete,
+            box_edges: Vec::new(),
         }
     }
+}
+
+/// The 12 edges of the box [a, b] on the screen of `cam`, px.
+fn box_edges(cam: &Camera, a: [f64; 3], b: [f64; 3]) -> Vec<[[f64; 2]; 2]> {
+    let corner = |k: usize| {
+        let p = cam.project([0, 1, 2].map(|i| if k >> i & 1 == 1 { b[i] } else { a[i] }));
+        [p[0], p[1]]
+    };
+    let mut out = Vec::new();
+    for k in 0..8usize {
+        for bit in [1, 2, 4] {
+            if k & bit == 0 {
+                out.push([corner(k), corner(k | bit)]);
+            }
+        }
+    }
+    out
 }
 
 /// Shade of a sphere pixel at offset (dx, dy) px from the centre (y down), radius r px:
@@ -398,6 +428,9 @@ pub fn annotate(scene: &RenderScene, view: &Canvas) -> Canvas {
         let (a, b) = (3 * y * view.width, 3 * (y + 1) * view.width);
         let q = 3 * y * c.width;
         c.rgb[q..q + 3 * view.width].copy_from_slice(&view.rgb[a..b]);
+    }
+    for [p, q] in &scene.box_edges {
+        c.line(p[0], p[1], q[0], q[1], 1.0, [150, 160, 175]);
     }
     c.text(12.0, 14.0, &format!("t = {:.4} s", scene.time), 1, Align::Start, BLACK);
     let x = view.width as f64 + 16.0;
