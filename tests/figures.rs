@@ -30,11 +30,109 @@ fn case(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("cases").join(name)
 }
 
+/// LSB-first bit reader of a deflate stream (RFC 1951 §3.1.1).
+struct BitReader<'a> {
+    data: &'a [u8],
+    pos: usize,
+}
+
+impl BitReader<'_> {
+    fn bit(&mut self) -> u32 {
+        let b = (self.data[self.pos / 8] >> (self.pos % 8)) & 1;
+        self.pos += 1;
+        b as u32
+    }
+    /// `n` bits as a value, least significant first.
+    fn bits(&mut self, n: u32) -> u32 {
+        (0..n).fold(0, |v, k| v | self.bit() << k)
+    }
+    /// A fixed-Huffman literal/length symbol (RFC 1951 §3.2.6): codes read most significant
+    /// bit first, 7 bits for 256–279, 8 for 0–143 and 280–287, 9 for 144–255.
+    fn fixed_symbol(&mut self) -> u32 {
+        let mut c = 0;
+        for _ in 0..7 {
+            c = c << 1 | self.bit();
+        }
+        if c <= 0b001_0111 {
+            return 256 + c;
+        }
+        c = c << 1 | self.bit();
+        match c {
+            0x30..=0xBF => return c - 0x30,
+            0xC0..=0xC7 => return 280 + c - 0xC0,
+            _ => {}
+        }
+        c = c << 1 | self.bit();
+        assert!((0x190..=0x1FF).contains(&c), "bad fixed code {c:#x}");
+        144 + c - 0x190
+    }
+}
+
+/// Inflate a raw deflate stream of stored and fixed-Huffman blocks (what the writer may emit;
+/// a dynamic block fails the test): the bytes and the stream's length in bytes. Written from
+/// RFC 1951 independently of the encoder.
+fn inflate(data: &[u8]) -> (Vec<u8>, usize) {
+    const LEN: [(u32, u32); 29] = [
+        (3, 0), (4, 0), (5, 0), (6, 0), (7, 0), (8, 0), (9, 0), (10, 0), (11, 1), (13, 1), (15, 1), (17, 1), (19, 2), (23, 2), (27, 2),
+        (31, 2), (35, 3), (43, 3), (51, 3), (59, 3), (67, 4), (83, 4), (99, 4), (115, 4), (131, 5), (163, 5), (195, 5), (227, 5), (258, 0),
+    ];
+    let dist = |code: u32| -> (u32, u32) {
+        // Codes 0–3: distances 1–4; then pairs of codes share an extra-bit count.
+        if code < 4 {
+            return (code + 1, 0);
+        }
+        let extra = code / 2 - 1;
+        (((2 + (code & 1)) << extra) + 1, extra)
+    };
+    let mut r = BitReader { data, pos: 0 };
+    let mut out: Vec<u8> = Vec::new();
+    loop {
+        let last = r.bit();
+        match r.bits(2) {
+            0 => {
+                r.pos = r.pos.div_ceil(8) * 8;
+                let at = r.pos / 8;
+                let len = u16::from_le_bytes([data[at], data[at + 1]]);
+                let nlen = u16::from_le_bytes([data[at + 2], data[at + 3]]);
+                assert_eq!(len, !nlen, "stored block: LEN = one's complement of NLEN");
+                out.extend_from_slice(&data[at + 4..at + 4 + len as usize]);
+                r.pos = (at + 4 + len as usize) * 8;
+            }
+            1 => loop {
+                let s = r.fixed_symbol();
+                match s {
+                    0..=255 => out.push(s as u8),
+                    256 => break,
+                    257..=285 => {
+                        let (base, extra) = LEN[(s - 257) as usize];
+                        let len = base + r.bits(extra);
+                        let mut code = 0;
+                        for _ in 0..5 {
+                            code = code << 1 | r.bit();
+                        }
+                        let (dbase, dextra) = dist(code);
+                        let d = (dbase + r.bits(dextra)) as usize;
+                        assert!(d <= out.len(), "distance {d} before the start");
+                        for _ in 0..len {
+                            out.push(out[out.len() - d]);
+                        }
+                    }
+                    _ => panic!("symbol {s}"),
+                }
+            },
+            t => panic!("block type {t} (the writer uses stored and fixed blocks only)"),
+        }
+        if last == 1 {
+            return (out, r.pos.div_ceil(8));
+        }
+    }
+}
+
 /// A decoded PNG: width, height, RGB bytes. Checks every structural rule the writer must keep:
 /// signature, chunk order IHDR · IDAT · IEND, each chunk's CRC-32 (over type and data), IHDR
-/// fields (8-bit RGB, no interlace), the zlib header check (CMF·256 + FLG ≡ 0 mod 31), stored
-/// blocks with LEN = ¬NLEN and BFINAL on the last only, the Adler-32 of the inflated bytes,
-/// filter byte 0 on each scanline.
+/// fields (8-bit RGB, no interlace), the zlib header check (CMF·256 + FLG ≡ 0 mod 31), the
+/// deflate blocks (stored or fixed Huffman) inflated, the Adler-32 of the inflated bytes, filter
+/// byte 0 on each scanline.
 fn decode(bytes: &[u8]) -> (u32, u32, Vec<u8>) {
     assert_eq!(&bytes[..8], &png::SIGNATURE, "signature");
     let mut at = 8;
@@ -62,21 +160,9 @@ fn decode(bytes: &[u8]) -> (u32, u32, Vec<u8>) {
     assert_eq!(z[0] & 0x0f, 8, "deflate");
     assert_eq!((z[0] as u32 * 256 + z[1] as u32) % 31, 0, "zlib header check bits");
     assert_eq!(z[1] & 0x20, 0, "no preset dictionary");
-    let mut raw = Vec::new();
-    let mut p = 2;
-    loop {
-        let head = z[p];
-        assert_eq!(head & 0b110, 0, "stored block (BTYPE 00)");
-        let len = u16::from_le_bytes([z[p + 1], z[p + 2]]);
-        let nlen = u16::from_le_bytes([z[p + 3], z[p + 4]]);
-        assert_eq!(len, !nlen, "LEN = one's complement of NLEN");
-        raw.extend_from_slice(&z[p + 5..p + 5 + len as usize]);
-        p += 5 + len as usize;
-        if head & 1 == 1 {
-            break;
-        }
-    }
-    assert_eq!(p + 4, z.len(), "the Adler-32 ends the stream");
+    let (raw, end) = inflate(&z[2..]);
+    assert_eq!(2 + end + 4, z.len(), "the Adler-32 ends the stream");
+    let p = 2 + end;
     assert_eq!(u32::from_be_bytes(z[p..p + 4].try_into().unwrap()), png::adler32(&raw));
     let row = 3 * w as usize + 1;
     assert_eq!(raw.len(), row * h as usize);
@@ -95,8 +181,22 @@ fn png_decodes_to_the_pixels_written() {
     let rgb: Vec<u8> = (0..w * h * 3).map(|i| (i.wrapping_mul(2_654_435_761) >> 13) as u8).collect();
     let bytes = png::encode_rgb(w, h, &rgb);
     assert_eq!(decode(&bytes), (w, h, rgb));
-    // A 1 × 1 image too (one block).
+    // A 1 × 1 image too.
     assert_eq!(decode(&png::encode_rgb(1, 1, &[1, 2, 3])), (1, 1, vec![1, 2, 3]));
+    // A figure-like image (flat fills, repeated rows) compresses and decodes to its pixels.
+    let mut c = Canvas::new(640, 400, [255, 255, 255]);
+    c.fill_rect(50.0, 40.0, 300.0, 380.0, [200, 30, 40]);
+    c.line(0.0, 0.0, 639.0, 399.0, 2.0, [0, 0, 0]);
+    c.text(320.0, 20.0, "depth (mm)", 1, cdema::output::canvas::Align::Middle, [0, 0, 0]);
+    let bytes = c.to_png();
+    assert!(bytes.len() * 20 < c.rgb.len(), "{} bytes for {} of pixels", bytes.len(), c.rgb.len());
+    assert_eq!(decode(&bytes), (640, 400, c.rgb.clone()));
+    // The stored form decodes too (blocks of at most 65 535 bytes).
+    let raw: Vec<u8> = (0..150_000u32).map(|i| (i % 251) as u8).collect();
+    let z = png::zlib_stored(&raw);
+    let (back, end) = inflate(&z[2..]);
+    assert_eq!(back, raw);
+    assert_eq!(2 + end + 4, z.len());
 }
 
 /// One sphere of radius r at the origin, the camera fitted to a box 4 r wide about it.

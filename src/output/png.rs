@@ -1,6 +1,10 @@
 //! PNG files (ISO/IEC 15948, RFC 2083): 8-bit RGB (colour type 2), no interlace, every scanline
-//! with filter 0, the image data one zlib stream (RFC 1950) of *stored* deflate blocks
-//! (RFC 1951 §3.2.4, BTYPE = 00) — no compression, so the writer is a few lines and exact.
+//! with filter 0, the image data one zlib stream (RFC 1950) holding one deflate block with the
+//! *fixed* Huffman codes (RFC 1951 §3.2.6, BTYPE = 01) whose only back-references are the two
+//! a figure repeats most: the pixel before (distance 3) and the pixel above (distance one
+//! scanline) — flat colour fills and repeated rows shrink 10–50×, the rest are literals.
+//! [`zlib_stored`] (BTYPE = 00, no compression) is the plain alternative, kept for images too
+//! wide for a back-reference to the row above (scanlines over 32 768 bytes).
 //! Chunks carry their CRC-32 (ISO 3309 polynomial 0xEDB88320, reflected, as PNG §5.5 asks); the
 //! zlib stream ends with the Adler-32 of the raw scanlines. Written here rather than taken from
 //! a crate: the figures are flat colours and a few MB at most, and the format is this short.
@@ -85,6 +89,106 @@ pub fn zlib_stored(raw: &[u8]) -> Vec<u8> {
     out
 }
 
+/// Deflate's bit stream: values LSB first, Huffman codes MSB first (RFC 1951 §3.1.1).
+struct Bits {
+    out: Vec<u8>,
+    acc: u64,
+    n: u32,
+}
+
+impl Bits {
+    /// The low `len` bits of `v`, least significant first.
+    fn put(&mut self, v: u32, len: u32) {
+        self.acc |= (v as u64) << self.n;
+        self.n += len;
+        while self.n >= 8 {
+            self.out.push(self.acc as u8);
+            self.acc >>= 8;
+            self.n -= 8;
+        }
+    }
+    /// A Huffman code of `len` bits, most significant first.
+    fn code(&mut self, code: u32, len: u32) {
+        self.put(code.reverse_bits() >> (32 - len), len);
+    }
+    fn finish(mut self) -> Vec<u8> {
+        if self.n > 0 {
+            self.out.push(self.acc as u8);
+        }
+        self.out
+    }
+}
+
+/// Match lengths: base of each length code 257.. and its extra bits (RFC 1951 §3.2.5).
+const LEN_BASE: [u16; 29] = [3, 4, 5, 6, 7, 8, 9, 10, 11, 13, 15, 17, 19, 23, 27, 31, 35, 43, 51, 59, 67, 83, 99, 115, 131, 163, 195, 227, 258];
+const LEN_EXTRA: [u8; 29] = [0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2, 3, 3, 3, 3, 4, 4, 4, 4, 5, 5, 5, 5, 0];
+/// Distances: base of each distance code and its extra bits.
+const DIST_BASE: [u16; 30] = [
+    1, 2, 3, 4, 5, 7, 9, 13, 17, 25, 33, 49, 65, 97, 129, 193, 257, 385, 513, 769, 1025, 1537, 2049, 3073, 4097, 6145, 8193, 12289,
+    16385, 24577,
+];
+const DIST_EXTRA: [u8; 30] = [0, 0, 0, 0, 1, 1, 2, 2, 3, 3, 4, 4, 5, 5, 6, 6, 7, 7, 8, 8, 9, 9, 10, 10, 11, 11, 12, 12, 13, 13];
+
+/// The fixed literal/length code of symbol `s` (RFC 1951 §3.2.6).
+fn fixed_code(bits: &mut Bits, s: u32) {
+    match s {
+        0..=143 => bits.code(0x30 + s, 8),
+        144..=255 => bits.code(0x190 + s - 144, 9),
+        256..=279 => bits.code(s - 256, 7),
+        _ => bits.code(0xC0 + s - 280, 8),
+    }
+}
+
+/// Index of the last base ≤ `v`.
+fn bucket(base: &[u16], v: usize) -> usize {
+    base.iter().rposition(|&b| b as usize <= v).unwrap_or(0)
+}
+
+/// Longest deflate match length (RFC 1951: 258).
+const MAX_MATCH: usize = 258;
+/// Largest deflate distance (the 32 KiB window).
+const MAX_DIST: usize = 32_768;
+
+/// A zlib stream of `raw` in one fixed-Huffman deflate block whose back-references are taken
+/// greedily at the distances `dists` (each ≤ 32 768): at each position the longest match
+/// (3..=258 bytes) among them, else a literal.
+pub fn zlib_fixed(raw: &[u8], dists: &[usize]) -> Vec<u8> {
+    let mut bits = Bits { out: vec![0x78, 0x01], acc: 0, n: 0 };
+    bits.put(1, 1); // BFINAL
+    bits.put(1, 2); // BTYPE = 01, fixed codes
+    let mut i = 0;
+    while i < raw.len() {
+        let mut best = (0, 0);
+        for &d in dists {
+            if d == 0 || d > i || d > MAX_DIST {
+                continue;
+            }
+            let max = MAX_MATCH.min(raw.len() - i);
+            let len = (0..max).take_while(|&k| raw[i + k] == raw[i + k - d]).count();
+            if len > best.0 {
+                best = (len, d);
+            }
+        }
+        let (len, d) = best;
+        if len >= 3 {
+            let l = bucket(&LEN_BASE, len);
+            fixed_code(&mut bits, 257 + l as u32);
+            bits.put((len - LEN_BASE[l] as usize) as u32, LEN_EXTRA[l] as u32);
+            let k = bucket(&DIST_BASE, d);
+            bits.code(k as u32, 5);
+            bits.put((d - DIST_BASE[k] as usize) as u32, DIST_EXTRA[k] as u32);
+            i += len;
+        } else {
+            fixed_code(&mut bits, raw[i] as u32);
+            i += 1;
+        }
+    }
+    fixed_code(&mut bits, 256); // end of block
+    let mut out = bits.finish();
+    out.extend_from_slice(&adler32(raw).to_be_bytes());
+    out
+}
+
 fn chunk(out: &mut Vec<u8>, kind: &[u8; 4], data: &[u8]) {
     out.extend_from_slice(&(data.len() as u32).to_be_bytes());
     let start = out.len();
@@ -111,7 +215,9 @@ pub fn encode_rgb(width: u32, height: u32, rgb: &[u8]) -> Vec<u8> {
     // bit depth 8, colour type 2 (RGB), compression 0, filter 0, interlace 0
     ihdr.extend_from_slice(&[8, 2, 0, 0, 0]);
     chunk(&mut out, b"IHDR", &ihdr);
-    chunk(&mut out, b"IDAT", &zlib_stored(&raw));
+    let line = row + 1;
+    let idat = if line <= MAX_DIST { zlib_fixed(&raw, &[3, line]) } else { zlib_stored(&raw) };
+    chunk(&mut out, b"IDAT", &idat);
     chunk(&mut out, b"IEND", &[]);
     out
 }
