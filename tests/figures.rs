@@ -73,8 +73,35 @@ impl BitReader<'_> {
 /// RFC 1951 independently of the encoder.
 fn inflate(data: &[u8]) -> (Vec<u8>, usize) {
     const LEN: [(u32, u32); 29] = [
-        (3, 0), (4, 0), (5, 0), (6, 0), (7, 0), (8, 0), (9, 0), (10, 0), (11, 1), (13, 1), (15, 1), (17, 1), (19, 2), (23, 2), (27, 2),
-        (31, 2), (35, 3), (43, 3), (51, 3), (59, 3), (67, 4), (83, 4), (99, 4), (115, 4), (131, 5), (163, 5), (195, 5), (227, 5), (258, 0),
+        (3, 0),
+        (4, 0),
+        (5, 0),
+        (6, 0),
+        (7, 0),
+        (8, 0),
+        (9, 0),
+        (10, 0),
+        (11, 1),
+        (13, 1),
+        (15, 1),
+        (17, 1),
+        (19, 2),
+        (23, 2),
+        (27, 2),
+        (31, 2),
+        (35, 3),
+        (43, 3),
+        (51, 3),
+        (59, 3),
+        (67, 4),
+        (83, 4),
+        (99, 4),
+        (115, 4),
+        (131, 5),
+        (163, 5),
+        (195, 5),
+        (227, 5),
+        (258, 0),
     ];
     let dist = |code: u32| -> (u32, u32) {
         // Codes 0–3: distances 1–4; then pairs of codes share an extra-bit count.
@@ -228,7 +255,8 @@ fn sphere_covers_its_analytic_area() {
     let big = 80.0 / (0.01 * cam.scale);
     s.radius[0] *= big;
     for shift in [0.0, 0.13, 0.37] {
-        s.centre[0] = [shift / cam.scale * cam.right[0], shift / cam.scale * cam.right[1], shift / cam.scale * cam.right[2]];
+        s.centre[0] =
+            [shift / cam.scale * cam.right[0], shift / cam.scale * cam.right[1], shift / cam.scale * cam.right[2]];
         let scene = RenderScene::with_camera(&cam, Some(&s), &[], 0.0);
         let r_px = scene.sprites[0].centre_depth_radius[3] as f64;
         assert!((r_px - 80.0).abs() < 1e-3, "R = {r_px}");
@@ -309,7 +337,12 @@ fn gpu_render_matches_cpu() {
     let gpu = cdema::output::render_gpu::render(&ctx.device, &ctx.queue, &scene).expect("GPU render");
     assert_eq!((gpu.width, gpu.height), (cpu.width, cpu.height));
     let total = cpu.width * cpu.height;
-    let differ = cpu.rgb.chunks(3).zip(gpu.rgb.chunks(3)).filter(|(a, b)| a.iter().zip(b.iter()).any(|(x, y)| x.abs_diff(*y) > 2)).count();
+    let differ = cpu
+        .rgb
+        .chunks(3)
+        .zip(gpu.rgb.chunks(3))
+        .filter(|(a, b)| a.iter().zip(b.iter()).any(|(x, y)| x.abs_diff(*y) > 2))
+        .count();
     let fraction = differ as f64 / total as f64;
     let unequal = cpu.rgb.chunks(3).zip(gpu.rgb.chunks(3)).filter(|(a, b)| a != b).count();
     let worst = cpu.rgb.iter().zip(&gpu.rgb).map(|(a, b)| a.abs_diff(*b)).max().unwrap_or(0);
@@ -323,7 +356,10 @@ fn gpu_render_matches_cpu() {
     let (cam, mut s) = one_sphere(0.01, 400, 400);
     s.radius[0] *= 80.0 / (0.01 * cam.scale);
     let one = RenderScene::with_camera(&cam, Some(&s), &[], 0.0);
-    let (a, b) = (painted(&rasterise(&one)), painted(&cdema::output::render_gpu::render(&ctx.device, &ctx.queue, &one).expect("GPU render")));
+    let (a, b) = (
+        painted(&rasterise(&one)),
+        painted(&cdema::output::render_gpu::render(&ctx.device, &ctx.queue, &one).expect("GPU render")),
+    );
     println!("disc of R = 80 px: CPU {a} px, GPU {b} px, π R² = {:.1}", std::f64::consts::PI * 6400.0);
     assert!(a.abs_diff(b) <= 4, "disc: CPU {a} px, GPU {b} px");
 }
@@ -401,7 +437,8 @@ fn plot_a_concrete_run() {
     assert_eq!((map.nx, map.ny), (30, 20));
     assert!((map.cell - 0.01).abs() < 1e-12 && map.x0.abs() < 1e-12 && map.y0.abs() < 1e-12, "{map:?}");
     assert!(map.area.iter().all(|a| (a - 1e-4).abs() < 1e-12));
-    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     let max = summary["abrasion"]["max_depth_m"].as_f64().expect("summary max depth");
     assert_eq!(map.max, max, "the map's largest depth is the summary's");
     assert!(max > 0.0, "the gravel has worn the bed by step 2900");
@@ -496,7 +533,11 @@ fn plot_fig7_from_the_rate_files() {
     std::fs::write(d.join("abrasion_rate.csv"), format!("{header}{}", profile(1.5, 6.0))).unwrap();
     let said = run_ok(&["plot", d.to_str().unwrap(), "--renderer", "cpu"]);
     assert!(said.contains("fig7_rate_profile.png") && said.contains("fig7_rate_history.png"), "{said}");
-    assert_figures(&d, &["fig7_rate_profile.png", "fig7_rate_history.png"], &["fig7_rate_profile.svg", "fig7_rate_history.svg"]);
+    assert_figures(
+        &d,
+        &["fig7_rate_profile.png", "fig7_rate_history.png"],
+        &["fig7_rate_profile.svg", "fig7_rate_history.svg"],
+    );
     let prof = std::fs::read_to_string(d.join("figures/fig7_rate_profile.svg")).unwrap();
     assert_eq!(segments(&prof), 7, "8 cells: 7 segments");
     let histsvg = std::fs::read_to_string(d.join("figures/fig7_rate_history.svg")).unwrap();
@@ -510,14 +551,22 @@ fn plot_fig7_from_the_rate_files() {
 #[test]
 fn output_figures_field() {
     let d = scratch("field");
-    let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(case("concrete_rain.json")).unwrap()).unwrap();
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(case("concrete_rain.json")).unwrap()).unwrap();
     v["output"] = serde_json::json!({ "frame_every": 200, "figures": "frames" });
     let p = d.join("frames.json");
     std::fs::write(&p, v.to_string()).unwrap();
     let out = d.join("run");
     run_ok(&["run", p.to_str().unwrap(), "--backend", "cpu", "--out", out.to_str().unwrap(), "--steps", "600"]);
     // Frames at steps 0, 200, 400, 600.
-    let pngs = ["fig5_scene_00000.png", "fig5_scene_00001.png", "fig5_scene_00002.png", "fig5_scene_00003.png", "fig5_scene.png", "fig6_depth.png"];
+    let pngs = [
+        "fig5_scene_00000.png",
+        "fig5_scene_00001.png",
+        "fig5_scene_00002.png",
+        "fig5_scene_00003.png",
+        "fig5_scene.png",
+        "fig6_depth.png",
+    ];
     assert_figures(&out, &pngs, &[]);
     v["output"]["figures"] = "off".into();
     std::fs::write(&p, v.to_string()).unwrap();

@@ -326,8 +326,14 @@ impl DepthMap {
         let mut rows: Vec<[f64; 5]> = Vec::new();
         for l in lines {
             let Some(l) = l.strip_suffix('\n') else { break };
-            let v: Vec<f64> = l.trim_end().split(',').filter_map(|x| x.parse().ok()).collect();
-            let Ok(r) = <[f64; 5]>::try_from(v) else { break };
+            let v: Vec<f64> = l
+                .trim_end()
+                .split(',')
+                .filter_map(|x| x.parse().ok())
+                .collect();
+            let Ok(r) = <[f64; 5]>::try_from(v) else {
+                break;
+            };
             rows.push(r);
         }
         let first = rows.first()?;

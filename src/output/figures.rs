@@ -29,7 +29,17 @@ pub fn gamma_colour(g: f64) -> Rgb {
 /// (so the top row is exactly `map(1)`, the bottom row `map(0)`), framed, ticks of [lo, hi] on
 /// its right with labels, `label` above it.
 #[allow(clippy::too_many_arguments)]
-pub fn colour_bar(c: &mut Canvas, x: f64, top: f64, width: f64, height: usize, lo: f64, hi: f64, label: &str, map: impl Fn(f64) -> Rgb) {
+pub fn colour_bar(
+    c: &mut Canvas,
+    x: f64,
+    top: f64,
+    width: f64,
+    height: usize,
+    lo: f64,
+    hi: f64,
+    label: &str,
+    map: impl Fn(f64) -> Rgb,
+) {
     let h = height.max(2);
     for r in 0..h {
         let f = 1.0 - r as f64 / (h - 1) as f64;
@@ -96,7 +106,8 @@ pub fn depth_png(map: &DepthMap) -> Canvas {
 }
 
 /// Colours of the lines of a [`LinePlot`], in order (then repeated).
-const LINE_COLOURS: [Rgb; 6] = [[31, 119, 180], [214, 39, 40], [44, 160, 44], [255, 127, 14], [148, 103, 189], [90, 90, 90]];
+const LINE_COLOURS: [Rgb; 6] =
+    [[31, 119, 180], [214, 39, 40], [44, 160, 44], [255, 127, 14], [148, 103, 189], [90, 90, 90]];
 
 /// One line of a plot: a name for the legend and its points (x, y) in drawing order; non-finite
 /// points break the line.
@@ -126,7 +137,8 @@ const PLOT_H: usize = 400;
 
 /// The axis range of the values `v` (padded ends; a single value gets ±1 or ±10 %).
 fn range(v: impl Iterator<Item = f64>) -> (f64, f64) {
-    let (lo, hi) = v.filter(|x| x.is_finite()).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
+    let (lo, hi) =
+        v.filter(|x| x.is_finite()).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
     if lo > hi {
         return (0.0, 1.0);
     }
@@ -233,18 +245,29 @@ impl LinePlot {
             r#"<svg xmlns="http://www.w3.org/2000/svg" width="{PLOT_W}" height="{PLOT_H}" viewBox="0 0 {PLOT_W} {PLOT_H}" font-family="sans-serif" font-size="12">"#
         );
         let _ = writeln!(o, r#"<rect x="0" y="0" width="{PLOT_W}" height="{PLOT_H}" fill="white"/>"#);
-        let _ = writeln!(o, r#"<text x="{:.1}" y="18" text-anchor="middle">{}</text>"#, PL + PW / 2.0, esc(&self.title));
+        let _ =
+            writeln!(o, r#"<text x="{:.1}" y="18" text-anchor="middle">{}</text>"#, PL + PW / 2.0, esc(&self.title));
         let _ = writeln!(o, r#"<g id="axes" stroke="black" stroke-width="1">"#);
         for (t, label) in ax.ticks() {
             let x = PL + ax.frac(t) * PW;
             let _ = writeln!(o, r#"<line x1="{x:.2}" y1="{:.2}" x2="{x:.2}" y2="{:.2}"/>"#, PT + PH, PT + PH + 5.0);
-            let _ = writeln!(o, r#"<text x="{x:.2}" y="{:.2}" text-anchor="middle" stroke="none">{label}</text>"#, PT + PH + 19.0);
+            let _ = writeln!(
+                o,
+                r#"<text x="{x:.2}" y="{:.2}" text-anchor="middle" stroke="none">{label}</text>"#,
+                PT + PH + 19.0
+            );
         }
         for (t, label) in ay.ticks() {
             let y = PT + PH - ay.frac(t) * PH;
-            let _ = writeln!(o, r##"<line x1="{PL:.2}" y1="{y:.2}" x2="{:.2}" y2="{y:.2}" stroke="#e1e1e1"/>"##, PL + PW);
+            let _ =
+                writeln!(o, r##"<line x1="{PL:.2}" y1="{y:.2}" x2="{:.2}" y2="{y:.2}" stroke="#e1e1e1"/>"##, PL + PW);
             let _ = writeln!(o, r#"<line x1="{:.2}" y1="{y:.2}" x2="{PL:.2}" y2="{y:.2}"/>"#, PL - 5.0);
-            let _ = writeln!(o, r#"<text x="{:.2}" y="{:.2}" text-anchor="end" stroke="none">{label}</text>"#, PL - 8.0, y + 4.0);
+            let _ = writeln!(
+                o,
+                r#"<text x="{:.2}" y="{:.2}" text-anchor="end" stroke="none">{label}</text>"#,
+                PL - 8.0,
+                y + 4.0
+            );
         }
         let _ = writeln!(o, r#"<rect x="{PL:.2}" y="{PT:.2}" width="{PW:.2}" height="{PH:.2}" fill="none"/>"#);
         let _ = writeln!(
@@ -268,7 +291,11 @@ impl LinePlot {
             for ((x1, y1), (x2, y2)) in Self::segments(l, &ax, &ay) {
                 let _ = write!(d, "M{x1:.2} {y1:.2}L{x2:.2} {y2:.2}");
             }
-            let _ = writeln!(o, r#"<path class="line" data-name="{}" d="{d}" fill="none" stroke="{hex}" stroke-width="2"/>"#, esc(&l.name));
+            let _ = writeln!(
+                o,
+                r#"<path class="line" data-name="{}" d="{d}" fill="none" stroke="{hex}" stroke-width="2"/>"#,
+                esc(&l.name)
+            );
             let ly = PT + 10.0 + 16.0 * k as f64;
             let _ = writeln!(
                 o,
@@ -298,7 +325,8 @@ impl Table {
     /// ends the table there. `None` without a header line.
     pub fn parse(text: &str) -> Option<Table> {
         let mut lines = text.split_inclusive('\n');
-        let header: Vec<String> = lines.next()?.strip_suffix('\n')?.trim_end().split(',').map(|s| s.trim().to_string()).collect();
+        let header: Vec<String> =
+            lines.next()?.strip_suffix('\n')?.trim_end().split(',').map(|s| s.trim().to_string()).collect();
         let mut rows = Vec::new();
         for l in lines {
             let Some(l) = l.strip_suffix('\n') else { break };

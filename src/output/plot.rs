@@ -212,7 +212,10 @@ fn rate_figures(dir: &Path, out: &Path, p: &mut Plotted) -> Result<()> {
                 if let Some((_, hx, hr)) = cols(h) {
                     let earlier: Vec<_> = profiles(h).into_iter().filter(|(th, _)| th < t_last).collect();
                     for (th, rows) in earlier.iter().rev().take(4).rev() {
-                        lines.push(Line { name: format!("t = {th:.3} s"), points: rows.iter().map(|r| (r[hx], r[hr])).collect() });
+                        lines.push(Line {
+                            name: format!("t = {th:.3} s"),
+                            points: rows.iter().map(|r| (r[hx], r[hr])).collect(),
+                        });
                     }
                 }
             }
@@ -246,7 +249,10 @@ fn rate_figures(dir: &Path, out: &Path, p: &mut Plotted) -> Result<()> {
                 title: "abrasion rate per sediment volume on the centre line, history".into(),
                 x_label: "t (s)".into(),
                 y_label: "depth / (β V) (m/m³)".into(),
-                lines: vec![Line { name: "mean over x".into(), points: mean }, Line { name: "max over x".into(), points: max }],
+                lines: vec![
+                    Line { name: "mean over x".into(), points: mean },
+                    Line { name: "max over x".into(), points: max },
+                ],
             };
             write_plot(out, "fig7_rate_history", &plot, p)?;
         }
@@ -257,7 +263,8 @@ fn rate_figures(dir: &Path, out: &Path, p: &mut Plotted) -> Result<()> {
 
 fn abrasion_history(dir: &Path, out: &Path, p: &mut Plotted) -> Result<()> {
     let table = read(&dir.join(crate::sim::SERIES_FILE)).and_then(|s| Table::parse(&s));
-    let Some((t, ct, cv)) = table.as_ref().and_then(|t| Some((t, t.column("t_s")?, t.column("abraded_volume_m3")?))) else {
+    let Some((t, ct, cv)) = table.as_ref().and_then(|t| Some((t, t.column("t_s")?, t.column("abraded_volume_m3")?)))
+    else {
         p.skipped.push("abrasion history: no abraded_volume_m3 column in series.csv".into());
         return Ok(());
     };

@@ -81,7 +81,14 @@ fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
 
 impl Camera {
     /// Fit the box [lo, hi] (world, m) into a `width` × `height` view, 5 % margin each side.
-    pub fn fit(lo: [f64; 3], hi: [f64; 3], azimuth_deg: f64, elevation_deg: f64, width: usize, height: usize) -> Camera {
+    pub fn fit(
+        lo: [f64; 3],
+        hi: [f64; 3],
+        azimuth_deg: f64,
+        elevation_deg: f64,
+        width: usize,
+        height: usize,
+    ) -> Camera {
         let (a, e) = (azimuth_deg.to_radians(), elevation_deg.to_radians());
         let eye = [e.cos() * a.cos(), e.cos() * a.sin(), e.sin()];
         let forward = eye.map(|x| -x);
@@ -199,7 +206,9 @@ fn corner_heights(w: &WaterFrame, z: &[f64]) -> Vec<f64> {
     for j in 0..=ny {
         for i in 0..=nx {
             let (mut s, mut n) = (0.0, 0);
-            for (ci, cj) in [(i.wrapping_sub(1), j.wrapping_sub(1)), (i, j.wrapping_sub(1)), (i.wrapping_sub(1), j), (i, j)] {
+            for (ci, cj) in
+                [(i.wrapping_sub(1), j.wrapping_sub(1)), (i, j.wrapping_sub(1)), (i.wrapping_sub(1), j), (i, j)]
+            {
                 if ci < nx && cj < ny && z[cj * nx + ci].is_finite() {
                     s += z[cj * nx + ci];
                     n += 1;
@@ -219,9 +228,8 @@ pub fn surface_triangles(w: &WaterFrame) -> Vec<[[f64; 3]; 3]> {
     let z = surface_heights(w);
     let zc = corner_heights(w, &z);
     let mut out = Vec::new();
-    let corner = |i: usize, j: usize| {
-        [w.origin[0] + i as f64 * w.h, w.origin[1] + j as f64 * w.h, zc[j * (nx + 1) + i]]
-    };
+    let corner =
+        |i: usize, j: usize| [w.origin[0] + i as f64 * w.h, w.origin[1] + j as f64 * w.h, zc[j * (nx + 1) + i]];
     for j in 0..ny {
         for i in 0..nx {
             if !z[j * nx + i].is_finite() {
@@ -276,7 +284,12 @@ impl RenderScene {
     }
 
     /// The primitives for camera `cam` of `spheres` and the surface triangles `tris` (world).
-    pub fn with_camera(cam: &Camera, spheres: Option<&SphereFrame>, tris: &[[[f64; 3]; 3]], water_time: f64) -> RenderScene {
+    pub fn with_camera(
+        cam: &Camera,
+        spheres: Option<&SphereFrame>,
+        tris: &[[[f64; 3]; 3]],
+        water_time: f64,
+    ) -> RenderScene {
         let mut sprites = Vec::new();
         let mut has_concrete = false;
         if let Some(s) = spheres {
@@ -404,7 +417,8 @@ pub fn rasterise(scene: &RenderScene) -> Canvas {
         for y in y0..y1 {
             for x in x0..x1 {
                 let (px, py) = (x as f32 + 0.5, y as f32 + 0.5);
-                let b = [edge(p[1], p[2], px, py) / area, edge(p[2], p[0], px, py) / area, edge(p[0], p[1], px, py) / area];
+                let b =
+                    [edge(p[1], p[2], px, py) / area, edge(p[2], p[0], px, py) / area, edge(p[0], p[1], px, py) / area];
                 if b.iter().any(|&v| v < 0.0) {
                     continue;
                 }

@@ -78,7 +78,11 @@ pub fn render(device: &wgpu::Device, queue: &wgpu::Queue, scene: &RenderScene) -
                 module: &module.module,
                 entry_point: Some(vs),
                 compilation_options: Default::default(),
-                buffers: &[Some(wgpu::VertexBufferLayout { array_stride: 32, step_mode: step, attributes: &ATTRIBUTES })],
+                buffers: &[Some(wgpu::VertexBufferLayout {
+                    array_stride: 32,
+                    step_mode: step,
+                    attributes: &ATTRIBUTES,
+                })],
             },
             primitive: wgpu::PrimitiveState { topology, cull_mode: None, ..Default::default() },
             depth_stencil: Some(wgpu::DepthStencilState {
@@ -129,7 +133,8 @@ pub fn render(device: &wgpu::Device, queue: &wgpu::Queue, scene: &RenderScene) -
             view_formats: &[],
         })
     };
-    let colour = target(COLOUR, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC, "render colour");
+    let colour =
+        target(COLOUR, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC, "render colour");
     let depth = target(DEPTH, wgpu::TextureUsages::RENDER_ATTACHMENT, "render depth");
     let cview = colour.create_view(&Default::default());
     let dview = depth.create_view(&Default::default());
@@ -145,7 +150,12 @@ pub fn render(device: &wgpu::Device, queue: &wgpu::Queue, scene: &RenderScene) -
     let sprite_buf = vb("render sprites", bytemuck::cast_slice::<Sprite, u8>(&scene.sprites));
     let water_buf = vb("render water", bytemuck::cast_slice::<WaterVertex, u8>(&scene.water));
     let row = (4 * w).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-    let readback = util::buffer(device, "render readback", (row * h) as u64, wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ);
+    let readback = util::buffer(
+        device,
+        "render readback",
+        (row * h) as u64,
+        wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+    );
     let bg = BACKGROUND.map(|c| c as f64 / 255.0);
     let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("render") });
     {
@@ -182,7 +192,12 @@ pub fn render(device: &wgpu::Device, queue: &wgpu::Queue, scene: &RenderScene) -
         }
     }
     enc.copy_texture_to_buffer(
-        wgpu::TexelCopyTextureInfo { texture: &colour, mip_level: 0, origin: wgpu::Origin3d::ZERO, aspect: wgpu::TextureAspect::All },
+        wgpu::TexelCopyTextureInfo {
+            texture: &colour,
+            mip_level: 0,
+            origin: wgpu::Origin3d::ZERO,
+            aspect: wgpu::TextureAspect::All,
+        },
         wgpu::TexelCopyBufferInfo {
             buffer: &readback,
             layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(row), rows_per_image: Some(h) },
