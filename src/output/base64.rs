@@ -82,7 +82,11 @@ mod tests {
         ];
         for (plain, coded) in cases {
             assert_eq!(encode(plain.as_bytes()), coded, "{plain:?}");
-            assert_eq!(decode(coded).as_deref(), Some(plain.as_bytes()), "{coded:?}");
+            assert_eq!(
+                decode(coded).as_deref(),
+                Some(plain.as_bytes()),
+                "{coded:?}"
+            );
         }
     }
 
