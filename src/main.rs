@@ -66,6 +66,9 @@ struct PlotArgs {
     /// Renderer of the Fig. 5 picture.
     #[arg(long, value_enum, default_value_t = RendererChoice::Auto)]
     renderer: RendererChoice,
+    /// Draw Fig. 5 of the slab X0 ≤ x ≤ X1 only (m), e.g. a reach of a long channel.
+    #[arg(long, num_args = 2, value_names = ["X0", "X1"], allow_negative_numbers = true)]
+    window: Option<Vec<f64>>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -200,7 +203,8 @@ fn cmd_plot(a: PlotArgs) -> Result<ExitCode> {
         Some(c) => println!("renderer: wgpu on {}", c.adapter_info()),
         None => println!("renderer: CPU rasteriser"),
     }
-    let done = plot_dir(&a.dir, &PlotOptions { frame: a.frame, renderer })?;
+    let window = a.window.map(|w| [w[0].min(w[1]), w[0].max(w[1])]);
+    let done = plot_dir(&a.dir, &PlotOptions { frame: a.frame, renderer, window })?;
     for f in &done.written {
         println!("wrote {}", f.display());
     }

@@ -543,6 +543,16 @@ fn plot_fig7_from_the_rate_files() {
     let histsvg = std::fs::read_to_string(d.join("figures/fig7_rate_history.svg")).unwrap();
     assert_eq!(segments(&histsvg), 2, "3 profiles with a rate: 2 segments");
     assert!(said.contains("skipped fig5"), "no frames here: {said}");
+    // Before anything has passed x₀ every rate is NaN: both Fig. 7 plots are skipped, said why.
+    let early = scratch("fig7_early");
+    std::fs::write(early.join("abrasion_rate.csv"), format!("{header}{}", profile(0.0, 0.0))).unwrap();
+    std::fs::write(early.join("abrasion_rate_history.csv"), format!("{header}{}", profile(0.0, 0.0))).unwrap();
+    let said = run_ok(&["plot", early.to_str().unwrap(), "--renderer", "cpu"]);
+    assert!(
+        said.contains("skipped fig7 profile: no finite rate") && said.contains("skipped fig7 history: no finite rate"),
+        "{said}"
+    );
+    assert!(!early.join("figures/fig7_rate_profile.png").exists());
 }
 
 /// `output.figures`: "frames" writes Fig. 5 of every frame (fig5_scene_NNNNN.png) and the
@@ -579,4 +589,29 @@ fn output_figures_field() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("frames.json") && err.contains("figures") && err.contains("frames"), "{err}");
+}
+
+/// `--window X0 X1`: only the spheres whose centres lie in the slab are drawn, and the camera
+/// fits them (a sphere alone in the window fills the same share of the view as it would alone).
+#[test]
+fn window_keeps_the_slab() {
+    let s = SphereFrame {
+        centre: vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]],
+        radius: vec![0.1; 3],
+        material: vec![0; 3],
+        active: vec![1; 3],
+        ..Default::default()
+    };
+    let all = RenderScene::build(Some(&s), None);
+    assert_eq!(all.sprites.len(), 3);
+    let one = RenderScene::build_in(Some(&s), None, Some([0.5, 1.5]));
+    assert_eq!(one.sprites.len(), 1);
+    let alone = SphereFrame {
+        centre: vec![[1.0, 0.0, 0.0]],
+        radius: vec![0.1],
+        material: vec![0],
+        active: vec![1],
+        ..Default::default()
+    };
+    assert_eq!(one.sprites, RenderScene::build(Some(&alone), None).sprites);
 }

@@ -42,7 +42,20 @@ pub fn encode(bytes: &[u8]) -> String {
 /// Decode base64 text (whitespace ignored); `None` on a character outside the alphabet or a
 /// length that is not a whole number of 4-character groups.
 pub fn decode(text: &str) -> Option<Vec<u8>> {
-    let val = |c: u8| ALPHABET.iter().position(|&a| a == c).map(|v| v as u32);
+    const INVALID: u8 = 0xff;
+    const LUT: [u8; 256] = {
+        let mut t = [INVALID; 256];
+        let mut k = 0;
+        while k < 64 {
+            t[ALPHABET[k] as usize] = k as u8;
+            k += 1;
+        }
+        t
+    };
+    let val = |c: u8| match LUT[c as usize] {
+        INVALID => None,
+        v => Some(v as u32),
+    };
     let chars: Vec<u8> = text.bytes().filter(|c| !c.is_ascii_whitespace()).collect();
     if !chars.len().is_multiple_of(4) {
         return None;

@@ -57,22 +57,27 @@ pub fn colour_bar(
 
 /// The depth map's contour picture as PNG pixels: cells coloured by depth (the SVG's scale,
 /// [`colour_rgb`] of depth / max), the same 8 iso-lines at max·m/9, axes in m with ticks, a
-/// colour bar in mm, the title with max and mean in mm. Grid and image: one cell is at least one
-/// pixel; the plot area fits 640 × 420 px as in the SVG.
+/// colour bar in mm, the title with max and mean in mm. The plot area fits 640 × 420 px as in
+/// the SVG; a window narrower than 160 px in y is stretched in y to 160 px (said in the title).
 pub fn depth_png(map: &DepthMap) -> Canvas {
     let (wx, wy) = (map.nx as f64 * map.cell, map.ny as f64 * map.cell);
     let (ml, mt, mb) = (80.0, 30.0, 60.0);
     let s = if wx > 0.0 && wy > 0.0 { (640.0 / wx).min(420.0 / wy) } else { 1.0 };
-    let (pw, ph) = ((wx * s).max(1.0), (wy * s).max(1.0));
+    // A long narrow window (a channel reach) is stretched in y to at least 160 px.
+    let sy = if wy > 0.0 { s.max((160.0 / wy).min(420.0 / wy)) } else { s };
+    let (pw, ph) = ((wx * s).max(1.0), (wy * sy).max(1.0));
     let bar_x = ml + pw + 30.0;
     let width = (bar_x + 110.0).ceil() as usize;
     let bh = ph.max(160.0);
     let height = (mt + bh + mb).ceil() as usize;
     let mut c = Canvas::new(width, height, WHITE);
     let px = |x: f64| ml + (x - map.x0) * s;
-    let py = |y: f64| mt + ph - (y - map.y0) * s;
+    let py = |y: f64| mt + ph - (y - map.y0) * sy;
     let vmax = if map.max > 0.0 { map.max } else { 1e-3 };
-    let title = format!("abrasion depth: max {:.3} mm, mean {:.3} mm", map.max * 1e3, map.mean * 1e3);
+    let mut title = format!("abrasion depth: max {:.3} mm, mean {:.3} mm", map.max * 1e3, map.mean * 1e3);
+    if sy > 1.01 * s {
+        title.push_str(&format!(" (y stretched {:.1}×)", sy / s));
+    }
     c.text(ml + pw / 2.0, 14.0, &title, 1, Align::Middle, BLACK);
     for j in 0..map.ny {
         for i in 0..map.nx {

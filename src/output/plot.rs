@@ -53,6 +53,8 @@ pub struct PlotOptions<'a> {
     /// `fig5_scene_NNNNN.png`.
     pub frame: Option<usize>,
     pub renderer: Renderer<'a>,
+    /// Fig. 5 of the slab x0 ≤ x ≤ x1 only (m; `None`: the whole scene).
+    pub window: Option<[f64; 2]>,
 }
 
 /// The files written and the figures skipped (with why).
@@ -143,7 +145,7 @@ fn scene_figure(dir: &Path, out: &Path, opts: &PlotOptions, p: &mut Plotted) -> 
         p.skipped.push("fig5: no complete frame in frames.pvd or fluid.pvd".into());
         return Ok(());
     }
-    let scene = RenderScene::build(spheres.as_ref(), water.as_ref());
+    let scene = RenderScene::build_in(spheres.as_ref(), water.as_ref(), opts.window);
     let pic = render_scene(&scene, opts.renderer)?;
     let path = match opts.frame {
         Some(k) => out.join(format!("fig5_scene_{k:05}.png")),
@@ -195,6 +197,12 @@ fn rate_figures(dir: &Path, out: &Path, p: &mut Plotted) -> Result<()> {
     let cols = |t: &Table| Some((t.column("t_s")?, t.column("x_m")?, t.column("rate_m_per_m3")?));
     let profile_source = last.as_ref().filter(|t| cols(t).is_some() && !t.rows.is_empty()).or(hist.as_ref());
     match profile_source.and_then(|t| Some((t, cols(t)?))) {
+        Some((t, (_, _, cr)))
+            if !t.rows.is_empty()
+                && !profiles(t).last().is_some_and(|(_, rows)| rows.iter().any(|r| r[cr].is_finite())) =>
+        {
+            p.skipped.push(format!("fig7 profile: no finite rate in {RATE_CSV} yet (nothing has passed x₀)"));
+        }
         Some((t, (_, cx, cr))) if !t.rows.is_empty() => {
             let groups = profiles(t);
             let (t_last, rows) = groups.last().expect("rows");
@@ -244,6 +252,11 @@ fn rate_figures(dir: &Path, out: &Path, p: &mut Plotted) -> Result<()> {
                 }
                 mean.push((t, v.iter().sum::<f64>() / v.len() as f64));
                 max.push((t, v.iter().copied().fold(f64::NEG_INFINITY, f64::max)));
+            }
+            if mean.is_empty() {
+                p.skipped
+                    .push(format!("fig7 history: no finite rate in {RATE_HISTORY_CSV} yet (nothing has passed x₀)"));
+                return Ok(());
             }
             let plot = LinePlot {
                 title: "abrasion rate per sediment volume on the centre line, history".into(),

@@ -250,7 +250,26 @@ impl RenderScene {
     /// case: y extent under 5 % of the larger of x and z) from the −y side, azimuth −90°,
     /// elevation 20°.
     pub fn build(spheres: Option<&SphereFrame>, water: Option<&WaterFrame>) -> RenderScene {
-        let tris = water.map(surface_triangles).unwrap_or_default();
+        Self::build_in(spheres, water, None)
+    }
+
+    /// [`Self::build`] of the part of the scene in the slab x0 ≤ x ≤ x1 (`window`, m): the
+    /// spheres whose centres lie in it, the surface triangles with a corner in it, the water's
+    /// box cut to it.
+    pub fn build_in(spheres: Option<&SphereFrame>, water: Option<&WaterFrame>, window: Option<[f64; 2]>) -> RenderScene {
+        let inside = |x: f64| window.is_none_or(|[a, b]| a <= x && x <= b);
+        let mut tris = water.map(surface_triangles).unwrap_or_default();
+        tris.retain(|t| t.iter().any(|p| inside(p[0])));
+        let kept = spheres.map(|s| {
+            let mut s = s.clone();
+            for k in 0..s.active.len() {
+                if !inside(s.centre[k][0]) {
+                    s.active[k] = 0;
+                }
+            }
+            s
+        });
+        let spheres = kept.as_ref();
         let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
         let mut grow = |p: [f64; 3], r: f64| {
             for i in 0..3 {
@@ -265,7 +284,13 @@ impl RenderScene {
                 }
             }
         }
-        let water_box = water.map(|w| (w.origin, [0, 1, 2].map(|i| w.origin[i] + w.n[i] as f64 * w.h)));
+        let water_box = water.map(|w| {
+            let (mut a, mut b) = (w.origin, [0, 1, 2].map(|i| w.origin[i] + w.n[i] as f64 * w.h));
+            if let Some([x0, x1]) = window {
+                (a[0], b[0]) = (a[0].max(x0), b[0].min(x1).max(a[0].max(x0)));
+            }
+            (a, b)
+        });
         if let Some((a, b)) = water_box {
             grow(a, 0.0);
             grow(b, 0.0);

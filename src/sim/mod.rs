@@ -328,7 +328,7 @@ fn series_due(c: &Cadence, s: u64) -> bool {
 /// Write the figures of run directory `dir` on the CPU renderer (`frame`: the Fig. 5 picture of
 /// that frame index, else of the last frame).
 fn figures_of(dir: &Path, frame: Option<usize>) -> Result<()> {
-    plot::plot_dir(dir, &plot::PlotOptions { frame, renderer: plot::Renderer::Cpu }).map(|_| ())
+    plot::plot_dir(dir, &plot::PlotOptions { frame, renderer: plot::Renderer::Cpu, window: None }).map(|_| ())
 }
 
 fn stops(st: &mut dyn Stepper, opts: &RunOptions, figures: FiguresWhen, tally: &mut Tally) -> Result<()> {
