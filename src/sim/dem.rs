@@ -178,6 +178,8 @@ pub struct DemRecord {
     frames_dir: Option<PathBuf>,
     /// (time, file) of each frame, for frames.pvd.
     pvd: Vec<(f64, String)>,
+    /// The concrete's material index, for the frames (scenes with concrete; set by `open`).
+    concrete_material: Option<u32>,
     /// Whether step 0 was observed (E_total(0), the scale and the initial bed are set).
     started: bool,
     e0: Energies,
@@ -195,8 +197,6 @@ pub struct DemRecord {
     snap_counts: (u64, u32, u32),
     flow: Option<flow::Flow>,
     wear: Option<AbrasionSummary>,
-    /// The concrete's material index, for the frames (scenes with concrete; set by `open`).
-    concrete_material: Option<u32>,
 }
 
 impl DemRecord {
