@@ -193,6 +193,12 @@ fn main() -> ExitCode {
 
 fn cmd_plot(a: PlotArgs) -> Result<ExitCode> {
     use cdema::output::plot::{plot_dir, PlotOptions, Renderer};
+    if !a.dir.is_dir() {
+        return Err(cdema::Error::Other(format!(
+            "{}: not a run directory (expected the folder `cdema run --out` wrote)",
+            a.dir.display()
+        )));
+    }
     let ctx = match a.renderer {
         RendererChoice::Cpu => None,
         RendererChoice::Gpu => Some(GpuContext::new()?),
