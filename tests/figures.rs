@@ -446,6 +446,14 @@ fn plot_a_concrete_run() {
     // shortest round-trip floats keep every bit).
     let volume = summary["abrasion"]["volume_m3"].as_f64().unwrap();
     assert!((map.integral() - volume).abs() <= 1e-12 * volume, "{} against {volume}", map.integral());
+    // The frames say which spheres are concrete (material 0, "concrete", in the case) and carry
+    // γ_f, so Fig. 5 colours the bed by γ_f.
+    let (spheres, _) = cdema::output::plot::scene_frames(&out, None);
+    let spheres = spheres.expect("a complete last frame");
+    assert_eq!(spheres.concrete_material, Some(0));
+    let gamma = spheres.gamma.as_ref().expect("fracture_ratio");
+    assert!(gamma.iter().any(|&g| g > 0.0), "worn spheres by step 2900");
+    assert!(RenderScene::build(Some(&spheres), None).has_concrete);
     // Fig. 5 of frame 0 on request.
     run_ok(&["plot", out.to_str().unwrap(), "--renderer", "cpu", "--frame", "0"]);
     assert_figures(&out, &["fig5_scene_00000.png"], &[]);
