@@ -53,6 +53,10 @@ pub trait Backend {
     fn contact_state(&mut self) -> Result<ContactState>;
     /// Accumulated wall time per pass, seconds (GPU: timestamp queries where available).
     fn timings(&self) -> Vec<(String, f64)>;
+    /// Write everything later steps read into a checkpoint ([`crate::checkpoint`]).
+    fn save_state(&mut self, e: &mut crate::checkpoint::Enc) -> Result<()>;
+    /// Restore a [`Backend::save_state`] of a backend of the same kind built from the same case.
+    fn load_state(&mut self, d: &mut crate::checkpoint::Dec) -> Result<()>;
 }
 
 /// External loads on the bodies (the water's hydrodynamic force in a coupled step,
@@ -68,4 +72,39 @@ pub trait ExternalForces {
     fn set_external(&mut self, ext: &[ForceTorque]) -> Result<()>;
     /// Work the external loads did on each body since t = 0, J (body index order).
     fn external_work(&mut self) -> Result<Vec<f64>>;
+}
+
+impl Snapshot {
+    /// Into a checkpoint ([`crate::checkpoint`]).
+    pub fn save(&self, e: &mut crate::checkpoint::Enc) {
+        e.tag("snapshot");
+        e.u64(self.step);
+        e.pods(&self.bodies);
+        e.pods(&self.spheres);
+        e.pods(&self.energy);
+        e.pods(&self.wall_hist);
+        e.pods(&self.passage);
+        e.pods(&self.bonds);
+        e.pods(&self.wear);
+        e.u64(self.rebuilds);
+        e.u32(self.max_contacts);
+        e.u32(self.max_neighbors);
+    }
+    /// Back from [`Snapshot::save`].
+    pub fn load(d: &mut crate::checkpoint::Dec) -> Result<Snapshot> {
+        d.tag("snapshot")?;
+        Ok(Snapshot {
+            step: d.u64()?,
+            bodies: d.pods()?,
+            spheres: d.pods()?,
+            energy: d.pods()?,
+            wall_hist: d.pods()?,
+            passage: d.pods()?,
+            bonds: d.pods()?,
+            wear: d.pods()?,
+            rebuilds: d.u64()?,
+            max_contacts: d.u32()?,
+            max_neighbors: d.u32()?,
+        })
+    }
 }

@@ -19,6 +19,10 @@ pub enum Error {
     BlowUp { step: u64, sphere: Option<u32>, what: String },
     /// A capacity was exceeded during the run (neighbour slots): names the sphere. CLI exit 3.
     Capacity { step: u64, sphere: u32, what: String },
+    /// The run was stopped from outside (a signal, or a test's stop step) after a whole step:
+    /// `what` says by what and where the last checkpoint is. CLI exit `code` (128 + the signal
+    /// number: 130 for SIGINT, 143 for SIGTERM).
+    Interrupted { what: String, code: i32 },
     /// File system.
     Io { path: PathBuf, err: std::io::Error },
     /// Anything else worth a sentence.
@@ -37,6 +41,7 @@ impl Error {
         match self {
             Error::Case { .. } | Error::Limits { .. } | Error::Memory { .. } => 2,
             Error::BlowUp { .. } | Error::Capacity { .. } => 3,
+            Error::Interrupted { code, .. } => *code,
             _ => 1,
         }
     }
@@ -74,6 +79,7 @@ impl fmt::Display for Error {
             Error::Capacity { step, sphere, what } => {
                 write!(f, "capacity exceeded at step {step}, sphere {sphere}: {what}")
             }
+            Error::Interrupted { what, .. } => write!(f, "interrupted: {what}"),
             Error::Io { path, err } => write!(f, "{}: {}", path.display(), err),
             Error::Other(m) => write!(f, "{m}"),
         }

@@ -185,6 +185,7 @@
 
 pub mod backend;
 pub mod case;
+pub mod checkpoint;
 pub mod coupling;
 pub mod dem;
 pub mod error;

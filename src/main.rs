@@ -53,12 +53,20 @@ enum BackendChoice {
 
 #[derive(Args)]
 struct RunArgs {
-    /// Case file (JSON).
-    case: PathBuf,
-    #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
-    backend: BackendChoice,
-    /// Output directory [default: out/<case name>].
-    #[arg(long)]
+    /// Case file (JSON); with --resume, the checkpoint's case file by default.
+    #[arg(required_unless_present = "resume")]
+    case: Option<PathBuf>,
+    /// Backend [default: auto; with --resume, the checkpoint's].
+    #[arg(long, value_enum)]
+    backend: Option<BackendChoice>,
+    /// Continue the run whose output directory is DIR from its newest valid checkpoint
+    /// (`DIR/checkpoints/`; an unreadable newest one is reported and the older one taken): its
+    /// files are kept and continued, the length is the checkpoint's run's unless --steps or
+    /// --until say otherwise. A checkpoint of another case, cdema version or backend is refused.
+    #[arg(long, value_name = "DIR")]
+    resume: Option<PathBuf>,
+    /// Output directory [default: out/<case name>; with --resume, DIR].
+    #[arg(long, conflicts_with = "resume")]
     out: Option<PathBuf>,
     /// Steps to run instead of the case's (water: fluid steps, coupled: coupled steps, whatever
     /// the case's end time).
@@ -446,27 +454,93 @@ fn coupled_gpu_for(scene: &Scene, choice: BackendChoice) -> Result<Option<GpuCon
     Ok(ctx)
 }
 
-fn cmd_run(a: RunArgs) -> Result<ExitCode> {
-    let scene = case::load(&a.case)?;
-    let length = match (a.steps, a.until) {
-        (Some(n), _) => Length::Steps(n),
-        (None, Some(t)) => Length::Until(t),
-        (None, None) => Length::Case,
+/// The checkpoint `--resume DIR` continues from: the run's output directory (DIR, or DIR's
+/// parent when DIR is its `checkpoints/` folder), the checkpoint and its header; notes about
+/// skipped damaged checkpoints go to stderr.
+fn resume_from(dir: &std::path::Path) -> Result<(PathBuf, sim::Resume, cdema::checkpoint::Header)> {
+    let (out, cdir) = if dir.file_name().is_some_and(|n| n == cdema::checkpoint::CHECKPOINT_DIR) && !sim::checkpoint_dir(dir).is_dir() {
+        (dir.parent().map_or_else(|| PathBuf::from("."), |p| p.to_path_buf()), dir.to_path_buf())
+    } else {
+        (dir.to_path_buf(), sim::checkpoint_dir(dir))
     };
-    let ctx = if is_coupled(&scene) { coupled_gpu_for(&scene, a.backend)? } else { gpu_for(a.backend)? };
+    let (file, payload, notes) = cdema::checkpoint::newest(&cdir)?;
+    for n in notes {
+        eprintln!("{n}");
+    }
+    let header = cdema::checkpoint::Header::load(&mut cdema::checkpoint::Dec::new(&payload, &file))?;
+    Ok((out, sim::Resume { file, payload }, header))
+}
+
+/// SIGINT and SIGTERM set the returned flag to their number (signal-hook's `flag`: an atomic
+/// store in the handler, nothing else), which the driver reads between chunks of steps.
+fn stop_flag() -> Result<std::sync::Arc<std::sync::atomic::AtomicUsize>> {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    let flag = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
+    for sig in [SIGINT, SIGTERM] {
+        signal_hook::flag::register_usize(sig, flag.clone(), sig as usize)
+            .map_err(|e| cdema::Error::Other(format!("cannot install the handler of signal {sig}: {e}")))?;
+    }
+    Ok(flag)
+}
+
+fn cmd_run(a: RunArgs) -> Result<ExitCode> {
+    let resumed = a.resume.as_deref().map(resume_from).transpose()?;
+    let case_path = match (&a.case, &resumed) {
+        (Some(c), _) => c.clone(),
+        (None, Some((_, _, h))) => PathBuf::from(&h.case_path),
+        (None, None) => unreachable!("clap requires the case without --resume"),
+    };
+    let scene = case::load(&case_path)?;
+    let length = match (a.steps, a.until, &resumed) {
+        (Some(n), _, _) => Length::Steps(n),
+        (None, Some(t), _) => Length::Until(t),
+        (None, None, Some((_, r, h))) => Length::from_code(h.length).ok_or_else(|| {
+            cdema::Error::case(&r.file, "checkpoint.length", "unknown run length code (damaged checkpoint)")
+        })?,
+        (None, None, None) => Length::Case,
+    };
+    let choice = match (a.backend, &resumed) {
+        (Some(b), _) => b,
+        (None, Some((_, _, h))) if h.backend == "gpu" => BackendChoice::Gpu,
+        (None, Some(_)) => BackendChoice::Cpu,
+        (None, None) => BackendChoice::Auto,
+    };
+    let ctx = if is_coupled(&scene) { coupled_gpu_for(&scene, choice)? } else { gpu_for(choice)? };
     if let Some(ctx) = &ctx {
         gpu_limits_ok(&scene, ctx)?;
     }
     memory_gate(&scene, ctx.as_ref(), a.force)?;
     let backends = Backends { gpu: ctx.as_ref(), threads: threads_or_all(a.threads) };
     let mut stepper = sim::stepper(&scene, backends, length)?;
-    let out_dir = a.out.clone().unwrap_or_else(|| sim::default_out_dir(&scene));
-    let opts = RunOptions { out_dir: Some(out_dir.clone()), length, progress: true, write_frames: !a.no_frames };
+    let out_dir = match (&resumed, &a.out) {
+        (Some((out, _, _)), _) => out.clone(),
+        (None, Some(o)) => o.clone(),
+        (None, None) => sim::default_out_dir(&scene),
+    };
+    let write_frames = !a.no_frames && resumed.as_ref().is_none_or(|(_, _, h)| h.write_frames);
+    let opts = RunOptions {
+        out_dir: Some(out_dir.clone()),
+        length,
+        progress: true,
+        write_frames,
+        checkpoint_every: scene.output.checkpoint_every,
+        stop: Some(stop_flag()?),
+        device_lost: ctx.as_ref().map(|c| c.watch_errors()),
+        ..Default::default()
+    };
     eprintln!("cdema: {}", stepper.describe());
+    let opts = match resumed {
+        Some((_, r, h)) => {
+            eprintln!("cdema: resuming from {} (step {}, t = {:e} s)", r.file.display(), h.step, h.time);
+            RunOptions { resume: Some(r), ..opts }
+        }
+        None => opts,
+    };
     let report = match sim::drive(&scene, stepper.as_mut(), &opts) {
         Ok(r) => r,
         Err(e) => {
-            eprintln!("cdema: stopped; what was written is in {} (summary.json: failed)", out_dir.display());
+            let status = if matches!(e, cdema::Error::Interrupted { .. }) { "interrupted" } else { "failed" };
+            eprintln!("cdema: stopped; what was written is in {} (summary.json: {status})", out_dir.display());
             return Err(e);
         }
     };

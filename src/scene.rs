@@ -105,6 +105,9 @@ pub struct OutputSpec {
     pub frame_every: u64,
     /// Steps between rows of series.csv (≥ 1).
     pub series_every: u64,
+    /// Simulated seconds between checkpoints (`output.checkpoint_every`, > 0; `None`, the
+    /// default: no checkpoints except when a run is interrupted). Any kind of case.
+    pub checkpoint_every: Option<f64>,
 }
 
 /// Neighbour-list settings (Verlet lists with a skin, rebuilt when any sphere moved skin/2).
@@ -199,6 +202,9 @@ pub struct Scene {
     pub name: String,
     /// The case file this came from (for error messages and summary.json).
     pub source: PathBuf,
+    /// The case text's identity ([`crate::checkpoint::case_identity`]; 0 for a scene built
+    /// in code): checkpoints of another case are refused.
+    pub case_hash: u64,
     /// m, axis-aligned bounding box for the contact grid; spheres outside are still handled.
     pub domain_min: [f64; 3],
     pub domain_max: [f64; 3],
@@ -254,6 +260,7 @@ impl Scene {
         Scene {
             name: name.into(),
             source: PathBuf::from(format!("<{name}>")),
+            case_hash: 0,
             domain_min,
             domain_max,
             gravity: [0.0; 3],
@@ -271,7 +278,7 @@ impl Scene {
             bodies: Vec::new(),
             spheres: Vec::new(),
             walls: Vec::new(),
-            output: OutputSpec { frame_every: 0, series_every: 1 },
+            output: OutputSpec { frame_every: 0, series_every: 1, checkpoint_every: None },
             neighbor: NeighborSpec { skin: 0.0, capacity: 24 },
             blowup: BlowupSpec { max_overlap_ratio: 0.5, energy_growth: 0.05, check_every: 100 },
             outflows: Vec::new(),

@@ -27,6 +27,7 @@ fn water_estimate_matches_the_resident_memory() {
         length: cdema::sim::Length::Case,
         progress: false,
         write_frames: true,
+        ..Default::default()
     };
     let r = cdema::sim::run(&scene, cdema::sim::Backends { gpu: None, threads: 1 }, &opts).unwrap();
     assert!(r.summary.steps >= 1);

@@ -49,6 +49,7 @@ fn coupled_estimate_matches_the_resident_memory() {
         length: cdema::sim::Length::Steps(2),
         progress: false,
         write_frames: true,
+        ..Default::default()
     };
     let r = cdema::sim::run(&scene, cdema::sim::Backends { gpu: None, threads: 2 }, &opts).unwrap();
     assert_eq!(r.summary.steps, 2);

@@ -162,6 +162,7 @@ fn a_too_large_fixed_step_stops_with_a_diagnostic_and_no_nan_output() {
             length: cdema::sim::Length::Case,
             progress: false,
             write_frames: true,
+            ..Default::default()
         };
         let kind = b.kind();
         let mut st = cdema::sim::DemStepper::new(&sc, b, opts.length);

@@ -69,8 +69,17 @@ pub fn load(path: &Path) -> Result<Scene> {
     parse_str(&text, path)
 }
 
-/// Parse case JSON; `path` names the file in errors and anchors relative paths.
+/// Parse case JSON; `path` names the file in errors and anchors relative paths. Every kind of
+/// case may have `output.checkpoint_every` ([`checkpoint_every`]); the scene gets the text's
+/// identity ([`crate::checkpoint::case_identity`]).
 pub fn parse_str(text: &str, path: &Path) -> Result<Scene> {
+    let mut scene = parse_kind(text, path)?;
+    scene.output.checkpoint_every = checkpoint_every(text, path)?;
+    scene.case_hash = crate::checkpoint::case_identity(text);
+    Ok(scene)
+}
+
+fn parse_kind(text: &str, path: &Path) -> Result<Scene> {
     if let Some(scene) = water_only(text, path)? {
         return Ok(scene);
     }
@@ -85,6 +94,35 @@ pub fn parse_str(text: &str, path: &Path) -> Result<Scene> {
     .resolve(case)
 }
 
+/// `output.checkpoint_every`: simulated seconds between checkpoints, a number > 0 (absent:
+/// none). A water-only case's `output` holds only this key (its frames are `fluid.output`'s).
+fn checkpoint_every(text: &str, path: &Path) -> Result<Option<f64>> {
+    let Ok(v) = serde_json::from_str::<serde_json::Value>(text) else { return Ok(None) };
+    let Some(o) = v.get("output") else { return Ok(None) };
+    if v.get("fluid").is_some() && v.get("domain").is_none() && v.get("materials").is_none() {
+        let obj = o.as_object().ok_or_else(|| Error::case(path, "output", "must be an object"))?;
+        if let Some(k) = obj.keys().find(|k| k.as_str() != "checkpoint_every") {
+            return Err(Error::case(
+                path,
+                format!("output.{k}"),
+                "a water-only case's `output` holds only `checkpoint_every` (frames and series are set in \
+                 `fluid.output`)",
+            ));
+        }
+    }
+    match o.get("checkpoint_every") {
+        None | Some(serde_json::Value::Null) => Ok(None),
+        Some(x) => match x.as_f64() {
+            Some(t) if t.is_finite() && t > 0.0 => Ok(Some(t)),
+            _ => Err(Error::case(
+                path,
+                "output.checkpoint_every",
+                format!("{x} is not a time: expected simulated seconds between checkpoints, a number > 0 (or no key: no checkpoints)"),
+            )),
+        },
+    }
+}
+
 /// A case with a top-level `fluid` section is a water-only case: `name`, `units`, an optional
 /// `description` (free text, e.g. what a validation case's run function does with it) and `fluid`
 /// ([`crate::fluid::FluidSpec`], documented in docs/FLUID.md) and nothing else. Returns `None`
@@ -96,7 +134,7 @@ fn water_only(text: &str, path: &Path) -> Result<Option<Scene>> {
     };
     let Some(obj) = v.as_object() else { return Ok(None) };
     let Some(fluid) = obj.get("fluid") else { return Ok(None) };
-    if obj.keys().any(|k| !["name", "units", "description", "fluid"].contains(&k.as_str())) {
+    if obj.keys().any(|k| !["name", "units", "description", "fluid", "output"].contains(&k.as_str())) {
         // Water and DEM parts: a coupled case.
         return Ok(None);
     }
@@ -1029,6 +1067,7 @@ impl<'a> Resolver<'a> {
         Ok(Scene {
             name,
             source: file.to_path_buf(),
+            case_hash: 0,
             domain_min: dmin,
             domain_max: dmax,
             gravity,
@@ -1050,6 +1089,7 @@ impl<'a> Resolver<'a> {
             output: OutputSpec {
                 frame_every,
                 series_every,
+                checkpoint_every: None,
             },
             neighbor: NeighborSpec { skin, capacity },
             blowup: BlowupSpec {

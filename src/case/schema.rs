@@ -568,6 +568,9 @@ pub struct OutputIn {
     pub frame_interval: Option<f64>,
     /// Steps between series.csv rows, ≥ 1. Default max(1, steps / 1000).
     pub series_every: Option<u64>,
+    /// s of simulated time between checkpoints, > 0; default none (read and checked by
+    /// `case::checkpoint_every` for every kind of case).
+    pub checkpoint_every: Option<f64>,
 }
 
 /// Neighbour lists.

@@ -264,3 +264,20 @@ pub fn time_step(
     }
     (n as f64 * dt_dem, n, speed)
 }
+
+/// Checkpoints ([`crate::checkpoint`]): the water, the DEM (with the held hydrodynamic load)
+/// and the step count; the solid fraction is rebuilt from the DEM state at every step.
+impl CpuCoupled {
+    pub fn save_state(&self, e: &mut crate::checkpoint::Enc) {
+        e.tag("coupled.cpu");
+        e.u64(self.steps);
+        self.fluid.save_state(e);
+        self.dem.save_state(e);
+    }
+    pub fn load_state(&mut self, d: &mut crate::checkpoint::Dec) -> Result<()> {
+        d.tag("coupled.cpu")?;
+        self.steps = d.u64()?;
+        self.fluid.load_state(d)?;
+        self.dem.load_state(d)
+    }
+}

@@ -1422,7 +1422,111 @@ impl Backend for CpuBackend {
         }
         Ok(st)
     }
+    fn save_state(&mut self, e: &mut crate::checkpoint::Enc) -> Result<()> {
+        CpuBackend::save_state(self, e);
+        Ok(())
+    }
+    fn load_state(&mut self, d: &mut crate::checkpoint::Dec) -> Result<()> {
+        CpuBackend::load_state(self, d)
+    }
     fn timings(&self) -> Vec<(String, f64)> {
         self.timings.iter().map(|(k, v)| (k.to_string(), *v)).collect()
+    }
+}
+
+/// Checkpoints ([`crate::checkpoint`]): every array the next step reads, in memory order, with
+/// the order itself, the step counter, the rebuild flag and counters, the external loads and
+/// their work account, and the per-pass timings. What the case fixes (parameters, grid,
+/// offsets' layout) is rebuilt from the case.
+impl CpuBackend {
+    pub fn save_state(&self, e: &mut crate::checkpoint::Enc) {
+        e.tag("dem.cpu");
+        e.u64(self.step);
+        e.pods(&self.bodies);
+        e.pods(&self.offsets);
+        e.pods(&self.spheres);
+        e.pods(&self.body_ft);
+        e.pods(&self.sphere_ft);
+        e.pods(&self.sphere_old);
+        e.pods(&self.nbr_start);
+        e.pods(&self.nbr);
+        e.pods(&self.hist);
+        e.pods(&self.pair_out);
+        e.pods(&self.inc_start);
+        e.pods(&self.inc);
+        e.pods(&self.wall_hist);
+        e.pods(&self.wall_live);
+        e.pods(&self.energy);
+        e.pods(&self.wear);
+        e.pods(&self.bonds);
+        e.pods(&self.bond_out);
+        e.pods(&self.bond_inc);
+        e.pods(&self.home);
+        e.pods(&self.pos_at_build);
+        e.pods(&self.passage);
+        e.bool(self.force_rebuild);
+        e.pods(&self.cell_start);
+        e.pods(&self.sorted);
+        e.u64(self.rebuilds);
+        e.u32(self.max_contacts);
+        e.u32(self.max_neighbors);
+        e.pods(&self.order.sphere_case);
+        e.pods(&self.order.sphere_int);
+        e.pods(&self.order.body_case);
+        e.opt_u64(self.order.sorted_at);
+        e.opt_u64(self.order.every);
+        e.f64s(&self.timings.iter().map(|t| t.1).collect::<Vec<f64>>());
+        e.pods(&self.ext);
+        e.pods(&self.ext_work);
+    }
+
+    /// Restore what [`Self::save_state`] wrote (into a backend built from the same case:
+    /// array lengths fixed by the case are checked).
+    pub fn load_state(&mut self, d: &mut crate::checkpoint::Dec) -> Result<()> {
+        d.tag("dem.cpu")?;
+        self.step = d.u64()?;
+        d.pods_into(&mut self.bodies, "bodies")?;
+        d.pods_into(&mut self.offsets, "offsets")?;
+        d.pods_into(&mut self.spheres, "spheres")?;
+        d.pods_into(&mut self.body_ft, "body_ft")?;
+        d.pods_into(&mut self.sphere_ft, "sphere_ft")?;
+        d.pods_into(&mut self.sphere_old, "sphere_old")?;
+        d.pods_into(&mut self.nbr_start, "nbr_start")?;
+        self.nbr = d.pods()?;
+        self.hist = d.pods()?;
+        self.pair_out = d.pods()?;
+        d.pods_into(&mut self.inc_start, "inc_start")?;
+        self.inc = d.pods()?;
+        d.pods_into(&mut self.wall_hist, "wall_hist")?;
+        d.pods_into(&mut self.wall_live, "wall_live")?;
+        d.pods_into(&mut self.energy, "energy")?;
+        d.pods_into(&mut self.wear, "wear")?;
+        d.pods_into(&mut self.bonds, "bonds")?;
+        d.pods_into(&mut self.bond_out, "bond_out")?;
+        d.pods_into(&mut self.bond_inc, "bond_inc")?;
+        d.pods_into(&mut self.home, "home")?;
+        d.pods_into(&mut self.pos_at_build, "pos_at_build")?;
+        d.pods_into(&mut self.passage, "passage")?;
+        self.force_rebuild = d.bool()?;
+        d.pods_into(&mut self.cell_start, "cell_start")?;
+        d.pods_into(&mut self.sorted, "sorted")?;
+        self.rebuilds = d.u64()?;
+        self.max_contacts = d.u32()?;
+        self.max_neighbors = d.u32()?;
+        d.pods_into(&mut self.order.sphere_case, "order.sphere_case")?;
+        d.pods_into(&mut self.order.sphere_int, "order.sphere_int")?;
+        d.pods_into(&mut self.order.body_case, "order.body_case")?;
+        self.order.sorted_at = d.opt_u64()?;
+        self.order.every = d.opt_u64()?;
+        let t = d.f64s()?;
+        if t.len() != self.timings.len() {
+            return Err(d.corrupt(format!("{} pass timings where the CPU backend has {}", t.len(), self.timings.len())));
+        }
+        for (slot, v) in self.timings.iter_mut().zip(t) {
+            slot.1 = v;
+        }
+        self.ext = d.pods()?;
+        self.ext_work = d.pods()?;
+        Ok(())
     }
 }

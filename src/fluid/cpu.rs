@@ -973,3 +973,48 @@ pub fn extrapolate_outflow(grid: &Grid, u: &mut [Field; 3]) {
     }
     let _ = G;
 }
+
+/// Checkpoints ([`crate::checkpoint`]): the fields the next step reads (u, φ, p and the stage-1
+/// warm start p1, ρ, μ, the RK stage fields), time and step, the speed bound fixed at the first
+/// check, the particle cells of a coupled step. The grid, multigrid hierarchy (its weights are
+/// set from ρ at every solve) and face lists are the case's.
+impl CpuFluid {
+    pub fn save_state(&self, e: &mut crate::checkpoint::Enc) {
+        e.tag("fluid.cpu");
+        e.f64(self.t);
+        e.u64(self.step);
+        for f in self.u.iter().chain(self.u0.iter()).chain(self.u1.iter()).chain(self.f.iter()) {
+            e.f64s(&f.data);
+        }
+        for f in [&self.phi, &self.rho, &self.mu] {
+            e.f64s(&f.data);
+        }
+        e.f64s(&self.p);
+        e.f64s(&self.p1);
+        e.opt_f64(self.speed_bound);
+        e.bool(self.particles.is_some());
+        if let Some(pc) = &self.particles {
+            e.f64s(&pc.alpha);
+            e.f64s(&pc.rho_p);
+        }
+    }
+
+    /// Restore what [`Self::save_state`] wrote (into a fluid built from the same case).
+    pub fn load_state(&mut self, d: &mut crate::checkpoint::Dec) -> Result<()> {
+        d.tag("fluid.cpu")?;
+        self.t = d.f64()?;
+        self.step = d.u64()?;
+        let Self { u, u0, u1, f, phi, rho, mu, .. } = self;
+        for fl in u.iter_mut().chain(u0.iter_mut()).chain(u1.iter_mut()).chain(f.iter_mut()) {
+            d.pods_into(&mut fl.data, "face field")?;
+        }
+        for fl in [phi, rho, mu] {
+            d.pods_into(&mut fl.data, "cell field")?;
+        }
+        d.pods_into(&mut self.p, "p")?;
+        d.pods_into(&mut self.p1, "p1")?;
+        self.speed_bound = d.opt_f64()?;
+        self.particles = if d.bool()? { Some(ParticleCells { alpha: d.f64s()?, rho_p: d.f64s()? }) } else { None };
+        Ok(())
+    }
+}

@@ -11,7 +11,12 @@
 //! not set in the environment.` on stderr when there is none. [`quiet_headless_probe`] (called
 //! by the CLI at start-up) turns that layer off where no Wayland display can be reached.
 
+use std::sync::{Arc, Mutex};
+
 use crate::error::{Error, Result};
+
+/// The first fatal device event of a watched context ([`GpuContext::watch_errors`]), in words.
+pub type LostFlag = Arc<Mutex<Option<String>>>;
 
 /// An adapter with its device and queue.
 #[derive(Clone)]
@@ -144,6 +149,32 @@ impl GpuContext {
     /// "name (backend, device type)".
     pub fn adapter_info(&self) -> String {
         describe(&self.adapter.get_info())
+    }
+
+    /// Watch the device for the failures a long run must stop on: a device loss
+    /// (`set_device_lost_callback`) and errors no error scope caught (out of memory, internal;
+    /// `on_uncaptured_error`, whose default would panic). The returned flag gets the first
+    /// cause, in words; the driver ([`crate::sim::RunOptions::device_lost`]) checks it after
+    /// each advance and stops the run naming it. Call once per context (`cdema run` does).
+    pub fn watch_errors(&self) -> LostFlag {
+        let flag: LostFlag = Arc::new(Mutex::new(None));
+        let f = flag.clone();
+        self.device.set_device_lost_callback(move |reason, msg| {
+            if let Ok(mut g) = f.lock() {
+                g.get_or_insert_with(|| format!("device lost ({reason:?}): {msg}"));
+            }
+        });
+        let f = flag.clone();
+        self.device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+            let what = match &e {
+                wgpu::Error::OutOfMemory { .. } => format!("out of GPU memory: {e}"),
+                _ => format!("GPU error: {e}"),
+            };
+            if let Ok(mut g) = f.lock() {
+                g.get_or_insert(what);
+            }
+        }));
+        flag
     }
 
     /// true for software rasterisers such as lavapipe / llvmpipe.

@@ -9,4 +9,4 @@ pub mod scan;
 pub mod shaders;
 pub mod util;
 
-pub use context::{adapters_report, quiet_headless_probe, GpuContext};
+pub use context::{adapters_report, quiet_headless_probe, GpuContext, LostFlag};

@@ -33,6 +33,13 @@ impl SeriesWriter {
         Ok(w)
     }
 
+    /// Open an existing series file to append rows to (a resumed run: the driver cut it to
+    /// its length at the checkpoint first).
+    pub fn append(path: &Path) -> Result<Self> {
+        let f = std::fs::OpenOptions::new().append(true).open(path).map_err(|e| Error::io(path, e))?;
+        Ok(SeriesWriter { path: path.to_path_buf(), out: BufWriter::new(f) })
+    }
+
     fn line(&mut self, s: &str) -> Result<()> {
         writeln!(self.out, "{s}")
             .and_then(|_| self.out.flush())

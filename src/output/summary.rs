@@ -83,7 +83,8 @@ pub struct Summary {
     /// "cpu" or "gpu".
     pub backend: String,
     pub adapter: String,
-    /// "ok" or "failed".
+    /// "ok", "failed" or "interrupted" (a signal stopped it after a whole step: a checkpoint
+    /// was written, `cdema run --resume` continues it).
     pub status: String,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
@@ -105,6 +106,10 @@ pub struct Summary {
     /// frames: a frame stop writes each part's frame).
     pub series_rows: u64,
     pub frames: u64,
+    /// The last checkpoint written (runs that stopped early: "interrupted" or "failed"; absent
+    /// otherwise or when none was written).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub checkpoint: Option<String>,
     /// The DEM part (DEM and coupled runs).
     #[serde(flatten)]
     pub dem: Option<DemSummary>,

@@ -27,18 +27,19 @@
 //! particles on the device; the host reads back the bodies and the fluid's max speeds per step
 //! and downloads the fields for frames); else [`CpuCoupled`].
 
-use std::fs::File;
+use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Write as _};
 use std::path::{Path, PathBuf};
 
 use super::dem::DemRecord;
 use super::water::WaterRecord;
 use super::{Backends, Cadence, Clock, End, Frames, Length, Stepper};
-use super::{COUPLED_PVD_FILE, COUPLED_SERIES_FILE};
+use super::{COUPLED_PVD_FILE, COUPLED_SERIES_FILE, FLUID_SERIES_FILE, SERIES_FILE};
 use crate::backend::{Backend, Snapshot};
 use crate::coupling::gpu::GpuCoupled;
 use crate::coupling::{CoupledStats, CouplingSpec, CpuCoupled};
 use crate::dem::types::BODY_ACTIVE;
+use crate::checkpoint::{Dec, Enc};
 use crate::error::{Error, Result};
 use crate::fluid::FluidSpec;
 use crate::output::summary::{CouplingSummary, Parts, SubstepSummary, Summary, WaterVolume};
@@ -250,10 +251,59 @@ impl Stepper for CoupledStepper<'_> {
     fn clock(&self) -> Clock {
         Clock { step: self.sim.steps(), time: self.sim.time() }
     }
-    fn open(&mut self, dir: Option<&Path>, frames: bool) -> Result<()> {
-        self.dem.open(self.scene, dir, frames)?;
-        self.water.open(dir)?;
-        self.coupling.open(dir)
+    fn kind(&self) -> &'static str {
+        "coupled"
+    }
+    fn open(&mut self, dir: Option<&Path>, frames: bool, append: bool) -> Result<()> {
+        self.dem.open(self.scene, dir, frames, append)?;
+        self.water.open(dir, append)?;
+        self.coupling.open(dir, append)
+    }
+    fn appended_files(&self) -> Vec<&'static str> {
+        vec![SERIES_FILE, FLUID_SERIES_FILE, COUPLED_SERIES_FILE]
+    }
+    fn save(&mut self, e: &mut Enc) -> Result<()> {
+        e.tag("stepper.coupled");
+        match &self.sim {
+            CoupledSim::Cpu(c) => c.save_state(e),
+            CoupledSim::Gpu(g) => g.save_state(e)?,
+        }
+        self.dem.save(e);
+        self.water.save(e);
+        self.coupling.save(e);
+        e.u64(self.pvd.len() as u64);
+        for (t, parts) in &self.pvd {
+            e.f64(*t);
+            e.u64(parts.len() as u64);
+            for p in parts {
+                e.u32(p.part);
+                e.str(&p.name);
+                e.str(&p.file);
+            }
+        }
+        Ok(())
+    }
+    fn load(&mut self, d: &mut Dec) -> Result<()> {
+        d.tag("stepper.coupled")?;
+        match &mut self.sim {
+            CoupledSim::Cpu(c) => c.load_state(d)?,
+            CoupledSim::Gpu(g) => g.load_state(d)?,
+        }
+        self.dem.load(d)?;
+        self.water.load(d)?;
+        self.coupling.load(d)?;
+        let n = d.usize()?;
+        self.pvd = Vec::with_capacity(n.min(1 << 20));
+        for _ in 0..n {
+            let t = d.f64()?;
+            let k = d.usize()?;
+            let mut parts = Vec::with_capacity(k.min(16));
+            for _ in 0..k {
+                parts.push(PvdPart { part: d.u32()?, name: d.str()?, file: d.str()? });
+            }
+            self.pvd.push((t, parts));
+        }
+        Ok(())
     }
     fn advance(&mut self, steps: u64) -> Result<()> {
         for _ in 0..steps {
@@ -365,10 +415,16 @@ impl CouplingRecord {
             body_state: Vec::new(),
         }
     }
-    /// `coupled_series.csv` in `dir`, its header written.
-    pub fn open(&mut self, dir: Option<&Path>) -> Result<()> {
+    /// `coupled_series.csv` in `dir`, its header written (`append`: a resumed run's, opened
+    /// to append).
+    pub fn open(&mut self, dir: Option<&Path>, append: bool) -> Result<()> {
         let Some(dir) = dir else { return Ok(()) };
         let path = dir.join(COUPLED_SERIES_FILE);
+        if append {
+            let f = OpenOptions::new().append(true).open(&path).map_err(|e| Error::io(&path, e))?;
+            self.series = Some((path, BufWriter::new(f)));
+            return Ok(());
+        }
         let mut w = BufWriter::new(File::create(&path).map_err(|e| Error::io(&path, e))?);
         let mut h = String::from("t_s,step,dt_s,n_sub,water_volume_m3,hydro_work_j,max_body_speed_m_s");
         if self.body_columns {
@@ -444,6 +500,31 @@ impl CouplingRecord {
             Some((path, w)) => w.flush().map_err(|e| Error::io(&*path, e)),
             None => Ok(()),
         }
+    }
+    /// Into a checkpoint: the running counts and extremes (the stop's own values come back
+    /// when the resumed run observes the restored state).
+    pub fn save(&self, e: &mut Enc) {
+        e.tag("record.coupling");
+        for x in [self.steps, self.substeps, self.substeps_min, self.substeps_max, self.last.1] {
+            e.u64(x);
+        }
+        e.f64s(&[self.dt_min, self.dt_max, self.last.0, self.volume_start, self.max_speed]);
+    }
+    /// Back from [`Self::save`].
+    pub fn load(&mut self, d: &mut Dec) -> Result<()> {
+        d.tag("record.coupling")?;
+        self.steps = d.u64()?;
+        self.substeps = d.u64()?;
+        self.substeps_min = d.u64()?;
+        self.substeps_max = d.u64()?;
+        let n_sub = d.u64()?;
+        let f = d.f64s()?;
+        let [dt_min, dt_max, dt, volume_start, max_speed] = f[..] else {
+            return Err(d.corrupt("5 coupling figures expected"));
+        };
+        (self.dt_min, self.dt_max, self.last, self.volume_start, self.max_speed) =
+            (dt_min, dt_max, (dt, n_sub), volume_start, max_speed);
+        Ok(())
     }
     /// The `coupling` section (`subsamples` of the case's `coupling`).
     pub fn summary(&self, subsamples: u32) -> CouplingSummary {

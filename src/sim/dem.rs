@@ -17,6 +17,7 @@ use crate::dem::cpu::CpuBackend;
 use crate::dem::energy::{energy_scale, totals, Energies};
 use crate::dem::gpu::GpuBackend;
 use crate::dem::{flow, wear};
+use crate::checkpoint::{Dec, Enc};
 use crate::error::{Error, Result};
 use crate::output::series::SeriesWriter;
 use crate::output::summary::{AbrasionSummary, Counts, DemSummary, EnergySummary, Parts, Summary, TimeStepSummary};
@@ -97,8 +98,30 @@ impl Stepper for DemStepper<'_> {
     fn clock(&self) -> Clock {
         Clock { step: self.done, time: self.time() }
     }
-    fn open(&mut self, dir: Option<&Path>, frames: bool) -> Result<()> {
-        self.rec.open(self.scene, dir, frames)
+    fn kind(&self) -> &'static str {
+        "dem"
+    }
+    fn open(&mut self, dir: Option<&Path>, frames: bool, append: bool) -> Result<()> {
+        self.rec.open(self.scene, dir, frames, append)
+    }
+    fn appended_files(&self) -> Vec<&'static str> {
+        vec![SERIES_FILE]
+    }
+    fn steps_to(&self, t: f64) -> Option<u64> {
+        Some(steps_until(self.scene, t))
+    }
+    fn save(&mut self, e: &mut Enc) -> Result<()> {
+        e.tag("stepper.dem");
+        e.u64(self.done);
+        self.backend.save_state(e)?;
+        self.rec.save(e);
+        Ok(())
+    }
+    fn load(&mut self, d: &mut Dec) -> Result<()> {
+        d.tag("stepper.dem")?;
+        self.done = d.u64()?;
+        self.backend.load_state(d)?;
+        self.rec.load(d)
     }
     fn advance(&mut self, steps: u64) -> Result<()> {
         self.backend.advance(steps)?;
@@ -217,10 +240,16 @@ impl DemRecord {
             },
         }
     }
-    /// series.csv in `dir` (header written), and `frames/` when `frames`.
-    pub fn open(&mut self, scene: &Scene, dir: Option<&Path>, frames: bool) -> Result<()> {
+    /// series.csv in `dir` (header written; `append`: a resumed run's, opened to append), and
+    /// `frames/` when `frames`.
+    pub fn open(&mut self, scene: &Scene, dir: Option<&Path>, frames: bool, append: bool) -> Result<()> {
         if let Some(dir) = dir {
-            self.series = Some(SeriesWriter::create(&dir.join(SERIES_FILE), &extra_columns(scene, self.external))?);
+            let path = dir.join(SERIES_FILE);
+            self.series = Some(if append {
+                SeriesWriter::append(&path)?
+            } else {
+                SeriesWriter::create(&path, &extra_columns(scene, self.external))?
+            });
             if frames {
                 let fd = dir.join(FRAMES_DIR);
                 std::fs::create_dir_all(&fd).map_err(|e| Error::io(&fd, e))?;
@@ -309,6 +338,71 @@ impl DemRecord {
                 a.mean_depth_m = map.mean;
             }
         }
+        Ok(())
+    }
+    /// Into a checkpoint: what the run accumulated (step 0's energies, scale and bed, the
+    /// largest contact count, the depth map's figures, the frame list); the stop's own sums
+    /// come back when the resumed run observes the restored state.
+    pub fn save(&self, e: &mut Enc) {
+        e.tag("record.dem");
+        e.bool(self.started);
+        let z = &self.e0;
+        e.f64s(&[z.kinetic, z.potential, z.elastic, z.dissipated, z.contact_work, z.walls, z.bonds, z.inflow, z.outflow]);
+        e.u64(z.contacts);
+        e.f64(self.scale);
+        e.bool(self.snap0.is_some());
+        if let Some(s0) = &self.snap0 {
+            s0.save(e);
+        }
+        e.u64(self.contacts_max);
+        e.bool(self.wear.is_some());
+        if let Some(a) = &self.wear {
+            e.f64s(&[a.volume_m3, a.energy_j, a.max_depth_m, a.mean_depth_m]);
+            e.u64(a.bonds_broken);
+            e.u64(a.spheres_plucked);
+        }
+        crate::checkpoint::save_frames(e, &self.pvd);
+    }
+    /// Back from [`Self::save`].
+    pub fn load(&mut self, d: &mut Dec) -> Result<()> {
+        d.tag("record.dem")?;
+        self.started = d.bool()?;
+        let f = d.f64s()?;
+        let [kinetic, potential, elastic, dissipated, contact_work, walls, bonds, inflow, outflow] = f[..] else {
+            return Err(d.corrupt("9 energies expected"));
+        };
+        self.e0 = Energies {
+            kinetic,
+            potential,
+            elastic,
+            dissipated,
+            contact_work,
+            walls,
+            bonds,
+            contacts: d.u64()?,
+            inflow,
+            outflow,
+        };
+        self.scale = d.f64()?;
+        self.snap0 = if d.bool()? { Some(Snapshot::load(d)?) } else { None };
+        self.contacts_max = d.u64()?;
+        self.wear = if d.bool()? {
+            let f = d.f64s()?;
+            let [volume_m3, energy_j, max_depth_m, mean_depth_m] = f[..] else {
+                return Err(d.corrupt("4 abrasion figures expected"));
+            };
+            Some(AbrasionSummary {
+                volume_m3,
+                energy_j,
+                max_depth_m,
+                mean_depth_m,
+                bonds_broken: d.u64()?,
+                spheres_plucked: d.u64()?,
+            })
+        } else {
+            None
+        };
+        self.pvd = crate::checkpoint::load_frames(d)?;
         Ok(())
     }
     /// The energy balance of the stop against `blowup.energy_growth` × scale.
@@ -478,7 +572,7 @@ pub(crate) mod tests {
         let scene = scene();
         let b = Box::new(CpuBackend::new(&scene, 1).unwrap());
         let mut st = DemStepper::new(&scene, b, Length::Steps(300));
-        let opts = RunOptions { out_dir: None, length: Length::Steps(300), progress: false, write_frames: true };
+        let opts = RunOptions { out_dir: None, length: Length::Steps(300), progress: false, write_frames: true, ..Default::default() };
         let r = drive(&scene, &mut st, &opts).unwrap();
         let s = &r.summary;
         assert_eq!(s.status, "ok");

@@ -61,6 +61,8 @@ pub mod dem;
 pub mod water;
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 pub use compare::*;
@@ -68,8 +70,10 @@ pub use coupled::CoupledStepper;
 pub use dem::{check_finite, fastest_sphere, DemStepper};
 pub use water::WaterStepper;
 
+use crate::checkpoint::{self as ckpt, Dec, Enc, Header};
 use crate::error::{Error, Result};
 use crate::gpu::GpuContext;
+use crate::output::progress::MIN_INTERVAL;
 use crate::output::progress::{Goal, Progress};
 use crate::output::summary::{self, CaseInfo, Parts, Summary};
 use crate::scene::Scene;
@@ -94,9 +98,10 @@ pub const COUPLED_SERIES_FILE: &str = "coupled_series.csv";
 pub const COUPLED_PVD_FILE: &str = "coupled.pvd";
 
 /// How long a run is: the case's own length, a number of steps, or a simulated time (s).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub enum Length {
     /// The case's `time.steps` / `time.end` (DEM) or `fluid.time.end` (water).
+    #[default]
     Case,
     /// This many steps (DEM steps, or fluid steps).
     Steps(u64),
@@ -104,8 +109,28 @@ pub enum Length {
     Until(f64),
 }
 
+impl Length {
+    /// (code, value) for a checkpoint header: 0 the case's, 1 steps, 2 until (f64 bits).
+    pub fn code(&self) -> (u8, u64) {
+        match *self {
+            Length::Case => (0, 0),
+            Length::Steps(n) => (1, n),
+            Length::Until(t) => (2, t.to_bits()),
+        }
+    }
+    /// Back from [`Length::code`].
+    pub fn from_code(c: (u8, u64)) -> Option<Length> {
+        match c {
+            (0, _) => Some(Length::Case),
+            (1, n) => Some(Length::Steps(n)),
+            (2, b) => Some(Length::Until(f64::from_bits(b))),
+            _ => None,
+        }
+    }
+}
+
 /// What to run and where to write it.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Default)]
 pub struct RunOptions {
     /// Output directory (created when missing); `None` writes nothing.
     pub out_dir: Option<PathBuf>,
@@ -114,6 +139,30 @@ pub struct RunOptions {
     pub progress: bool,
     /// Write frames (see [`Frames`]); false writes none (`--no-frames`).
     pub write_frames: bool,
+    /// Simulated seconds between checkpoints (the case's `output.checkpoint_every`; `None`:
+    /// none, except when the run is interrupted). Needs `out_dir`.
+    pub checkpoint_every: Option<f64>,
+    /// Continue from this checkpoint (`cdema run --resume`): the run's files in `out_dir` are
+    /// kept and continued.
+    pub resume: Option<Resume>,
+    /// Set by a signal handler to the signal's number (0: run on): the run stops after the
+    /// step it is in, writes a checkpoint and summary.json with status "interrupted", and
+    /// returns [`Error::Interrupted`]. Also makes the driver advance in chunks of about
+    /// [`MIN_INTERVAL`] of work, so the flag is seen soon.
+    pub stop: Option<Arc<AtomicUsize>>,
+    /// Behave as interrupted once this many steps are done (tests: a deterministic stand-in
+    /// for a signal).
+    pub stop_at_step: Option<u64>,
+    /// Where a GPU device-loss callback leaves its reason ([`GpuContext::lost`]): a run that
+    /// fails with it set says so and points at the last checkpoint.
+    pub device_lost: Option<crate::gpu::LostFlag>,
+}
+
+/// A checkpoint to continue from: its file and payload ([`crate::checkpoint::newest`]).
+#[derive(Clone, Debug)]
+pub struct Resume {
+    pub file: PathBuf,
+    pub payload: Vec<u8>,
 }
 
 /// The devices a run may use: the GPU context (`None`: the CPU reference paths) and the CPU
@@ -193,8 +242,25 @@ pub trait Stepper {
     fn end(&self) -> End;
     /// Steps advanced so far and their simulated time.
     fn clock(&self) -> Clock;
-    /// Create the series file(s) in `dir` (and what frames need, when `frames`).
-    fn open(&mut self, dir: Option<&Path>, frames: bool) -> Result<()>;
+    /// "dem", "water" or "coupled" (checkpoint headers).
+    fn kind(&self) -> &'static str;
+    /// Create the series file(s) in `dir` (and what frames need, when `frames`); `append`: a
+    /// resumed run's, opened to append (the driver cut them to their checkpointed length).
+    fn open(&mut self, dir: Option<&Path>, frames: bool, append: bool) -> Result<()>;
+    /// The files in the output directory this kind appends rows to (checkpoints record their
+    /// lengths; a resumed run cuts them back to those and appends).
+    fn appended_files(&self) -> Vec<&'static str>;
+    /// The steps at which the clock reaches simulated time `t` (s), when the kind knows them
+    /// in advance (the DEM's fixed Δt): checkpoint stops. `None`: every step is a stop anyway.
+    fn steps_to(&self, _t: f64) -> Option<u64> {
+        None
+    }
+    /// Write everything later steps and outputs read into a checkpoint (after
+    /// [`finish`](Self::finish) flushed the files).
+    fn save(&mut self, e: &mut Enc) -> Result<()>;
+    /// Restore a [`save`](Self::save) of a stepper built from the same case (after
+    /// [`open`](Self::open) with `append`); the driver then observes the state again.
+    fn load(&mut self, d: &mut Dec) -> Result<()>;
     /// Advance `steps` steps.
     fn advance(&mut self, steps: u64) -> Result<()>;
     /// Look at the state reached (read back what the outputs and checks need); an error
@@ -257,29 +323,38 @@ struct Tally {
     reached: Clock,
     series_rows: u64,
     frames: u64,
+    /// Wall time of the earlier legs of a resumed run, s.
+    wall_before: f64,
+    /// The last checkpoint written (or resumed from).
+    checkpoint: Option<PathBuf>,
 }
 
 /// Drive `stepper` to its end, writing into `opts.out_dir` (module doc: the order of one run).
 ///
 /// On an error after the output directory exists, everything already written stays,
 /// summary.json is written with `"status": "failed"` and the error's message, and the error is
-/// returned.
+/// returned. An interruption ([`RunOptions::stop`]) writes a checkpoint, then summary.json
+/// with `"status": "interrupted"`, and returns [`Error::Interrupted`].
 pub fn drive(scene: &Scene, stepper: &mut dyn Stepper, opts: &RunOptions) -> Result<RunReport> {
     let start = Instant::now();
     if let Some(dir) = &opts.out_dir {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     }
     let mut tally = Tally::default();
-    let result = stops(stepper, opts, &mut tally);
-    let mut summary = header(scene, &*stepper, &tally, start.elapsed());
+    let result = stops(scene, stepper, opts, &mut tally, start).map_err(|e| with_device_lost(e, opts, &tally));
+    let mut summary = header(scene, &*stepper, &tally, tally.wall_before + start.elapsed().as_secs_f64());
     stepper.summary(&mut summary);
     if let Err(e) = &result {
-        summary.status = "failed".into();
+        summary.status = match e {
+            Error::Interrupted { .. } => "interrupted".into(),
+            _ => "failed".into(),
+        };
         summary.error = Some(e.to_string());
         summary.failed_at_step = match e {
             Error::BlowUp { step, .. } | Error::Capacity { step, .. } => Some(*step),
             _ => None,
         };
+        summary.checkpoint = tally.checkpoint.as_ref().map(|p| p.display().to_string());
     }
     if let Some(dir) = &opts.out_dir {
         let written = summary::write(&dir.join(SUMMARY_FILE), &summary);
@@ -290,6 +365,163 @@ pub fn drive(scene: &Scene, stepper: &mut dyn Stepper, opts: &RunOptions) -> Res
     }
     result?;
     Ok(RunReport { summary, out_dir: opts.out_dir.clone() })
+}
+
+/// A GPU error of a run whose device was lost names the loss, the step reached and the last
+/// checkpoint to resume from.
+fn with_device_lost(e: Error, opts: &RunOptions, tally: &Tally) -> Error {
+    let Some(reason) = opts.device_lost.as_ref().and_then(|l| l.lock().ok().and_then(|g| g.clone())) else {
+        return e;
+    };
+    let resume = match (&tally.checkpoint, &opts.out_dir) {
+        (Some(c), Some(dir)) => {
+            format!("the last checkpoint is {} (resume with `cdema run --resume {}`)", c.display(), dir.display())
+        }
+        _ => "no checkpoint was written (set output.checkpoint_every to resume runs)".into(),
+    };
+    Error::Gpu(format!(
+        "the GPU failed ({reason}) after step {} (t = {:e} s): {e}; {resume}",
+        tally.reached.step, tally.reached.time
+    ))
+}
+
+/// The driver's own part of a checkpoint: the counts, the next frame and checkpoint times,
+/// the appended files' lengths, the wall time so far.
+struct DriverState {
+    series_rows: u64,
+    frames: u64,
+    frame_next: Option<f64>,
+    checkpoint_next: f64,
+    files: Vec<(String, u64)>,
+    wall: f64,
+}
+
+impl DriverState {
+    fn save(&self, e: &mut Enc) {
+        e.tag("driver");
+        e.u64(self.series_rows);
+        e.u64(self.frames);
+        e.opt_f64(self.frame_next);
+        e.f64(self.checkpoint_next);
+        e.u64(self.files.len() as u64);
+        for (name, len) in &self.files {
+            e.str(name);
+            e.u64(*len);
+        }
+        e.f64(self.wall);
+    }
+    fn load(d: &mut Dec) -> Result<DriverState> {
+        d.tag("driver")?;
+        let series_rows = d.u64()?;
+        let frames = d.u64()?;
+        let frame_next = d.opt_f64()?;
+        let checkpoint_next = d.f64()?;
+        let n = d.usize()?;
+        let mut files = Vec::with_capacity(n.min(64));
+        for _ in 0..n {
+            files.push((d.str()?, d.u64()?));
+        }
+        Ok(DriverState { series_rows, frames, frame_next, checkpoint_next, files, wall: d.f64()? })
+    }
+}
+
+/// The header of a checkpoint of `st` for `scene` run as `opts`.
+fn checkpoint_header(scene: &Scene, st: &dyn Stepper, opts: &RunOptions) -> Header {
+    let c = st.clock();
+    Header {
+        crate_version: env!("CARGO_PKG_VERSION").into(),
+        case_hash: scene.case_hash,
+        // Absolute, so `--resume` finds it from any working directory.
+        case_path: std::fs::canonicalize(&scene.source).unwrap_or_else(|_| scene.source.clone()).display().to_string(),
+        case_name: scene.name.clone(),
+        backend: st.backend().into(),
+        adapter: st.adapter(),
+        kind: st.kind().into(),
+        step: c.step,
+        time: c.time,
+        length: opts.length.code(),
+        write_frames: opts.write_frames,
+    }
+}
+
+/// The output directory's checkpoint folder.
+pub fn checkpoint_dir(out: &Path) -> PathBuf {
+    out.join(ckpt::CHECKPOINT_DIR)
+}
+
+/// Write a checkpoint of the state reached (its outputs written): files flushed, their
+/// lengths, the driver's state, the stepper's.
+fn write_checkpoint(
+    scene: &Scene,
+    st: &mut dyn Stepper,
+    opts: &RunOptions,
+    dir: &Path,
+    mut state: DriverState,
+) -> Result<PathBuf> {
+    st.finish()?;
+    for name in st.appended_files() {
+        let path = dir.join(name);
+        let len = std::fs::metadata(&path).map_err(|e| Error::io(&path, e))?.len();
+        state.files.push((name.to_string(), len));
+    }
+    let mut e = Enc::new();
+    checkpoint_header(scene, &*st, opts).save(&mut e);
+    state.save(&mut e);
+    st.save(&mut e)?;
+    ckpt::write_atomic(&checkpoint_dir(dir), st.clock().step, &e.into_bytes())
+}
+
+/// Restore a run from `r` into `st` (built for the same case): the header checked, the
+/// appended files cut back to their checkpointed lengths and reopened, the state loaded.
+fn resume(scene: &Scene, st: &mut dyn Stepper, r: &Resume, dir: Option<&Path>, frames: bool) -> Result<DriverState> {
+    let mut d = Dec::new(&r.payload, &r.file);
+    let h = Header::load(&mut d)?;
+    h.check(&r.file, scene.case_hash, &scene.source, st.backend())?;
+    if h.kind != st.kind() {
+        return Err(d.corrupt(format!("a {} run's checkpoint for a {} run", h.kind, st.kind())));
+    }
+    let state = DriverState::load(&mut d)?;
+    let dir = dir.ok_or_else(|| Error::Other("a resumed run needs its output directory".into()))?;
+    for (name, len) in &state.files {
+        let path = dir.join(name);
+        let f = std::fs::OpenOptions::new().write(true).open(&path).map_err(|e| Error::io(&path, e))?;
+        let have = f.metadata().map_err(|e| Error::io(&path, e))?.len();
+        if have < *len {
+            return Err(Error::case(
+                &path,
+                "checkpoint",
+                format!(
+                    "{have} bytes, shorter than the {len} bytes the checkpoint {} recorded: the run's files were \
+                     changed after it; start the run again",
+                    r.file.display()
+                ),
+            ));
+        }
+        f.set_len(*len).map_err(|e| Error::io(&path, e))?;
+    }
+    st.open(Some(dir), frames, true)?;
+    st.load(&mut d)?;
+    d.finish()?;
+    Ok(state)
+}
+
+/// The signal number of a stop request, or a stand-in for the test's stop step.
+fn stop_requested(opts: &RunOptions, at: Clock) -> Option<usize> {
+    let sig = opts.stop.as_ref().map_or(0, |s| s.load(Ordering::SeqCst));
+    if sig != 0 {
+        return Some(sig);
+    }
+    opts.stop_at_step.filter(|&n| at.step >= n).map(|_| 0)
+}
+
+/// The name of signal `sig` (0: the test's stop step).
+fn signal_name(sig: usize) -> String {
+    match sig {
+        0 => "the requested stop step".into(),
+        2 => "SIGINT (Ctrl-C)".into(),
+        15 => "SIGTERM".into(),
+        n => format!("signal {n}"),
+    }
 }
 
 /// Frame times of a [`Frames::Seconds`] cadence: the next one, advanced by T after each frame
@@ -316,7 +548,7 @@ fn series_due(c: &Cadence, s: u64) -> bool {
     s.is_multiple_of(c.series_every.max(1))
 }
 
-fn stops(st: &mut dyn Stepper, opts: &RunOptions, tally: &mut Tally) -> Result<()> {
+fn stops(scene: &Scene, st: &mut dyn Stepper, opts: &RunOptions, tally: &mut Tally, start: Instant) -> Result<()> {
     let cadence = st.cadence();
     let end = st.end();
     let dir = opts.out_dir.as_deref();
@@ -324,11 +556,30 @@ fn stops(st: &mut dyn Stepper, opts: &RunOptions, tally: &mut Tally) -> Result<(
         Some(_) if opts.write_frames => cadence.frames,
         _ => Frames::Off,
     };
-    st.open(dir, frames != Frames::Off)?;
     let mut seconds = match frames {
         Frames::Seconds(every) => Some(FrameClock { every, next: every }),
         _ => None,
     };
+    let every = opts.checkpoint_every.filter(|t| t.is_finite() && *t > 0.0);
+    let mut checkpoint_next = every.unwrap_or(f64::INFINITY);
+    // A resumed run skips the outputs of the stop it resumes at: they were written before
+    // its checkpoint.
+    let mut resumed = false;
+    match &opts.resume {
+        Some(r) => {
+            let s = resume(scene, st, r, dir, frames != Frames::Off)?;
+            tally.series_rows = s.series_rows;
+            tally.frames = s.frames;
+            tally.wall_before = s.wall;
+            tally.checkpoint = Some(r.file.clone());
+            if let (Some(c), Some(next)) = (seconds.as_mut(), s.frame_next) {
+                c.next = next;
+            }
+            checkpoint_next = if every.is_some() { s.checkpoint_next } else { f64::INFINITY };
+            resumed = true;
+        }
+        None => st.open(dir, frames != Frames::Off, false)?,
+    }
     let series_every = cadence.series_every.max(1);
     let mut progress = Progress::new(end.goal(), opts.progress);
     let mut pacing = Pacing::new();
@@ -338,31 +589,74 @@ fn stops(st: &mut dyn Stepper, opts: &RunOptions, tally: &mut Tally) -> Result<(
         tally.reached = at;
         let last = end.reached(at);
         let first = at.step == 0;
-        if (first && cadence.series_at_start) || (!first && (last || series_due(&cadence, at.step))) {
-            st.series_row()?;
-            tally.series_rows += 1;
-        }
-        let frame_due = match frames {
-            Frames::Off => false,
-            Frames::Steps(n) => first || last || at.step.is_multiple_of(n),
-            // Every state of a time cadence is checked, in order (a Seconds stepper stops at
-            // every step: see `next_stop`); the last state is a frame whatever its time.
-            Frames::Seconds(_) => first || seconds.as_mut().is_some_and(|c| !last && c.due(at.time)) || last,
-        };
-        if let (Some(d), true) = (dir, frame_due) {
-            st.frame(d, tally.frames as usize)?;
-            tally.frames += 1;
-        }
-        if let (Some(d), true) = (dir, frame_due || last) {
-            st.state_files(d)?;
+        if !resumed {
+            if (first && cadence.series_at_start) || (!first && (last || series_due(&cadence, at.step))) {
+                st.series_row()?;
+                tally.series_rows += 1;
+            }
+            let frame_due = match frames {
+                Frames::Off => false,
+                Frames::Steps(n) => first || last || at.step.is_multiple_of(n),
+                // Every state of a time cadence is checked, in order (a Seconds stepper stops at
+                // every step: see `next_stop`); the last state is a frame whatever its time.
+                Frames::Seconds(_) => first || seconds.as_mut().is_some_and(|c| !last && c.due(at.time)) || last,
+            };
+            if let (Some(d), true) = (dir, frame_due) {
+                st.frame(d, tally.frames as usize)?;
+                tally.frames += 1;
+            }
+            if let (Some(d), true) = (dir, frame_due || last) {
+                st.state_files(d)?;
+            }
         }
         st.check()?;
         progress.update(at.step, at.time);
         if last {
             break;
         }
-        let to = next_stop(at.step, series_every, frames, end);
-        advance_to(st, at.step, to, &mut progress, &mut pacing)?;
+        let stop = stop_requested(opts, at);
+        let due = !resumed && at.time >= checkpoint_next * (1.0 - 1e-12);
+        if let (Some(d), true) = (dir, due || stop.is_some()) {
+            while checkpoint_next <= at.time * (1.0 + 1e-12) {
+                checkpoint_next += every.unwrap_or(f64::INFINITY);
+            }
+            let state = DriverState {
+                series_rows: tally.series_rows,
+                frames: tally.frames,
+                frame_next: seconds.as_ref().map(|c| c.next),
+                checkpoint_next: if every.is_some() { checkpoint_next } else { f64::INFINITY },
+                files: Vec::new(),
+                wall: tally.wall_before + start.elapsed().as_secs_f64(),
+            };
+            tally.checkpoint = Some(write_checkpoint(scene, st, opts, d, state)?);
+        }
+        if let Some(sig) = stop {
+            progress.finish();
+            let saved = match (&tally.checkpoint, dir) {
+                (Some(c), Some(d)) => format!(
+                    "checkpoint {} written; continue with `cdema run --resume {}`",
+                    c.display(),
+                    d.display()
+                ),
+                _ => "no output directory: nothing written".into(),
+            };
+            return Err(Error::Interrupted {
+                what: format!("by {} after step {} (t = {:e} s); {saved}", signal_name(sig), at.step, at.time),
+                code: if sig == 0 { 1 } else { 128 + sig as i32 },
+            });
+        }
+        resumed = false;
+        let mut to = next_stop(at.step, series_every, frames, end);
+        if let Some(n) = every.and_then(|_| st.steps_to(checkpoint_next)) {
+            to = to.min(n.max(at.step + 1));
+        }
+        if let Some(n) = opts.stop_at_step {
+            to = to.min(n.max(at.step + 1));
+        }
+        advance_to(st, at.step, to, &mut progress, &mut pacing, opts.stop.as_deref())?;
+        if let Some(cause) = opts.device_lost.as_ref().and_then(|l| l.lock().ok().and_then(|g| g.clone())) {
+            return Err(Error::Gpu(format!("{cause} (stopped before using the state it left)")));
+        }
     }
     progress.finish();
     st.finish()
@@ -398,18 +692,28 @@ impl Pacing {
         Pacing { chunk: 16 }
     }
     fn observe(&mut self, steps: u64, took: Duration) {
-        let want = crate::output::progress::MIN_INTERVAL.as_secs_f64();
+        let want = MIN_INTERVAL.as_secs_f64();
         let rate = steps as f64 / took.as_secs_f64().max(1e-6);
         // At most ×4 per call, so one fast (asynchronous) call does not make the next huge.
         self.chunk = ((rate * want) as u64).clamp(1, self.chunk.saturating_mul(4));
     }
 }
 
-fn advance_to(st: &mut dyn Stepper, from: u64, to: u64, progress: &mut Progress, pacing: &mut Pacing) -> Result<()> {
+/// Advance from step `from` to `to`: in one call, or in chunks of about [`MIN_INTERVAL`] of
+/// work when the progress line is drawn or a stop flag is watched (a set flag ends the
+/// advance early, after a whole chunk).
+fn advance_to(
+    st: &mut dyn Stepper,
+    from: u64,
+    to: u64,
+    progress: &mut Progress,
+    pacing: &mut Pacing,
+    stop: Option<&AtomicUsize>,
+) -> Result<()> {
     if to <= from {
         return Ok(());
     }
-    if !progress.enabled() {
+    if !progress.enabled() && stop.is_none() {
         return st.advance(to - from);
     }
     let mut s = from;
@@ -421,13 +725,15 @@ fn advance_to(st: &mut dyn Stepper, from: u64, to: u64, progress: &mut Progress,
         s += k;
         let c = st.clock();
         progress.update(c.step, c.time);
+        if stop.is_some_and(|f| f.load(Ordering::SeqCst) != 0) {
+            break;
+        }
     }
     Ok(())
 }
 
 /// The driver's part of summary.json (the stepper adds its sections).
-fn header(scene: &Scene, st: &dyn Stepper, tally: &Tally, wall: Duration) -> Summary {
-    let wall_s = wall.as_secs_f64();
+fn header(scene: &Scene, st: &dyn Stepper, tally: &Tally, wall_s: f64) -> Summary {
     let steps = tally.reached.step;
     Summary {
         case: CaseInfo { name: scene.name.clone(), path: scene.source.display().to_string() },
@@ -444,6 +750,7 @@ fn header(scene: &Scene, st: &dyn Stepper, tally: &Tally, wall: Duration) -> Sum
         steps_per_s: if wall_s > 0.0 { steps as f64 / wall_s } else { 0.0 },
         series_rows: tally.series_rows,
         frames: tally.frames,
+        checkpoint: None,
         dem: None,
         water: None,
         coupling: None,

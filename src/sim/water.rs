@@ -9,11 +9,12 @@
 //! step at or past every `output.every` s, the end). On the GPU, fields are read back only
 //! for frames; the series comes from the step's own statistics.
 
-use std::fs::File;
+use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Write as _};
 use std::path::{Path, PathBuf};
 
 use super::{Backends, Cadence, Clock, End, Frames, Length, Stepper, FLUID_PVD_FILE, FLUID_SERIES_FILE};
+use crate::checkpoint::{Dec, Enc};
 use crate::error::{Error, Result};
 use crate::fluid::case::FluidOutput;
 use crate::fluid::cpu::StepStats;
@@ -109,8 +110,31 @@ impl Stepper for WaterStepper<'_> {
         let (time, step) = self.solver.time();
         Clock { step, time }
     }
-    fn open(&mut self, dir: Option<&Path>, _frames: bool) -> Result<()> {
-        self.rec.open(dir)
+    fn kind(&self) -> &'static str {
+        "water"
+    }
+    fn open(&mut self, dir: Option<&Path>, _frames: bool, append: bool) -> Result<()> {
+        self.rec.open(dir, append)
+    }
+    fn appended_files(&self) -> Vec<&'static str> {
+        vec![FLUID_SERIES_FILE]
+    }
+    fn save(&mut self, e: &mut Enc) -> Result<()> {
+        e.tag("stepper.water");
+        match &self.solver {
+            Solver::Cpu(f) => f.save_state(e),
+            Solver::Gpu(ctx, g) => g.save_state(ctx, e)?,
+        }
+        self.rec.save(e);
+        Ok(())
+    }
+    fn load(&mut self, d: &mut Dec) -> Result<()> {
+        d.tag("stepper.water")?;
+        match &mut self.solver {
+            Solver::Cpu(f) => f.load_state(d)?,
+            Solver::Gpu(ctx, g) => g.load_state(ctx, d)?,
+        }
+        self.rec.load(d)
     }
     fn advance(&mut self, steps: u64) -> Result<()> {
         for _ in 0..steps {
@@ -205,14 +229,53 @@ impl WaterRecord {
             frames: Frames::Seconds(spec.output.every.unwrap_or(f64::INFINITY)),
         }
     }
-    /// `fluid_series.csv` in `dir`, its header written.
-    pub fn open(&mut self, dir: Option<&Path>) -> Result<()> {
+    /// `fluid_series.csv` in `dir`, its header written (`append`: a resumed run's, opened to
+    /// append).
+    pub fn open(&mut self, dir: Option<&Path>, append: bool) -> Result<()> {
         if let Some(dir) = dir {
             let path = dir.join(FLUID_SERIES_FILE);
-            let mut w = BufWriter::new(File::create(&path).map_err(|e| Error::io(&path, e))?);
-            writeln!(w, "{FLUID_SERIES_HEADER}").map_err(|e| Error::io(&path, e))?;
+            let w = if append {
+                BufWriter::new(OpenOptions::new().append(true).open(&path).map_err(|e| Error::io(&path, e))?)
+            } else {
+                let mut w = BufWriter::new(File::create(&path).map_err(|e| Error::io(&path, e))?);
+                writeln!(w, "{FLUID_SERIES_HEADER}").map_err(|e| Error::io(&path, e))?;
+                w
+            };
             self.series = Some((path, w));
         }
+        Ok(())
+    }
+    /// Into a checkpoint: the speeds the next step's CFL number starts from, the running
+    /// sums and extremes, the frame list.
+    pub fn save(&self, e: &mut Enc) {
+        e.tag("record.water");
+        e.f64s(&self.speed);
+        e.u64(self.steps);
+        e.f64(self.volume_start);
+        e.u64(self.iterations);
+        e.f64(self.solver.mean_iterations);
+        e.u32(self.solver.max_iterations);
+        e.f64(self.solver.max_residual);
+        e.u64(self.solver.unconverged_solves);
+        e.f64(self.max_divergence);
+        e.f64(self.max_cfl);
+        crate::checkpoint::save_frames(e, &self.pvd);
+    }
+    /// Back from [`Self::save`].
+    pub fn load(&mut self, d: &mut Dec) -> Result<()> {
+        d.tag("record.water")?;
+        let s = d.f64s()?;
+        self.speed = s.as_slice().try_into().map_err(|_| d.corrupt("3 speeds expected"))?;
+        self.steps = d.u64()?;
+        self.volume_start = d.f64()?;
+        self.iterations = d.u64()?;
+        self.solver.mean_iterations = d.f64()?;
+        self.solver.max_iterations = d.u32()?;
+        self.solver.max_residual = d.f64()?;
+        self.solver.unconverged_solves = d.u64()?;
+        self.max_divergence = d.f64()?;
+        self.max_cfl = d.f64()?;
+        self.pvd = crate::checkpoint::load_frames(d)?;
         Ok(())
     }
     /// Book a step that reached time `t` (s) with statistics `st`, and the state's (water

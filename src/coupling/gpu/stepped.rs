@@ -149,3 +149,30 @@ impl GpuCoupled {
         Ok(())
     }
 }
+
+/// Checkpoints ([`crate::checkpoint`]): the water, the DEM, the coupling's storage buffers
+/// whole and the step count (its uniform gets Δt before every step).
+impl GpuCoupled {
+    pub fn save_state(&self, e: &mut crate::checkpoint::Enc) -> Result<()> {
+        e.tag("coupled.gpu");
+        e.u64(self.steps);
+        self.fluid.save_state(&self.ctx, e)?;
+        self.dem.save_state(e)?;
+        crate::checkpoint::save_buffers(e, &self.ctx.device, &self.ctx.queue, &self.coupling_buffers())
+    }
+    pub fn load_state(&mut self, d: &mut crate::checkpoint::Dec) -> Result<()> {
+        d.tag("coupled.gpu")?;
+        self.steps = d.u64()?;
+        self.fluid.load_state(&self.ctx, d)?;
+        self.dem.load_state(d)?;
+        crate::checkpoint::load_buffers(d, &self.ctx.queue, &self.coupling_buffers())?;
+        util::wait(&self.ctx.device)
+    }
+    fn coupling_buffers(&self) -> Vec<(&'static str, &wgpu::Buffer)> {
+        let b = &self.coupling.buffers;
+        ["alpha_p", "owner", "rho_p", "alpha_pad", "rho_pad", "body_c", "face_mask"]
+            .into_iter()
+            .map(|n| (n, b.get(n).expect("a CouplingBuffers name")))
+            .collect()
+    }
+}

@@ -510,6 +510,12 @@ impl Backend for GpuBackend {
         })
     }
 
+    fn save_state(&mut self, e: &mut crate::checkpoint::Enc) -> Result<()> {
+        GpuBackend::save_state(self, e)
+    }
+    fn load_state(&mut self, d: &mut crate::checkpoint::Dec) -> Result<()> {
+        GpuBackend::load_state(self, d)
+    }
     /// Per-pass GPU time from the timed chunks, scaled by steps run / steps timed (the priming
     /// pass is in the sample as well), plus the wall time of all `advance` calls.
     fn timings(&self) -> Vec<(String, f64)> {
@@ -544,5 +550,64 @@ impl ExternalForces for GpuBackend {
         let n = self.buffers.n_bodies as usize;
         let acc: Vec<[f32; 2]> = util::read_pod(&self.device, &self.queue, &self.buffers.ext_work, n)?;
         Ok(acc.into_iter().map(kahan_value).collect())
+    }
+}
+
+/// Checkpoints ([`crate::checkpoint`]): every storage buffer of [`SimBuffers`] whole (state,
+/// lists, histories, accounts, the status with its step counter, the indirect arguments),
+/// the last status read back and the wall time so far. The uniforms (`params`, `scene`,
+/// `concrete`) are the case's and rebuilt from it.
+impl GpuBackend {
+    fn state_buffers(&self) -> Vec<(&'static str, &wgpu::Buffer)> {
+        const NAMES: [&str; 29] = [
+            "bodies",
+            "offsets",
+            "spheres",
+            "body_ft",
+            "body_ext",
+            "ext_work",
+            "sphere_ft",
+            "sphere_old",
+            "nbr",
+            "hist",
+            "nbr_new",
+            "hist_new",
+            "inc",
+            "pair_out",
+            "wall_hist",
+            "passage",
+            "energy",
+            "wear",
+            "bonds",
+            "bond_out",
+            "bond_inc",
+            "home",
+            "pos_at_build",
+            "cell_count",
+            "cell_start",
+            "cell_sphere",
+            "sorted",
+            "status",
+            "args",
+        ];
+        NAMES.iter().map(|&n| (n, self.buffers.get(n).expect("a SimBuffers name"))).collect()
+    }
+
+    pub fn save_state(&self, e: &mut crate::checkpoint::Enc) -> Result<()> {
+        e.tag("dem.gpu");
+        crate::checkpoint::save_buffers(e, &self.device, &self.queue, &self.state_buffers())?;
+        e.pods(std::slice::from_ref(&self.status));
+        e.f64(self.wall_seconds);
+        Ok(())
+    }
+
+    /// Restore what [`Self::save_state`] wrote (into a backend built from the same case).
+    pub fn load_state(&mut self, d: &mut crate::checkpoint::Dec) -> Result<()> {
+        d.tag("dem.gpu")?;
+        crate::checkpoint::load_buffers(d, &self.queue, &self.state_buffers())?;
+        let s: Vec<Status> = d.pods()?;
+        self.status = *s.first().ok_or_else(|| d.corrupt("no DEM status"))?;
+        self.wall_seconds = d.f64()?;
+        util::wait(&self.device)
     }
 }

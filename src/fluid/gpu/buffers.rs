@@ -469,3 +469,41 @@ impl FluidBuffers {
         }
     }
 }
+
+impl FluidBuffers {
+    /// Every storage buffer of the set and its solver's, by name (checkpoints save them whole;
+    /// the uniforms are written from the host before every step that reads them).
+    pub fn state_buffers(&self) -> Vec<(String, &wgpu::Buffer)> {
+        let mut out = Vec::new();
+        for (stem, arr) in
+            [("u", &self.u), ("ubase", &self.ubase), ("pred", &self.pred), ("f", &self.f), ("mask", &self.mask), ("w", &self.w)]
+        {
+            for (c, b) in arr.iter().enumerate() {
+                out.push((format!("{stem}{c}"), b));
+            }
+        }
+        for name in
+            ["phi", "rho", "mu", "alpha_p", "rho_p", "solid", "phic", "flux", "div", "guess1", "guess2", "smax", "stats_part", "stats_out"]
+        {
+            out.push((name.to_string(), self.get(name).expect("a FluidBuffers name")));
+        }
+        let s = &self.solver;
+        for (name, b) in [
+            ("mg_w", &s.w),
+            ("mg_diag", &s.diag),
+            ("mg_x", &s.x),
+            ("mg_b", &s.b),
+            ("mg_r", &s.r),
+            ("pcg_d", &s.d),
+            ("pcg_q", &s.q),
+            ("pcg_sol", &s.sol),
+            ("pcg_base", &s.base),
+            ("pcg_delta", &s.delta),
+            ("pcg_partial", &s.partial),
+            ("pcg_scal", &s.scal),
+        ] {
+            out.push((name.to_string(), b));
+        }
+        out
+    }
+}

@@ -411,3 +411,43 @@ impl GpuFluid {
         Ok(st)
     }
 }
+
+/// Checkpoints ([`crate::checkpoint`]): every storage buffer whole, the host mirror (its
+/// fields as of the last download and its speed bound: the next Δt and its check read it),
+/// time, step, the statistics read back after the last step and the solver's batch sizes.
+impl GpuFluid {
+    pub fn save_state(&self, ctx: &GpuContext, e: &mut crate::checkpoint::Enc) -> Result<()> {
+        e.tag("fluid.gpu");
+        let list = self.buffers.state_buffers();
+        let named: Vec<(&str, &wgpu::Buffer)> = list.iter().map(|(n, b)| (n.as_str(), *b)).collect();
+        crate::checkpoint::save_buffers(e, &ctx.device, &ctx.queue, &named)?;
+        self.host.save_state(e);
+        e.f64(self.t);
+        e.u64(self.step);
+        e.f64s(&self.max_speed);
+        e.f64(self.volume);
+        e.f64(self.max_divergence);
+        e.pods(&self.last_iterations);
+        e.u32(self.last_project_iterations);
+        Ok(())
+    }
+
+    /// Restore what [`Self::save_state`] wrote (into a fluid built from the same case).
+    pub fn load_state(&mut self, ctx: &GpuContext, d: &mut crate::checkpoint::Dec) -> Result<()> {
+        d.tag("fluid.gpu")?;
+        let list = self.buffers.state_buffers();
+        let named: Vec<(&str, &wgpu::Buffer)> = list.iter().map(|(n, b)| (n.as_str(), *b)).collect();
+        crate::checkpoint::load_buffers(d, &ctx.queue, &named)?;
+        self.host.load_state(d)?;
+        self.t = d.f64()?;
+        self.step = d.u64()?;
+        let s = d.f64s()?;
+        self.max_speed = s.as_slice().try_into().map_err(|_| d.corrupt("max speeds: 3 expected"))?;
+        self.volume = d.f64()?;
+        self.max_divergence = d.f64()?;
+        let it: Vec<u32> = d.pods()?;
+        self.last_iterations = it.as_slice().try_into().map_err(|_| d.corrupt("solver batches: 2 expected"))?;
+        self.last_project_iterations = d.u32()?;
+        util::wait(&ctx.device)
+    }
+}

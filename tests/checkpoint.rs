@@ -1,0 +1,281 @@
+//! Checkpoints and resume (issue 10 §3): a run stopped after N steps and resumed to 2N writes
+//! the same bytes in every output file (series, frames, breaks, depth map, pvd lists) and the
+//! same summary.json (less its wall-time fields) as the 2N-step run that was never stopped,
+//! on the CPU and the GPU, for a DEM case (concrete wear, a feed, a passage plane: bonds, wear
+//! and Kahan accounts, contact histories, pending bodies), a water case (two phases: VOF,
+//! pressure warm starts, adaptive Δt) and a coupled case. The reference is the other run of
+//! the same code: any state a checkpoint forgot shows up as a differing byte.
+
+mod common;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use cdema::scene::Scene;
+use cdema::sim::{self, Backends, Length, Resume, RunOptions};
+use serde_json::{json, Value};
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("cdema_ckpt_{}_{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A small DEM case: a bonded concrete slab (r_c = 5 mm) hit by a gravel sphere at once and
+/// by a feed of spheres and pairs from t = 0, a passage plane; rows every 10 steps, frames
+/// every 50, checkpoints every `every` s.
+fn dem_case(every: f64) -> Value {
+    json!({
+        "name": "ckpt_dem", "units": "SI",
+        "domain": { "min": [0, 0, 0], "max": [0.08, 0.06, 0.06] },
+        "gravity": [0, 0, -9.81],
+        "time": { "dt": "auto", "steps_per_contact": 20, "steps": 400 },
+        "materials": [
+            { "name": "concrete", "density": 2300 },
+            { "name": "gravel", "density": 2650 },
+            { "name": "steel", "density": 7800, "rigid": true }
+        ],
+        "default_contact": { "model": "linear", "k_n": 2e4, "restitution": 0.5, "friction": 0.5 },
+        "templates": [ { "name": "round", "kind": "sphere" }, { "name": "pair", "kind": "two" } ],
+        "concrete": {
+            "material": "concrete", "radius": 0.005, "youngs_modulus": 3e7,
+            "softening_note": "softened 1000x so that a test of a few hundred steps sees impacts (dt ~ 7 us)",
+            "regions": [ { "min": [0, 0, 0], "max": [0.08, 0.06, 0.01], "anchor_faces": ["z-"] } ],
+            "map_cell": 0.01
+        },
+        "beta": 4800,
+        "spheres": [ { "position": [0.04, 0.03, 0.0155], "radius": 0.005, "material": "gravel", "velocity": [0.5, 0.0, -2.0] } ],
+        "feeds": [ {
+            "name": "f", "region": { "min": [0.01, 0.01, 0.02], "max": [0.07, 0.05, 0.05] },
+            "rate": 1e-3, "start": 0.0, "end": 0.003, "velocity": [0.3, 0.0, -3.0],
+            "templates": [["round", 1], ["pair", 1]], "size": 0.008, "material": "gravel", "seed": 3
+        } ],
+        "passages": [ { "name": "x0", "point": [0.04, 0, 0], "normal": [1, 0, 0] } ],
+        "walls": [
+            { "kind": "plane", "point": [0, 0, 0], "normal": [1, 0, 0], "material": "steel" },
+            { "kind": "plane", "point": [0.08, 0, 0], "normal": [-1, 0, 0], "material": "steel" },
+            { "kind": "plane", "point": [0, 0, 0], "normal": [0, 1, 0], "material": "steel" },
+            { "kind": "plane", "point": [0, 0.06, 0], "normal": [0, -1, 0], "material": "steel" }
+        ],
+        "neighbor": { "skin": 0.001, "capacity": 48 },
+        "output": { "frame_every": 50, "series_every": 10, "checkpoint_every": every }
+    })
+}
+
+/// The dam break at 40 × 1 × 20 cells (two phases), frames every 0.01 s.
+fn water_case(every: f64) -> Value {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/cases/dam_break.json")).unwrap();
+    let mut j: Value = serde_json::from_str(&text).unwrap();
+    j["fluid"]["cells"] = json!([40, 1, 20]);
+    j["fluid"]["cell_size"] = json!(2.0 * 0.0035719);
+    j["fluid"]["water_boxes"][0]["max"][1] = json!(2.0 * 0.0035719);
+    j["fluid"]["output"]["every"] = json!(0.01);
+    j["output"] = json!({ "checkpoint_every": every });
+    j
+}
+
+/// The coupled impact (a sphere thrown along a wall through water) on 12 × 8 × 8 cells of
+/// 5 mm with a free surface (default air), frames every 2 ms.
+fn coupled_case(every: f64) -> Value {
+    let text =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/cases/validation/coupled_impact.json")).unwrap();
+    let mut j: Value = serde_json::from_str(&text).unwrap();
+    let f = &mut j["fluid"];
+    f["cells"] = json!([12, 8, 8]);
+    f["cell_size"] = json!(0.005);
+    f["water_boxes"] = json!([{ "min": [0, 0, 0], "max": [0.06, 0.04, 0.03] }]);
+    f.as_object_mut().unwrap().remove("air");
+    f["output"] = json!({ "every": 0.002, "vti": true, "surface": true });
+    j["output"] = json!({ "checkpoint_every": every });
+    j
+}
+
+/// `case` written as `dir/case.json` and loaded.
+fn scene(dir: &Path, case: &Value) -> Scene {
+    let path = dir.join("case.json");
+    std::fs::write(&path, serde_json::to_string_pretty(case).unwrap()).unwrap();
+    cdema::case::load(&path).unwrap()
+}
+
+/// Run `scene` for `steps` into `out` (stopping as interrupted at `stop_at`, resuming from
+/// `resume`).
+fn run(
+    scene: &Scene,
+    gpu: Option<&cdema::gpu::GpuContext>,
+    out: &Path,
+    steps: u64,
+    stop_at: Option<u64>,
+    resume: Option<Resume>,
+) -> cdema::Result<sim::RunReport> {
+    let opts = RunOptions {
+        out_dir: Some(out.to_path_buf()),
+        length: Length::Steps(steps),
+        progress: false,
+        write_frames: true,
+        checkpoint_every: scene.output.checkpoint_every,
+        stop_at_step: stop_at,
+        resume,
+        ..Default::default()
+    };
+    sim::run(scene, Backends { gpu, threads: 2 }, &opts)
+}
+
+/// The newest valid checkpoint of run directory `out`.
+fn newest(out: &Path) -> Resume {
+    let (file, payload, _) = cdema::checkpoint::newest(&sim::checkpoint_dir(out)).unwrap();
+    Resume { file, payload }
+}
+
+/// Every file under `dir` except the checkpoints, by relative path.
+fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    fn walk(root: &Path, d: &Path, out: &mut BTreeMap<String, Vec<u8>>) {
+        for e in std::fs::read_dir(d).unwrap() {
+            let p = e.unwrap().path();
+            let rel = p.strip_prefix(root).unwrap().to_string_lossy().into_owned();
+            if rel == cdema::checkpoint::CHECKPOINT_DIR {
+                continue;
+            }
+            if p.is_dir() {
+                walk(root, &p, out);
+            } else {
+                out.insert(rel, std::fs::read(&p).unwrap());
+            }
+        }
+    }
+    let mut m = BTreeMap::new();
+    walk(dir, dir, &mut m);
+    m
+}
+
+/// summary.json less what measures wall time (and so differs between any two runs).
+fn summary_sans_wall(bytes: &[u8]) -> Value {
+    let mut v: Value = serde_json::from_slice(bytes).unwrap();
+    fn strip(v: &mut Value) {
+        if let Some(o) = v.as_object_mut() {
+            for k in ["wall_time_s", "steps_per_s", "sphere_steps_per_s", "timings_s", "cell_steps_per_s"] {
+                o.remove(k);
+            }
+            for (_, x) in o.iter_mut() {
+                strip(x);
+            }
+        }
+    }
+    strip(&mut v);
+    v
+}
+
+/// The two run directories hold the same files with the same bytes (summary.json: less its
+/// wall-time fields).
+fn assert_same_outputs(a: &Path, b: &Path) {
+    let (fa, fb) = (files(a), files(b));
+    assert_eq!(fa.keys().collect::<Vec<_>>(), fb.keys().collect::<Vec<_>>(), "the same files");
+    for (name, x) in &fa {
+        let y = &fb[name];
+        if name == "summary.json" {
+            assert_eq!(summary_sans_wall(x), summary_sans_wall(y), "summary.json");
+        } else {
+            assert!(x == y, "{name} differs ({} vs {} bytes)", x.len(), y.len());
+        }
+    }
+}
+
+/// 2N steps in one go against N steps, interrupted, resumed to 2N (and, when `damage`, the
+/// newest checkpoint damaged first: the resume falls back to the older, periodic one and
+/// rewrites the rows and frames after it).
+fn stop_and_resume(name: &str, case: &Value, n: u64, gpu: Option<&cdema::gpu::GpuContext>, damage: bool) {
+    let dir = tmp(name);
+    let sc = scene(&dir, case);
+    let (a, b) = (dir.join("whole"), dir.join("resumed"));
+    let whole = run(&sc, gpu, &a, 2 * n, None, None).unwrap();
+    assert_eq!(whole.summary.status, "ok");
+    let err = run(&sc, gpu, &b, 2 * n, Some(n), None).unwrap_err();
+    assert!(matches!(err, cdema::Error::Interrupted { .. }), "{err}");
+    let s: Value = serde_json::from_str(&std::fs::read_to_string(b.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["status"], "interrupted");
+    assert_eq!(s["steps"], n);
+    let list = cdema::checkpoint::list(&sim::checkpoint_dir(&b)).unwrap();
+    assert_eq!(list[0].0, n, "the interruption's checkpoint is the newest");
+    if damage {
+        assert!(list.len() == 2 && list[1].0 < n, "a periodic checkpoint before step {n}: {list:?}");
+        let mut bytes = std::fs::read(&list[0].1).unwrap();
+        let k = bytes.len() / 2;
+        bytes[k] ^= 0x40;
+        std::fs::write(&list[0].1, bytes).unwrap();
+    }
+    let r = newest(&b);
+    if damage {
+        assert!(r.file == list[1].1, "fell back to the older checkpoint");
+    }
+    let resumed = run(&sc, gpu, &b, 2 * n, None, Some(r)).unwrap();
+    assert_eq!(resumed.summary.status, "ok");
+    assert_eq!(resumed.summary.steps, 2 * n);
+    assert_same_outputs(&a, &b);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn dem_cpu_resume_is_bit_exact() {
+    // Checkpoints every 1 ms ≈ 140 steps of the auto Δt (≈ 7 µs): one before the stop at 200.
+    stop_and_resume("dem_cpu", &dem_case(1e-3), 200, None, false);
+}
+
+#[test]
+fn dem_cpu_resume_falls_back_past_a_damaged_checkpoint() {
+    stop_and_resume("dem_cpu_damaged", &dem_case(1e-3), 200, None, true);
+}
+
+#[test]
+fn water_cpu_resume_is_bit_exact() {
+    stop_and_resume("water_cpu", &water_case(0.004), 12, None, false);
+}
+
+#[test]
+fn coupled_cpu_resume_is_bit_exact() {
+    stop_and_resume("coupled_cpu", &coupled_case(0.001), 4, None, false);
+}
+
+#[test]
+fn dem_gpu_resume_is_bit_exact() {
+    let Some(ctx) = common::gpu::context() else { return };
+    stop_and_resume("dem_gpu", &dem_case(1e-3), 200, Some(&ctx), false);
+}
+
+#[test]
+fn water_gpu_resume_is_bit_exact() {
+    let Some(ctx) = common::gpu::context() else { return };
+    stop_and_resume("water_gpu", &water_case(0.004), 12, Some(&ctx), false);
+}
+
+#[test]
+fn coupled_gpu_resume_is_bit_exact() {
+    let Some(ctx) = common::gpu::context() else { return };
+    stop_and_resume("coupled_gpu", &coupled_case(0.001), 4, Some(&ctx), false);
+}
+
+/// A checkpoint of another case (here: the same case with another restitution) is refused
+/// with an error naming the checkpoint file and the fix, exit code 2; so is one of another
+/// backend.
+#[test]
+fn another_case_or_backend_is_refused() {
+    let dir = tmp("refused");
+    let sc = scene(&dir, &dem_case(1e-3));
+    let out = dir.join("run");
+    run(&sc, None, &out, 100, Some(50), None).unwrap_err();
+    let mut other = dem_case(1e-3);
+    other["default_contact"]["restitution"] = json!(0.6);
+    let sc2 = scene(&dir, &other);
+    let e = run(&sc2, None, &out, 100, None, Some(newest(&out))).unwrap_err();
+    let m = e.to_string();
+    assert_eq!(e.exit_code(), 2, "{m}");
+    assert!(m.contains("checkpoint_000000000050.cdk: checkpoint.case: written for another case"), "{m}");
+    assert!(m.contains("resume with the case file"), "{m}");
+    // The same case on another backend.
+    if let Some(ctx) = common::gpu::context() {
+        let sc = scene(&dir, &dem_case(1e-3));
+        let e = run(&sc, Some(&ctx), &out, 100, None, Some(newest(&out))).unwrap_err();
+        assert_eq!(e.exit_code(), 2);
+        assert!(e.to_string().contains("checkpoint.backend: written on the cpu backend"), "{e}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
