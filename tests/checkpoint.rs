@@ -279,3 +279,51 @@ fn another_case_or_backend_is_refused() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `cdema run`, SIGTERM while it runs: it finishes the step, writes a checkpoint and
+/// summary.json with status "interrupted" and exits 143 (128 + 15); `cdema run --resume DIR`
+/// (case, backend and length from the checkpoint) then ends with the files of the run that was
+/// never stopped, wherever the signal fell.
+#[test]
+fn sigterm_checkpoints_and_resume_continues() {
+    let dir = tmp("sigterm");
+    let case = dir.join("case.json");
+    std::fs::write(&case, dem_case(0.02).to_string()).unwrap();
+    let exe = env!("CARGO_BIN_EXE_cdema");
+    let (a, b) = (dir.join("whole"), dir.join("stopped"));
+    let base = ["--backend", "cpu", "--threads", "1", "--steps", "20000"];
+    let run_to = |out: &Path| {
+        let mut c = std::process::Command::new(exe);
+        c.arg("run").arg(&case).args(base).arg("--out").arg(out);
+        c
+    };
+    let whole = run_to(&a).output().unwrap();
+    assert_eq!(whole.status.code(), Some(0), "{}", String::from_utf8_lossy(&whole.stderr));
+    let mut child = run_to(&b).stdout(std::process::Stdio::null()).stderr(std::process::Stdio::piped()).spawn().unwrap();
+    // Signal once it is stepping (series.csv has rows past its header).
+    let t0 = std::time::Instant::now();
+    while std::fs::read_to_string(b.join("series.csv")).map_or(0, |s| s.lines().count()) < 3 {
+        assert!(t0.elapsed().as_secs() < 30, "the run did not start");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let kill = std::process::Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap();
+    assert!(kill.success());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(143), "{err}");
+    assert!(err.contains("interrupted: by SIGTERM after step"), "{err}");
+    let s: Value = serde_json::from_str(&std::fs::read_to_string(b.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["status"], "interrupted");
+    let stopped_at = s["steps"].as_u64().unwrap();
+    assert!(stopped_at > 0 && stopped_at < 20000, "{s}");
+    assert!(s["checkpoint"].as_str().unwrap().ends_with(&cdema::checkpoint::file_name(stopped_at)), "{s}");
+    // The thread count is not the checkpoint's (any count gives the same bits); the same one
+    // keeps summary.json's `adapter` line equal.
+    let resumed =
+        std::process::Command::new(exe).args(["run", "--threads", "1", "--resume"]).arg(&b).output().unwrap();
+    let err = String::from_utf8_lossy(&resumed.stderr);
+    assert_eq!(resumed.status.code(), Some(0), "{err}");
+    assert!(err.contains(&format!("resuming from {}", b.join("checkpoints").join(cdema::checkpoint::file_name(stopped_at)).display())), "{err}");
+    assert_same_outputs(&a, &b);
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -183,7 +183,8 @@ impl SimBuffers {
                 device,
                 "args",
                 bytemuck::cast_slice(&args),
-                wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::INDIRECT,
+                // Copies for checkpoints (saved and restored whole).
+                STORAGE | wgpu::BufferUsages::INDIRECT,
             ),
             readback: util::buffer(
                 device,
