@@ -224,10 +224,9 @@ impl<'a> Dec<'a> {
         let n = self.usize()?;
         let size = self.u32()? as usize;
         if size != std::mem::size_of::<T>() {
-            return Err(self.corrupt(format!(
-                "elements of {size} bytes where {} are expected",
-                std::mem::size_of::<T>()
-            )));
+            return Err(
+                self.corrupt(format!("elements of {size} bytes where {} are expected", std::mem::size_of::<T>()))
+            );
         }
         let bytes = n.checked_mul(size).ok_or_else(|| self.corrupt(format!("{n} elements")))?;
         Ok(bytemuck::pod_collect_to_vec(self.take(bytes)?))
@@ -320,11 +319,7 @@ impl Header {
             return Err(Error::case(
                 file,
                 "checkpoint.crate_version",
-                format!(
-                    "written by cdema {}, this is cdema {}; {fix}",
-                    self.crate_version,
-                    env!("CARGO_PKG_VERSION")
-                ),
+                format!("written by cdema {}, this is cdema {}; {fix}", self.crate_version, env!("CARGO_PKG_VERSION")),
             ));
         }
         if self.case_hash != case_hash {
@@ -417,7 +412,7 @@ pub fn list(dir: &Path) -> Result<Vec<(u64, PathBuf)>> {
             out.push((step, entry.path()));
         }
     }
-    out.sort_by(|a, b| b.0.cmp(&a.0));
+    out.sort_by_key(|x| std::cmp::Reverse(x.0));
     Ok(out)
 }
 
@@ -425,11 +420,7 @@ pub fn list(dir: &Path) -> Result<Vec<(u64, PathBuf)>> {
 pub fn read(path: &Path) -> Result<Vec<u8>> {
     let bytes = fs::read(path).map_err(|e| Error::io(path, e))?;
     let bad = |what: String| {
-        Error::case(
-            path,
-            "checkpoint",
-            format!("{what}; resume from another checkpoint or start the run again"),
-        )
+        Error::case(path, "checkpoint", format!("{what}; resume from another checkpoint or start the run again"))
     };
     if bytes.len() < 28 || &bytes[..8] != MAGIC {
         return Err(bad("not a cdema checkpoint (no CDEMACKP header)".into()));
@@ -503,7 +494,12 @@ pub fn load_frames(d: &mut Dec) -> Result<Vec<(f64, String)>> {
 
 /// Device buffers into `e`: each one's whole contents (one copy per buffer into a staging
 /// buffer, one submit, one map), named so that a reader out of step says which.
-pub fn save_buffers(e: &mut Enc, device: &wgpu::Device, queue: &wgpu::Queue, list: &[(&str, &wgpu::Buffer)]) -> Result<()> {
+pub fn save_buffers(
+    e: &mut Enc,
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    list: &[(&str, &wgpu::Buffer)],
+) -> Result<()> {
     let mut offs = Vec::with_capacity(list.len());
     let mut total = 0u64;
     for (_, b) in list {
@@ -536,7 +532,11 @@ pub fn load_buffers(d: &mut Dec, queue: &wgpu::Queue, list: &[(&str, &wgpu::Buff
         d.tag(name)?;
         let bytes = d.bytes()?;
         if bytes.len() as u64 != b.size() {
-            return Err(d.corrupt(format!("buffer `{name}` of {} bytes where this case has {}", bytes.len(), b.size())));
+            return Err(d.corrupt(format!(
+                "buffer `{name}` of {} bytes where this case has {}",
+                bytes.len(),
+                b.size()
+            )));
         }
         queue.write_buffer(b, 0, &bytes);
     }
@@ -563,7 +563,10 @@ mod tests {
         assert_eq!(d.f64().unwrap().to_bits(), (-0.0f64).to_bits());
         assert_eq!(d.f64().unwrap().to_bits(), 0x7ff8_0000_0000_0123);
         let v: Vec<f32> = d.pods().unwrap();
-        assert_eq!(v.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), [1.5f32.to_bits(), (f32::MIN_POSITIVE / 2.0).to_bits()]);
+        assert_eq!(
+            v.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+            [1.5f32.to_bits(), (f32::MIN_POSITIVE / 2.0).to_bits()]
+        );
         assert_eq!(d.opt_u64().unwrap(), None);
         assert_eq!(d.str().unwrap(), "é");
         d.finish().unwrap();

@@ -178,7 +178,9 @@
 //! thread counts only and run on one persistent pool, [`pool`]), and its internal cell-order
 //! sort changes no bits (pair owners, list orders and sums follow case indices). The fluid's reductions (PCG dot products, water
 //! volume, max |∇·u|) are two-stage in a fixed order; its max-speed reduction takes `atomicMax`
-//! of u32 bit patterns of non-negative floats, which is order-independent.
+//! of u32 bit patterns of non-negative floats, which is order-independent. A run stopped and
+//! resumed from a checkpoint ([`checkpoint`], `cdema run --resume`) gives the same bits as one
+//! never stopped: a checkpoint holds every array and device buffer the next step reads.
 
 // Validation writes `!(x > 0.0)` on purpose: it rejects NaN, which `x <= 0.0` would let through.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]

@@ -299,7 +299,7 @@ fn sigterm_checkpoints_and_resume_continues() {
     };
     let whole = run_to(&a).output().unwrap();
     assert_eq!(whole.status.code(), Some(0), "{}", String::from_utf8_lossy(&whole.stderr));
-    let mut child = run_to(&b).stdout(std::process::Stdio::null()).stderr(std::process::Stdio::piped()).spawn().unwrap();
+    let child = run_to(&b).stdout(std::process::Stdio::null()).stderr(std::process::Stdio::piped()).spawn().unwrap();
     // Signal once it is stepping (series.csv has rows past its header).
     let t0 = std::time::Instant::now();
     while std::fs::read_to_string(b.join("series.csv")).map_or(0, |s| s.lines().count()) < 3 {
@@ -319,11 +319,16 @@ fn sigterm_checkpoints_and_resume_continues() {
     assert!(s["checkpoint"].as_str().unwrap().ends_with(&cdema::checkpoint::file_name(stopped_at)), "{s}");
     // The thread count is not the checkpoint's (any count gives the same bits); the same one
     // keeps summary.json's `adapter` line equal.
-    let resumed =
-        std::process::Command::new(exe).args(["run", "--threads", "1", "--resume"]).arg(&b).output().unwrap();
+    let resumed = std::process::Command::new(exe).args(["run", "--threads", "1", "--resume"]).arg(&b).output().unwrap();
     let err = String::from_utf8_lossy(&resumed.stderr);
     assert_eq!(resumed.status.code(), Some(0), "{err}");
-    assert!(err.contains(&format!("resuming from {}", b.join("checkpoints").join(cdema::checkpoint::file_name(stopped_at)).display())), "{err}");
+    assert!(
+        err.contains(&format!(
+            "resuming from {}",
+            b.join("checkpoints").join(cdema::checkpoint::file_name(stopped_at)).display()
+        )),
+        "{err}"
+    );
     assert_same_outputs(&a, &b);
     std::fs::remove_dir_all(&dir).unwrap();
 }
