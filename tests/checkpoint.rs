@@ -270,6 +270,26 @@ fn another_case_or_backend_is_refused() {
     assert_eq!(e.exit_code(), 2, "{m}");
     assert!(m.contains("checkpoint_000000000050.cdk: checkpoint.case: written for another case"), "{m}");
     assert!(m.contains("resume with the case file"), "{m}");
+    // The same case, written by another cdema version (the header's version string changed
+    // and the file's hash made to match: a well-formed checkpoint of another version).
+    let sc = scene(&dir, &dem_case(1e-3));
+    let file = newest(&out).file;
+    let mut bytes = std::fs::read(&file).unwrap();
+    let v = env!("CARGO_PKG_VERSION").as_bytes();
+    let at = 20 + 8 + "header".len() + 8;
+    assert_eq!(&bytes[at..at + v.len()], v, "the version string's place in the payload");
+    bytes[at + v.len() - 1] ^= 1;
+    let n = bytes.len();
+    let h = cdema::checkpoint::fnv1a(&bytes[20..n - 8]);
+    bytes[n - 8..].copy_from_slice(&h.to_le_bytes());
+    std::fs::write(&file, &bytes).unwrap();
+    let e = run(&sc, None, &out, 100, None, Some(newest(&out))).unwrap_err();
+    assert_eq!(e.exit_code(), 2);
+    assert!(e.to_string().contains("checkpoint.crate_version: written by cdema"), "{e}");
+    bytes[at + v.len() - 1] ^= 1;
+    let h = cdema::checkpoint::fnv1a(&bytes[20..n - 8]);
+    bytes[n - 8..].copy_from_slice(&h.to_le_bytes());
+    std::fs::write(&file, &bytes).unwrap();
     // The same case on another backend.
     if let Some(ctx) = common::gpu::context() {
         let sc = scene(&dir, &dem_case(1e-3));
@@ -330,5 +350,140 @@ fn sigterm_checkpoints_and_resume_continues() {
         "{err}"
     );
     assert_same_outputs(&a, &b);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `output.checkpoint_every` must be a positive time; a water-only case's `output` holds only
+/// it.
+#[test]
+fn checkpoint_every_is_checked() {
+    let dir = tmp("case_field");
+    let path = dir.join("case.json");
+    let mut c = dem_case(-1.0);
+    std::fs::write(&path, c.to_string()).unwrap();
+    let m = cdema::case::load(&path).unwrap_err().to_string();
+    assert!(m.contains("output.checkpoint_every: -1.0 is not a time"), "{m}");
+    c["output"]["checkpoint_every"] = json!(0.5);
+    std::fs::write(&path, c.to_string()).unwrap();
+    assert_eq!(cdema::case::load(&path).unwrap().output.checkpoint_every, Some(0.5));
+    let mut w = water_case(0.01);
+    w["output"]["frame_every"] = json!(3);
+    std::fs::write(&path, w.to_string()).unwrap();
+    let e = cdema::case::load(&path).unwrap_err();
+    assert_eq!(e.exit_code(), 2);
+    assert!(e.to_string().contains("output.frame_every: a water-only case's `output` holds only `checkpoint_every`"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A stepper that destroys its GPU device once `after` steps are done (a stand-in for a
+/// device loss: `wgpu::Device::destroy` fires the device-lost callback like a lost device).
+struct LoseDevice<'a> {
+    inner: Box<dyn sim::Stepper + 'a>,
+    ctx: &'a cdema::gpu::GpuContext,
+    after: u64,
+}
+
+impl sim::Stepper for LoseDevice<'_> {
+    fn parts(&self) -> cdema::output::summary::Parts {
+        self.inner.parts()
+    }
+    fn backend(&self) -> &'static str {
+        self.inner.backend()
+    }
+    fn adapter(&self) -> String {
+        self.inner.adapter()
+    }
+    fn describe(&self) -> String {
+        self.inner.describe()
+    }
+    fn kind(&self) -> &'static str {
+        self.inner.kind()
+    }
+    fn cadence(&self) -> sim::Cadence {
+        self.inner.cadence()
+    }
+    fn end(&self) -> sim::End {
+        self.inner.end()
+    }
+    fn clock(&self) -> sim::Clock {
+        self.inner.clock()
+    }
+    fn open(&mut self, dir: Option<&Path>, frames: bool, append: bool) -> cdema::Result<()> {
+        self.inner.open(dir, frames, append)
+    }
+    fn appended_files(&self) -> Vec<&'static str> {
+        self.inner.appended_files()
+    }
+    fn steps_to(&self, t: f64) -> Option<u64> {
+        self.inner.steps_to(t)
+    }
+    fn advance(&mut self, steps: u64) -> cdema::Result<()> {
+        if self.inner.clock().step >= self.after {
+            self.ctx.device.destroy();
+        }
+        self.inner.advance(steps)
+    }
+    fn observe(&mut self) -> cdema::Result<()> {
+        self.inner.observe()
+    }
+    fn series_row(&mut self) -> cdema::Result<()> {
+        self.inner.series_row()
+    }
+    fn frame(&mut self, dir: &Path, index: usize) -> cdema::Result<()> {
+        self.inner.frame(dir, index)
+    }
+    fn state_files(&mut self, dir: &Path) -> cdema::Result<()> {
+        self.inner.state_files(dir)
+    }
+    fn check(&mut self) -> cdema::Result<()> {
+        self.inner.check()
+    }
+    fn finish(&mut self) -> cdema::Result<()> {
+        self.inner.finish()
+    }
+    fn summary(&self, s: &mut cdema::output::summary::Summary) {
+        self.inner.summary(s)
+    }
+    fn save(&mut self, e: &mut cdema::checkpoint::Enc) -> cdema::Result<()> {
+        self.inner.save(e)
+    }
+    fn load(&mut self, d: &mut cdema::checkpoint::Dec) -> cdema::Result<()> {
+        self.inner.load(d)
+    }
+}
+
+/// A GPU device lost mid-run stops the run: the error and summary.json ("failed") name the
+/// loss and the last checkpoint, which is whole and resumes on a new device to the same files
+/// as a run that never lost its device.
+#[test]
+fn gpu_device_loss_stops_the_run_naming_it() {
+    let Some(ctx) = common::gpu::context() else { return };
+    let dir = tmp("device_lost");
+    let sc = scene(&dir, &dem_case(1e-3));
+    let out = dir.join("lost");
+    let opts = RunOptions {
+        out_dir: Some(out.clone()),
+        length: Length::Steps(400),
+        write_frames: true,
+        checkpoint_every: sc.output.checkpoint_every,
+        device_lost: Some(ctx.watch_errors()),
+        ..Default::default()
+    };
+    let inner = sim::stepper(&sc, Backends { gpu: Some(&ctx), threads: 1 }, opts.length).unwrap();
+    // The first checkpoint is at step 143 (1 ms of 7.04 µs steps); lose the device after it.
+    let mut st = LoseDevice { inner, ctx: &ctx, after: 200 };
+    let e = sim::drive(&sc, &mut st, &opts).unwrap_err();
+    let m = e.to_string();
+    println!("the run's error: {m}");
+    assert!(m.contains("device lost") && m.contains("checkpoint_000000000143.cdk"), "{m}");
+    let s: Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["status"], "failed");
+    assert!(s["error"].as_str().unwrap().contains("device lost"), "{s}");
+    // The checkpoint resumes on a fresh device to the files of an undisturbed run.
+    let ctx2 = common::gpu::context().unwrap();
+    let whole = dir.join("whole");
+    run(&sc, Some(&ctx2), &whole, 400, None, None).unwrap();
+    run(&sc, Some(&ctx2), &out, 400, None, Some(newest(&out))).unwrap();
+    assert_same_outputs(&whole, &out);
     std::fs::remove_dir_all(&dir).unwrap();
 }
