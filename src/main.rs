@@ -458,7 +458,8 @@ fn coupled_gpu_for(scene: &Scene, choice: BackendChoice) -> Result<Option<GpuCon
 /// parent when DIR is its `checkpoints/` folder), the checkpoint and its header; notes about
 /// skipped damaged checkpoints go to stderr.
 fn resume_from(dir: &std::path::Path) -> Result<(PathBuf, sim::Resume, cdema::checkpoint::Header)> {
-    let (out, cdir) = if dir.file_name().is_some_and(|n| n == cdema::checkpoint::CHECKPOINT_DIR) && !sim::checkpoint_dir(dir).is_dir() {
+    let is_ckpt_dir = dir.file_name().is_some_and(|n| n == cdema::checkpoint::CHECKPOINT_DIR);
+    let (out, cdir) = if is_ckpt_dir && !sim::checkpoint_dir(dir).is_dir() {
         (dir.parent().map_or_else(|| PathBuf::from("."), |p| p.to_path_buf()), dir.to_path_buf())
     } else {
         (dir.to_path_buf(), sim::checkpoint_dir(dir))

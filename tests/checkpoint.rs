@@ -45,7 +45,9 @@ fn dem_case(every: f64) -> Value {
             "map_cell": 0.01
         },
         "beta": 4800,
-        "spheres": [ { "position": [0.04, 0.03, 0.0155], "radius": 0.005, "material": "gravel", "velocity": [0.5, 0.0, -2.0] } ],
+        "spheres": [
+            { "position": [0.04, 0.03, 0.0155], "radius": 0.005, "material": "gravel", "velocity": [0.5, 0.0, -2.0] }
+        ],
         "feeds": [ {
             "name": "f", "region": { "min": [0.01, 0.01, 0.02], "max": [0.07, 0.05, 0.05] },
             "rate": 1e-3, "start": 0.0, "end": 0.003, "velocity": [0.3, 0.0, -3.0],
@@ -371,7 +373,8 @@ fn checkpoint_every_is_checked() {
     std::fs::write(&path, w.to_string()).unwrap();
     let e = cdema::case::load(&path).unwrap_err();
     assert_eq!(e.exit_code(), 2);
-    assert!(e.to_string().contains("output.frame_every: a water-only case's `output` holds only `checkpoint_every`"), "{e}");
+    let m = e.to_string();
+    assert!(m.contains("output.frame_every: a water-only case's `output` holds only `checkpoint_every`"), "{m}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -485,5 +488,32 @@ fn gpu_device_loss_stops_the_run_naming_it() {
     run(&sc, Some(&ctx2), &whole, 400, None, None).unwrap();
     run(&sc, Some(&ctx2), &out, 400, None, Some(newest(&out))).unwrap();
     assert_same_outputs(&whole, &out);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Watching for a stop request (what `cdema run` does: the driver then advances in chunks of
+/// about 0.25 s of work) changes no bits of a GPU run against one advanced stop to stop.
+#[test]
+fn watching_for_signals_changes_no_gpu_bits() {
+    let Some(ctx) = common::gpu::context() else { return };
+    let dir = tmp("watch");
+    let mut case = dem_case(1.0);
+    // Stops 200 steps apart, so the watched run splits them (chunks of 16, 64, … steps).
+    case["output"] = json!({ "frame_every": 200, "series_every": 200 });
+    let sc = scene(&dir, &case);
+    let (a, b) = (dir.join("plain"), dir.join("watched"));
+    let go = |out: &Path, stop| {
+        let opts = RunOptions {
+            out_dir: Some(out.to_path_buf()),
+            length: Length::Steps(400),
+            write_frames: true,
+            stop,
+            ..Default::default()
+        };
+        sim::run(&sc, Backends { gpu: Some(&ctx), threads: 1 }, &opts).unwrap()
+    };
+    go(&a, None);
+    go(&b, Some(std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0))));
+    assert_same_outputs(&a, &b);
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -375,7 +375,13 @@ fn run_water(spec: &FluidSpec, dir: &std::path::Path) -> cdema::Result<cdema::si
     use cdema::sim::{Backends, Length, RunOptions};
     let mut scene = cdema::scene::Scene::empty("water", [0.0; 3], [1.0; 3]);
     scene.fluid = Some(spec.clone());
-    let opts = RunOptions { out_dir: Some(dir.to_path_buf()), length: Length::Case, progress: false, write_frames: true, ..Default::default() };
+    let opts = RunOptions {
+        out_dir: Some(dir.to_path_buf()),
+        length: Length::Case,
+        progress: false,
+        write_frames: true,
+        ..Default::default()
+    };
     cdema::sim::run(&scene, Backends { gpu: None, threads: 2 }, &opts)
 }
 

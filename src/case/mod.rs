@@ -117,7 +117,10 @@ fn checkpoint_every(text: &str, path: &Path) -> Result<Option<f64>> {
             _ => Err(Error::case(
                 path,
                 "output.checkpoint_every",
-                format!("{x} is not a time: expected simulated seconds between checkpoints, a number > 0 (or no key: no checkpoints)"),
+                format!(
+                    "{x} is not a time: expected simulated seconds between checkpoints, a number > 0 (or no key: \
+                     no checkpoints)"
+                ),
             )),
         },
     }

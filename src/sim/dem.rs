@@ -347,7 +347,17 @@ impl DemRecord {
         e.tag("record.dem");
         e.bool(self.started);
         let z = &self.e0;
-        e.f64s(&[z.kinetic, z.potential, z.elastic, z.dissipated, z.contact_work, z.walls, z.bonds, z.inflow, z.outflow]);
+        e.f64s(&[
+            z.kinetic,
+            z.potential,
+            z.elastic,
+            z.dissipated,
+            z.contact_work,
+            z.walls,
+            z.bonds,
+            z.inflow,
+            z.outflow,
+        ]);
         e.u64(z.contacts);
         e.f64(self.scale);
         e.bool(self.snap0.is_some());
@@ -572,7 +582,13 @@ pub(crate) mod tests {
         let scene = scene();
         let b = Box::new(CpuBackend::new(&scene, 1).unwrap());
         let mut st = DemStepper::new(&scene, b, Length::Steps(300));
-        let opts = RunOptions { out_dir: None, length: Length::Steps(300), progress: false, write_frames: true, ..Default::default() };
+        let opts = RunOptions {
+            out_dir: None,
+            length: Length::Steps(300),
+            progress: false,
+            write_frames: true,
+            ..Default::default()
+        };
         let r = drive(&scene, &mut st, &opts).unwrap();
         let s = &r.summary;
         assert_eq!(s.status, "ok");

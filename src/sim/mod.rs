@@ -26,6 +26,22 @@
 //!    section from [`Stepper::summary`] — also when the run fails: status "failed", the error,
 //!    what was reached; every file written so far stays.
 //!
+//! ## Long runs ([`crate::checkpoint`])
+//! * With [`RunOptions::checkpoint_every`] = T, the first stop at or past each multiple of T
+//!   (a DEM run stops at ceil(T / Δt) for it: [`Stepper::steps_to`]) writes a checkpoint after
+//!   its outputs: the files flushed, the appended files' lengths, the driver's counts and next
+//!   frame and checkpoint times, the stepper's state ([`Stepper::save`]).
+//! * A stop request ([`RunOptions::stop`], set by the CLI's SIGINT / SIGTERM handlers; the
+//!   driver then advances in chunks of about [`MIN_INTERVAL`]) is seen after the chunk it came
+//!   in: that state is a stop (its due outputs written), a checkpoint is written, summary.json
+//!   gets status "interrupted", and the run returns [`Error::Interrupted`].
+//! * [`RunOptions::resume`]: the checkpoint's header is checked against the case and backend,
+//!   the appended files are cut back to their checkpointed lengths and reopened to append,
+//!   the state is loaded, and the loop starts at the checkpoint's stop without repeating its
+//!   outputs: the files end as those of a run that never stopped.
+//! * A GPU failure seen by [`crate::gpu::GpuContext::watch_errors`] (device loss, out of
+//!   memory) stops the run after the advance that saw it, naming it and the last checkpoint.
+//!
 //! ## Cadence ([`Cadence`], from the stepper)
 //! * Series rows every `series_every` steps (the DEM: `output.series_every`; the water and a
 //!   coupled run: every step, its row holds that step's Δt and solver statistics), at step 0

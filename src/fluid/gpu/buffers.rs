@@ -475,16 +475,24 @@ impl FluidBuffers {
     /// the uniforms are written from the host before every step that reads them).
     pub fn state_buffers(&self) -> Vec<(String, &wgpu::Buffer)> {
         let mut out = Vec::new();
-        for (stem, arr) in
-            [("u", &self.u), ("ubase", &self.ubase), ("pred", &self.pred), ("f", &self.f), ("mask", &self.mask), ("w", &self.w)]
-        {
+        let per_face = [
+            ("u", &self.u),
+            ("ubase", &self.ubase),
+            ("pred", &self.pred),
+            ("f", &self.f),
+            ("mask", &self.mask),
+            ("w", &self.w),
+        ];
+        for (stem, arr) in per_face {
             for (c, b) in arr.iter().enumerate() {
                 out.push((format!("{stem}{c}"), b));
             }
         }
-        for name in
-            ["phi", "rho", "mu", "alpha_p", "rho_p", "solid", "phic", "flux", "div", "guess1", "guess2", "smax", "stats_part", "stats_out"]
-        {
+        let cells = [
+            "phi", "rho", "mu", "alpha_p", "rho_p", "solid", "phic", "flux", "div", "guess1", "guess2", "smax",
+            "stats_part", "stats_out",
+        ];
+        for name in cells {
             out.push((name.to_string(), self.get(name).expect("a FluidBuffers name")));
         }
         let s = &self.solver;
