@@ -492,35 +492,19 @@ pub fn load_frames(d: &mut Dec) -> Result<Vec<(f64, String)>> {
     Ok(v)
 }
 
-/// Device buffers into `e`: each one's whole contents (one copy per buffer into a staging
-/// buffer, one submit, one map), named so that a reader out of step says which.
+/// Device buffers into `e`: each one's whole contents, named so that a reader out of step says
+/// which. One copy, submit and map per buffer, each through its own staging buffer, freed
+/// after it (never one of all together: each buffer already fits the adapter's limits).
 pub fn save_buffers(
     e: &mut Enc,
     device: &wgpu::Device,
     queue: &wgpu::Queue,
     list: &[(&str, &wgpu::Buffer)],
 ) -> Result<()> {
-    let mut offs = Vec::with_capacity(list.len());
-    let mut total = 0u64;
-    for (_, b) in list {
-        offs.push(total);
-        total += b.size().next_multiple_of(wgpu::COPY_BUFFER_ALIGNMENT.max(16));
-    }
-    let staging = crate::gpu::util::buffer(
-        device,
-        "checkpoint readback",
-        total.max(16),
-        wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-    );
-    let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("checkpoint") });
-    for ((_, b), off) in list.iter().zip(&offs) {
-        enc.copy_buffer_to_buffer(b, 0, &staging, *off, b.size());
-    }
-    queue.submit([enc.finish()]);
-    let bytes = crate::gpu::util::map_read(device, &staging, total.max(16))?;
-    for ((name, b), off) in list.iter().zip(&offs) {
+    for (name, b) in list {
+        let bytes = crate::gpu::util::read_buffer(device, queue, b, 0, b.size())?;
         e.str(name);
-        e.bytes(&bytes[*off as usize..(*off + b.size()) as usize]);
+        e.bytes(&bytes);
     }
     Ok(())
 }

@@ -564,6 +564,79 @@ fn series_due(c: &Cadence, s: u64) -> bool {
     s.is_multiple_of(c.series_every.max(1))
 }
 
+/// When checkpoints are due: every `every` s of simulated time (`None`: only on a stop
+/// request), the next at `next`.
+struct CheckpointClock {
+    every: Option<f64>,
+    next: f64,
+}
+
+impl CheckpointClock {
+    fn new(every: Option<f64>) -> CheckpointClock {
+        let every = every.filter(|t| t.is_finite() && *t > 0.0);
+        CheckpointClock { every, next: every.unwrap_or(f64::INFINITY) }
+    }
+    /// Is one due at `t`?
+    fn due(&self, t: f64) -> bool {
+        t >= self.next * (1.0 - 1e-12)
+    }
+    /// Past a checkpoint at `t`: the next is the first multiple of `every` after it.
+    fn passed(&mut self, t: f64) {
+        while self.next <= t * (1.0 + 1e-12) {
+            self.next += self.every.unwrap_or(f64::INFINITY);
+        }
+    }
+}
+
+/// The outputs due at the stop `at` (`last`: the run's end): a series row, a frame, the state
+/// files.
+#[allow(clippy::too_many_arguments)]
+fn stop_outputs(
+    st: &mut dyn Stepper,
+    cadence: &Cadence,
+    frames: Frames,
+    seconds: &mut Option<FrameClock>,
+    dir: Option<&Path>,
+    tally: &mut Tally,
+    at: Clock,
+    last: bool,
+) -> Result<()> {
+    let first = at.step == 0;
+    if (first && cadence.series_at_start) || (!first && (last || series_due(cadence, at.step))) {
+        st.series_row()?;
+        tally.series_rows += 1;
+    }
+    let frame_due = match frames {
+        Frames::Off => false,
+        Frames::Steps(n) => first || last || at.step.is_multiple_of(n),
+        // Every state of a time cadence is checked, in order (a Seconds stepper stops at
+        // every step: see `next_stop`); the last state is a frame whatever its time.
+        Frames::Seconds(_) => first || seconds.as_mut().is_some_and(|c| !last && c.due(at.time)) || last,
+    };
+    if let (Some(d), true) = (dir, frame_due) {
+        st.frame(d, tally.frames as usize)?;
+        tally.frames += 1;
+    }
+    if let (Some(d), true) = (dir, frame_due || last) {
+        st.state_files(d)?;
+    }
+    Ok(())
+}
+
+/// The error of a run stopped by signal `sig` (0: the test's stop step) at `at`.
+fn interrupted(sig: usize, at: Clock, tally: &Tally, dir: Option<&Path>) -> Error {
+    let saved = match (&tally.checkpoint, dir) {
+        (Some(c), Some(d)) => {
+            format!("checkpoint {} written; continue with `cdema run --resume {}`", c.display(), d.display())
+        }
+        _ => "no output directory: nothing written".into(),
+    };
+    Error::Interrupted {
+        what: format!("by {} after step {} (t = {:e} s); {saved}", signal_name(sig), at.step, at.time),
+        code: if sig == 0 { 1 } else { 128 + sig as i32 },
+    }
+}
+
 fn stops(scene: &Scene, st: &mut dyn Stepper, opts: &RunOptions, tally: &mut Tally, start: Instant) -> Result<()> {
     let cadence = st.cadence();
     let end = st.end();
@@ -576,8 +649,7 @@ fn stops(scene: &Scene, st: &mut dyn Stepper, opts: &RunOptions, tally: &mut Tal
         Frames::Seconds(every) => Some(FrameClock { every, next: every }),
         _ => None,
     };
-    let every = opts.checkpoint_every.filter(|t| t.is_finite() && *t > 0.0);
-    let mut checkpoint_next = every.unwrap_or(f64::INFINITY);
+    let mut checkpoints = CheckpointClock::new(opts.checkpoint_every);
     // A resumed run skips the outputs of the stop it resumes at: they were written before
     // its checkpoint.
     let mut resumed = false;
@@ -591,7 +663,9 @@ fn stops(scene: &Scene, st: &mut dyn Stepper, opts: &RunOptions, tally: &mut Tal
             if let (Some(c), Some(next)) = (seconds.as_mut(), s.frame_next) {
                 c.next = next;
             }
-            checkpoint_next = if every.is_some() { s.checkpoint_next } else { f64::INFINITY };
+            if checkpoints.every.is_some() {
+                checkpoints.next = s.checkpoint_next;
+            }
             resumed = true;
         }
         None => st.open(dir, frames != Frames::Off, false)?,
@@ -604,26 +678,8 @@ fn stops(scene: &Scene, st: &mut dyn Stepper, opts: &RunOptions, tally: &mut Tal
         let at = st.clock();
         tally.reached = at;
         let last = end.reached(at);
-        let first = at.step == 0;
         if !resumed {
-            if (first && cadence.series_at_start) || (!first && (last || series_due(&cadence, at.step))) {
-                st.series_row()?;
-                tally.series_rows += 1;
-            }
-            let frame_due = match frames {
-                Frames::Off => false,
-                Frames::Steps(n) => first || last || at.step.is_multiple_of(n),
-                // Every state of a time cadence is checked, in order (a Seconds stepper stops at
-                // every step: see `next_stop`); the last state is a frame whatever its time.
-                Frames::Seconds(_) => first || seconds.as_mut().is_some_and(|c| !last && c.due(at.time)) || last,
-            };
-            if let (Some(d), true) = (dir, frame_due) {
-                st.frame(d, tally.frames as usize)?;
-                tally.frames += 1;
-            }
-            if let (Some(d), true) = (dir, frame_due || last) {
-                st.state_files(d)?;
-            }
+            stop_outputs(st, &cadence, frames, &mut seconds, dir, tally, at, last)?;
         }
         st.check()?;
         progress.update(at.step, at.time);
@@ -631,16 +687,13 @@ fn stops(scene: &Scene, st: &mut dyn Stepper, opts: &RunOptions, tally: &mut Tal
             break;
         }
         let stop = stop_requested(opts, at);
-        let due = !resumed && at.time >= checkpoint_next * (1.0 - 1e-12);
-        if let (Some(d), true) = (dir, due || stop.is_some()) {
-            while checkpoint_next <= at.time * (1.0 + 1e-12) {
-                checkpoint_next += every.unwrap_or(f64::INFINITY);
-            }
+        if let (Some(d), true) = (dir, (!resumed && checkpoints.due(at.time)) || stop.is_some()) {
+            checkpoints.passed(at.time);
             let state = DriverState {
                 series_rows: tally.series_rows,
                 frames: tally.frames,
                 frame_next: seconds.as_ref().map(|c| c.next),
-                checkpoint_next: if every.is_some() { checkpoint_next } else { f64::INFINITY },
+                checkpoint_next: checkpoints.next,
                 files: Vec::new(),
                 wall: tally.wall_before + start.elapsed().as_secs_f64(),
             };
@@ -648,22 +701,11 @@ fn stops(scene: &Scene, st: &mut dyn Stepper, opts: &RunOptions, tally: &mut Tal
         }
         if let Some(sig) = stop {
             progress.finish();
-            let saved = match (&tally.checkpoint, dir) {
-                (Some(c), Some(d)) => format!(
-                    "checkpoint {} written; continue with `cdema run --resume {}`",
-                    c.display(),
-                    d.display()
-                ),
-                _ => "no output directory: nothing written".into(),
-            };
-            return Err(Error::Interrupted {
-                what: format!("by {} after step {} (t = {:e} s); {saved}", signal_name(sig), at.step, at.time),
-                code: if sig == 0 { 1 } else { 128 + sig as i32 },
-            });
+            return Err(interrupted(sig, at, tally, dir));
         }
         resumed = false;
         let mut to = next_stop(at.step, series_every, frames, end);
-        if let Some(n) = every.and_then(|_| st.steps_to(checkpoint_next)) {
+        if let Some(n) = checkpoints.every.and_then(|_| st.steps_to(checkpoints.next)) {
             to = to.min(n.max(at.step + 1));
         }
         if let Some(n) = opts.stop_at_step {
