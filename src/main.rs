@@ -1,7 +1,8 @@
 //! `cdema`: the command line. `run`, `check`, `compare`, `info` and `validate`; see `cdema --help`.
 //!
 //! Errors print `error: <message>` on stderr and exit with [`cdema::Error::exit_code`] (2: invalid case
-//! or adapter limits, 3: blow-up or capacity, 1: anything else); usage errors exit 2 (clap).
+//! or adapter limits, or a checkpoint that cannot be resumed, 3: blow-up or capacity, 128 + the signal
+//! for a run stopped by SIGINT / SIGTERM, 1: anything else); usage errors exit 2 (clap).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -30,7 +31,9 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Cmd {
-    /// Run a case and write series.csv, summary.json and VTK frames.
+    /// Run a case and write series.csv, summary.json and VTK frames. Ctrl-C or SIGTERM stops it
+    /// at a whole step (within about 0.25 s of work) with a checkpoint and summary.json status
+    /// "interrupted" (exit 130 / 143); `--resume DIR` continues it.
     Run(RunArgs),
     /// Validate a case and show what it would run: parts, time step, memory, adapter limits.
     Check(CheckArgs),
