@@ -378,12 +378,22 @@ fn checkpoint_every_is_checked() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// A stepper that destroys its GPU device once `after` steps are done (a stand-in for a
-/// device loss: `wgpu::Device::destroy` fires the device-lost callback like a lost device).
+/// What [`LoseDevice`] does to the device.
+#[derive(Clone, Copy, PartialEq)]
+enum Sabotage {
+    /// `wgpu::Device::destroy`: fires the device-lost callback like a lost device.
+    Destroy,
+    /// A copy from a buffer without COPY_SRC, outside any error scope: an uncaptured error,
+    /// the path an out-of-memory error outside the steps' validation scopes takes.
+    Uncaptured,
+}
+
+/// A stepper that sabotages its GPU device once `after` steps are done.
 struct LoseDevice<'a> {
     inner: Box<dyn sim::Stepper + 'a>,
     ctx: &'a cdema::gpu::GpuContext,
     after: u64,
+    how: Sabotage,
 }
 
 impl sim::Stepper for LoseDevice<'_> {
@@ -422,7 +432,20 @@ impl sim::Stepper for LoseDevice<'_> {
     }
     fn advance(&mut self, steps: u64) -> cdema::Result<()> {
         if self.inner.clock().step >= self.after {
-            self.ctx.device.destroy();
+            match self.how {
+                Sabotage::Destroy => self.ctx.device.destroy(),
+                Sabotage::Uncaptured => {
+                    let d = &self.ctx.device;
+                    let mk = |usage| {
+                        let desc = wgpu::BufferDescriptor { label: Some("sabotage"), size: 16, usage, mapped_at_creation: false };
+                        d.create_buffer(&desc)
+                    };
+                    let (src, dst) = (mk(wgpu::BufferUsages::MAP_READ), mk(wgpu::BufferUsages::COPY_DST));
+                    let mut enc = d.create_command_encoder(&Default::default());
+                    enc.copy_buffer_to_buffer(&src, 0, &dst, 0, 16);
+                    self.ctx.queue.submit([enc.finish()]);
+                }
+            }
         }
         self.inner.advance(steps)
     }
@@ -474,7 +497,7 @@ fn gpu_device_loss_stops_the_run_naming_it() {
     };
     let inner = sim::stepper(&sc, Backends { gpu: Some(&ctx), threads: 1 }, opts.length).unwrap();
     // The first checkpoint is at step 143 (1 ms of 7.04 µs steps); lose the device after it.
-    let mut st = LoseDevice { inner, ctx: &ctx, after: 200 };
+    let mut st = LoseDevice { inner, ctx: &ctx, after: 200, how: Sabotage::Destroy };
     let e = sim::drive(&sc, &mut st, &opts).unwrap_err();
     let m = e.to_string();
     println!("the run's error: {m}");
@@ -515,5 +538,32 @@ fn watching_for_signals_changes_no_gpu_bits() {
     go(&a, None);
     go(&b, Some(std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0))));
     assert_same_outputs(&a, &b);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// An error the device reports outside any error scope (out of memory, say) stops the run the
+/// same way, naming it.
+#[test]
+fn gpu_uncaptured_error_stops_the_run_naming_it() {
+    let Some(ctx) = common::gpu::context() else { return };
+    let dir = tmp("uncaptured");
+    let sc = scene(&dir, &dem_case(1e-3));
+    let out = dir.join("run");
+    let opts = RunOptions {
+        out_dir: Some(out.clone()),
+        length: Length::Steps(400),
+        checkpoint_every: sc.output.checkpoint_every,
+        device_lost: Some(ctx.watch_errors()),
+        ..Default::default()
+    };
+    let inner = sim::stepper(&sc, Backends { gpu: Some(&ctx), threads: 1 }, opts.length).unwrap();
+    let mut st = LoseDevice { inner, ctx: &ctx, after: 200, how: Sabotage::Uncaptured };
+    let m = sim::drive(&sc, &mut st, &opts).unwrap_err().to_string();
+    println!("the run's error: {m}");
+    assert!(m.contains("the GPU failed (GPU error:") && m.contains("COPY_SRC"), "{m}");
+    assert!(m.contains("after step 200") && m.contains("checkpoint_000000000143.cdk"), "{m}");
+    let s: Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["status"], "failed");
+    assert_eq!(s["steps"], 200, "the state after the failed steps is not taken");
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -712,8 +712,9 @@ fn stops(scene: &Scene, st: &mut dyn Stepper, opts: &RunOptions, tally: &mut Tal
             to = to.min(n.max(at.step + 1));
         }
         advance_to(st, at.step, to, &mut progress, &mut pacing, opts.stop.as_deref())?;
-        if let Some(cause) = opts.device_lost.as_ref().and_then(|l| l.lock().ok().and_then(|g| g.clone())) {
-            return Err(Error::Gpu(format!("{cause} (stopped before using the state it left)")));
+        if opts.device_lost.as_ref().is_some_and(|l| l.lock().is_ok_and(|g| g.is_some())) {
+            // `drive` names the cause (`with_device_lost`).
+            return Err(Error::Gpu("reported during the steps after it; the state they left is not used".into()));
         }
     }
     progress.finish();
