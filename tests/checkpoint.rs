@@ -437,8 +437,12 @@ impl sim::Stepper for LoseDevice<'_> {
                 Sabotage::Uncaptured => {
                     let d = &self.ctx.device;
                     let mk = |usage| {
-                        let desc = wgpu::BufferDescriptor { label: Some("sabotage"), size: 16, usage, mapped_at_creation: false };
-                        d.create_buffer(&desc)
+                        d.create_buffer(&wgpu::BufferDescriptor {
+                            label: Some("sabotage"),
+                            size: 16,
+                            usage,
+                            mapped_at_creation: false,
+                        })
                     };
                     let (src, dst) = (mk(wgpu::BufferUsages::MAP_READ), mk(wgpu::BufferUsages::COPY_DST));
                     let mut enc = d.create_command_encoder(&Default::default());
