@@ -571,6 +571,9 @@ pub struct OutputIn {
     /// When `cdema run` writes the figures (`figures/`): "end" (default), "frames" (every
     /// frame and the end) or "off".
     pub figures: Option<FiguresIn>,
+    /// s of simulated time between checkpoints, > 0; default none (read and checked by
+    /// `case::checkpoint_every` for every kind of case).
+    pub checkpoint_every: Option<f64>,
 }
 
 /// `output.figures`.
