@@ -398,3 +398,123 @@ fn sphere_hitting_a_wall_at_5_m_s_under_water_is_stable_and_rebounds() {
     assert!(x_max < wall - 0.9 * r, "the sphere went {x_max} m into the wall at {wall} m");
     assert!(v_min < 0.0, "no rebound");
 }
+
+/// The deepest overlap of a member sphere into a plane wall (the floor among them) and of two
+/// spheres of different bodies, each relative to the (smaller) sphere radius.
+fn overlaps(sc: &Scene, snap: &cdema::backend::Snapshot) -> (f64, f64) {
+    use cdema::scene::WallShape;
+    let live: Vec<_> =
+        snap.spheres.iter().filter(|s| s.ids[2] != 0).map(|s| (s.position(), s.pos_r[3] as f64, s.ids[0])).collect();
+    let (mut wall, mut pair) = (0.0f64, 0.0f64);
+    for (i, &(x, r, b)) in live.iter().enumerate() {
+        for w in &sc.walls {
+            if let WallShape::Plane { point, normal } = w.shape {
+                let d: f64 = (0..3).map(|k| (x[k] - point[k]) * normal[k]).sum();
+                wall = wall.max((r - d) / r);
+            }
+        }
+        for &(y, s, c) in &live[i + 1..] {
+            if c != b {
+                pair = pair.max((r + s - dist(x, y)) / r.min(s));
+            }
+        }
+    }
+    (wall, pair)
+}
+
+/// A clump (template `two`: two spheres r = 8.4 mm at centre distance r, volume-equivalent
+/// d = 20 mm, 2500 kg/m³, random orientation) thrown at 5 m/s at the x_max wall of a box of
+/// water under air (cases/validation/coupled_clump_impact.json), the issue's hard case, 30 ms at
+/// the automatic steps. Asserted: a finite state every step; the deepest member overlap into
+/// any wall below 0.1 r (undamped Hertz with the whole clump's mass on one member,
+/// δ_max = (15 m v²/(16 E* √r))^(2/5), E* = E/(2(1 − ν²)): 0.14 r at 5 m/s, 0.061 r at the
+/// 1.75 m/s it arrives at after the water's drag and the impulsive start's added mass; measured
+/// 0.040 r with the damping); an impact and a rebound (vx > 0.5 m/s before the contact and
+/// vx < 0 after it; measured −0.25 m/s,
+/// the clump also spins up to 93 rad/s: it meets the wall with one member first); the water volume
+/// Σ φ h³ kept to 1e-9 (THINC on the projected field, as for the light sphere; measured 1.7e-11).
+#[test]
+fn clump_hitting_a_wall_at_5_m_s_under_water_is_stable_and_rebounds() {
+    let sc = load("validation/coupled_clump_impact.json");
+    assert!(sc.bodies.len() == 1 && sc.bodies[0].sphere_count == 2, "the case is one two-sphere clump");
+    let mut c = CpuCoupled::new(&sc, 0).unwrap();
+    let v0 = c.water_volume();
+    let (mut wall_max, mut v_min, mut v_arrive, mut w_max): (f64, f64, f64, f64) = (0.0, 0.0, 0.0, 0.0);
+    while c.time() < sc.fluid.as_ref().unwrap().time.end - 1e-9 {
+        c.step().unwrap();
+        let s = c.snapshot().unwrap();
+        let (wall, _) = overlaps(&sc, &s);
+        let b = &s.bodies[0];
+        assert!(b.vel.iter().chain(&b.omega).all(|x| x.is_finite()), "non-finite body state at step {}", c.steps());
+        if wall <= 0.0 && v_min >= 0.0 {
+            v_arrive = b.vel[0] as f64;
+        }
+        wall_max = wall_max.max(wall);
+        v_min = v_min.min(b.vel[0] as f64);
+        w_max = w_max.max((0..3).map(|k| (b.omega[k] as f64).powi(2)).sum::<f64>().sqrt());
+    }
+    let dv = (c.water_volume() - v0).abs() / v0;
+    eprintln!(
+        "clump impact: arrives at vx {v_arrive:.3} m/s, deepest member overlap {wall_max:.3e} r, slowest vx {v_min:.3e} m/s, \
+         largest |ω| {w_max:.3e} rad/s, water volume change {dv:.2e}, {} steps",
+        c.steps()
+    );
+    assert!(wall_max < 0.1, "member overlap {wall_max} r");
+    assert!(v_arrive > 0.5 && v_min < 0.0, "no impact and rebound (arrived at {v_arrive} m/s, slowest vx {v_min} m/s)");
+    assert!(dv < 1e-9, "water volume change {dv:e}");
+}
+
+/// 200 clumps (templates two, three, four, d = 10 mm, 2650 kg/m³) packed on the floor under
+/// water moving at 3 m/s (cases/validation/coupled_bed_flow.json: x periodic for the water,
+/// air above, member d/h ≥ 1.8), 40 coupled steps (19 ms) at the automatic steps; the top
+/// clumps are swept along (measured: up to 2.53 m/s). Asserted every step, each bound with its
+/// reason:
+/// * no blow-up: finite bodies, and the water's largest face speed at most 1.25 × the largest
+///   after the first step (no energy enters but the bed's fall, g t ≈ 0.2 m/s over the run;
+///   measured 3.46 m/s after the first step, 3.24 at the last);
+/// * no body faster than the fastest water after step 1 plus g t (the drag cannot drive a body
+///   past the water; measured 2.53 m/s against 3.65);
+/// * no sphere through the floor and every overlap (sphere–wall, spheres of different bodies)
+///   below 0.25 r: the linear spring at the case's impact speed 3 m/s gives δ_max = v √(m*/k_n)
+///   = 0.16 r between the smallest clumps and 0.22 r against a wall (measured 1.7e-3 r at the
+///   walls, 6.6e-3 r between bodies: the bed is hit by water, not thrown);
+/// * the water volume Σ φ h³ kept to 1e-9 (THINC on the projected field; measured 7.9e-11).
+#[test]
+fn bed_of_200_clumps_under_a_3_m_s_flow_is_stable() {
+    let sc = load("validation/coupled_bed_flow.json");
+    assert_eq!(sc.bodies.len(), 200);
+    let mut c = CpuCoupled::new(&sc, 0).unwrap();
+    let v0 = c.water_volume();
+    let t0 = std::time::Instant::now();
+    let (mut wall_max, mut pair_max, mut vb_max, mut uf_max, mut uf1) = (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    for _ in 0..40 {
+        c.step().unwrap();
+        let s = c.snapshot().unwrap();
+        assert!(s.bodies.iter().all(|b| b.vel.iter().chain(&b.omega).all(|x| x.is_finite())), "non-finite body");
+        let (wall, pair) = overlaps(&sc, &s);
+        wall_max = wall_max.max(wall);
+        pair_max = pair_max.max(pair);
+        for b in &s.bodies {
+            vb_max = vb_max.max((0..3).map(|k| (b.vel[k] as f64).powi(2)).sum::<f64>().sqrt());
+        }
+        let uf = c.fluid.max_speed().into_iter().fold(0.0, f64::max);
+        if c.steps() == 1 {
+            uf1 = uf;
+        }
+        uf_max = uf_max.max(uf);
+    }
+    let dv = (c.water_volume() - v0).abs() / v0;
+    let g_t = 9.81 * c.time();
+    eprintln!(
+        "bed of 200 clumps: {} steps to t = {:.4e} s ({:.1} s wall): largest water speed {uf_max:.3} m/s (after step 1 \
+         {uf1:.3}), largest body speed {vb_max:.3} m/s, overlap wall {wall_max:.2e} r, pair {pair_max:.2e} r, water \
+         volume change {dv:.2e}",
+        c.steps(),
+        c.time(),
+        t0.elapsed().as_secs_f64()
+    );
+    assert!(uf_max <= 1.25 * uf1, "water speed grew to {uf_max} m/s from {uf1} m/s");
+    assert!(vb_max <= uf1 + g_t, "a body at {vb_max} m/s, faster than the water {uf1} m/s + g t");
+    assert!(wall_max < 0.25 && pair_max < 0.25, "overlap wall {wall_max} r, pair {pair_max} r");
+    assert!(dv < 1e-9, "water volume change {dv:e}");
+}

@@ -807,3 +807,51 @@ fn gpu_mixture_without_particles_is_the_water_step_bit_for_bit() {
     assert_eq!(water.host.phi.data, mixed.host.phi.data, "φ");
     assert_eq!(water.host.p, mixed.host.p, "p");
 }
+
+/// The hard cases of issue 9 on the GPU against the CPU: the clump thrown at the wall
+/// (cases/validation/coupled_clump_impact.json) for its first 10 coupled steps, before it reaches
+/// the wall, and the bed of 200 clumps under the 3 m/s flow (coupled_bed_flow.json) for its
+/// first 10 steps (contacts act there from the start: the bed is packed and swept). Same
+/// sources of difference as the clumps above (f32 fluid step and 6×6 solve), plus, in the bed,
+/// contacts between f32 states that differ at 1e-7, which the stiff springs amplify.
+/// Measured on lavapipe: impact |Δv| 4.5e-8 of |v|, |Δx| 8.0e-9 d, water volume 1.6e-7; bed
+/// worst body |Δv| 9.1e-6 of max(|v|, 0.1 m/s), |Δx| 3.6e-6 d, water volume 3.7e-8 (35.6 s for
+/// the bed's 10 steps, 2 contended cores). Bounds: the impact the clumps test's (2e-5 of |v|,
+/// 1e-5 d, water volume 1e-6); the bed 1e-4 of max(|v|, 0.1 m/s) and 5e-5 d (~10× the
+/// measured: the contacts' amplification grows with the steps), water volume 1e-6.
+#[test]
+fn gpu_coupled_hard_cases_match_cpu_coupled() {
+    let Some(ctx) = common::gpu::context() else { return };
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/validation");
+    let sc = cdema::case::load(&root.join("coupled_clump_impact.json")).unwrap();
+    let t0 = std::time::Instant::now();
+    let (b, dvol, _) = coupled_pair(ctx, &sc, 10);
+    let (vs, dv, dx) = b[0];
+    println!(
+        "clump impact, 10 coupled steps ({:.1} s): |v| = {vs:.4e} m/s, GPU vs CPU |Δv| {dv:.2e} of |v|, |Δx| {dx:.2e} d, \
+         water volume {dvol:.2e}",
+        t0.elapsed().as_secs_f64()
+    );
+    assert!(vs > 1.0, "the clump is not moving ({vs} m/s)");
+    assert!(dv < 2e-5 && dx < 1e-5 && dvol < 1e-6, "clump impact: |Δv| {dv:e}, |Δx| {dx:e} d, volume {dvol:e}");
+    let sc = cdema::case::load(&root.join("coupled_bed_flow.json")).unwrap();
+    let t0 = std::time::Instant::now();
+    let (b, dvol, _) = coupled_pair(common::gpu::context().unwrap(), &sc, 10);
+    // Relative to the faster of the body's speed and 0.1 m/s: clumps deep in the bed barely move.
+    let worst = b.iter().fold((0.0f64, 0.0f64), |w, &(vs, dv, dx)| (w.0.max(dv * vs / vs.max(0.1)), w.1.max(dx)));
+    let vmax = b.iter().map(|x| x.0).fold(0.0, f64::max);
+    println!(
+        "bed of 200 clumps, 10 coupled steps ({:.1} s): largest |v| {vmax:.3} m/s, GPU vs CPU worst |Δv| {:.2e} of \
+         max(|v|, 0.1 m/s), |Δx| {:.2e} d, water volume {dvol:.2e}",
+        t0.elapsed().as_secs_f64(),
+        worst.0,
+        worst.1
+    );
+    assert!(vmax > 1.0, "the flow does not sweep the bed ({vmax} m/s)");
+    assert!(
+        worst.0 < 1e-4 && worst.1 < 5e-5 && dvol < 1e-6,
+        "bed: |Δv| {:e}, |Δx| {:e} d, volume {dvol:e}",
+        worst.0,
+        worst.1
+    );
+}
