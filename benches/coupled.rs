@@ -11,9 +11,10 @@
 //! sphere (d_min / h ≈ 2.3 with 1000 clumps, printed); a smaller N sets `allow_coarse_cells`.
 //!
 //! The CPU rows call `CpuCoupled`'s public passes in `step()`'s order (a check first runs one
-//! step both ways from the same start and requires the same bodies, spheres and water volume,
-//! bit for bit). The GPU rows time `GpuCoupled`'s own structure at its submit boundaries with
-//! `device.poll(wait)`: fraction + impose is one compute pass (`record_before_fluid`) and
+//! two steps both ways from the same start (the second uses the exchange state the first left)
+//! and requires the same bodies, spheres and water volume, bit for bit). The GPU rows time
+//! `GpuCoupled`'s own structure at its submit boundaries with `device.poll(wait)`: fraction +
+//! impose is two submits (`GpuCoupled::record_before_fluid`) and
 //! projection + VOF + flow is one call (`GpuFluid::step_coupled`), so those are grouped rows.
 //!
 //! Knobs: `CDEMA_BENCH_SCALE` (default 1) scales the timed coupled steps (2 after 1 warm-up);
@@ -26,7 +27,7 @@ use std::time::Instant;
 
 use cdema::backend::Backend;
 use cdema::coupling::gpu::GpuCoupled;
-use cdema::coupling::rigid::{self, RigidMotion};
+use cdema::coupling::rigid;
 use cdema::coupling::CpuCoupled;
 use cdema::dem::types::ForceTorque;
 use cdema::gpu::{util, GpuContext};
@@ -140,10 +141,11 @@ fn cpu_passes(c: &mut CpuCoupled) -> Times {
     let snap = c.dem.snapshot().expect("snapshot");
     let (dt, n_sub, speed) = c.time_step(&snap);
     let t0 = Instant::now();
+    let (old, rho_old) = c.keep();
     c.fraction(&snap);
     t.fraction = ms(t0);
-    let motions: Vec<RigidMotion> = snap.bodies.iter().map(RigidMotion::of).collect();
     let t0 = Instant::now();
+    let motions = c.exchange(&snap, &old, &rho_old);
     c.impose(&motions);
     t.impose = ms(t0);
     let t0 = Instant::now();
@@ -156,6 +158,7 @@ fn cpu_passes(c: &mut CpuCoupled) -> Times {
     let t0 = Instant::now();
     let moments = c.reduce(&motions);
     let hydro = rigid::hydro_force(&snap.bodies, &moments, dt, c.scene().gravity);
+    c.remember(&snap, &moments, &hydro, n_sub);
     t.reduce = ms(t0);
     let t0 = Instant::now();
     c.dem_substeps(&hydro, n_sub).expect("DEM sub-steps");
@@ -164,12 +167,14 @@ fn cpu_passes(c: &mut CpuCoupled) -> Times {
     t
 }
 
-/// The per-pass sequence must give `step()`'s state: one step each way from the same start.
+/// The per-pass sequence must give `step()`'s state: two steps each way from the same start.
 fn check_passes(scene: &Scene) {
     let mut a = CpuCoupled::new(scene, 1).expect("CPU coupled");
     let mut b = CpuCoupled::new(scene, 1).expect("CPU coupled");
-    a.step().expect("step");
-    cpu_passes(&mut b);
+    for _ in 0..2 {
+        a.step().expect("step");
+        cpu_passes(&mut b);
+    }
     let (sa, sb) = (a.snapshot().expect("snapshot"), b.snapshot().expect("snapshot"));
     assert!(sa.bodies == sb.bodies && sa.spheres == sb.spheres, "per-pass sequence differs from step() (DEM state)");
     assert_eq!(a.water_volume().to_bits(), b.water_volume().to_bits(), "per-pass sequence differs from step() (water)");
@@ -212,7 +217,7 @@ fn gpu_passes(c: &mut GpuCoupled) -> Times {
     c.coupling.buffers.set_dt(&c.ctx.queue, dt);
     wait(c);
     let t0 = Instant::now();
-    record(c, |c, pass| c.coupling.record_before_fluid(pass));
+    c.record_before_fluid();
     wait(c);
     t.fraction = ms(t0);
     let t0 = Instant::now();
@@ -233,7 +238,7 @@ fn gpu_passes(c: &mut GpuCoupled) -> Times {
 }
 
 /// `GpuCoupled::record`'s twin: one compute pass from `f`, the particle cells copied into the
-/// fluid's (as `step()` does after both passes), submitted.
+/// fluid's (as `step()` does after its passes), submitted.
 fn record(c: &GpuCoupled, f: impl FnOnce(&GpuCoupled, &mut wgpu::ComputePass<'_>)) {
     let mut enc = c.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("bench") });
     {
@@ -323,7 +328,7 @@ fn main() {
     row("fraction", one.fraction, many.fraction, None);
     row("impose", one.impose, many.impose, None);
     row(
-        "fraction + impose (GPU: one pass)",
+        "fraction + impose (GPU: two submits)",
         one.fraction + one.impose,
         many.fraction + many.impose,
         gt.map(|t| t.fraction),

@@ -157,19 +157,23 @@
 //! |---|---|---|
 //! | `time_step` | fluid `u`, DEM `bodies` | Δt = n_sub dt_DEM |
 //! | `fraction` | DEM `spheres`, `bodies`, `wear` | `alpha`, `owner`, `rho_p` (per water cell) |
-//! | `impose` | `alpha`, `owner`, DEM `bodies` | fluid `u` (body faces, ghosts) |
+//! | `exchange` | last step's `alpha`, `owner` and fluid `rho`; `refresh_properties` → `rho`; `u`, DEM `bodies`, the last step's free velocities | per-body motions holding the field's momentum (docs/COUPLING.md, momentum) |
+//! | `impose` | `alpha`, `owner`, the motions | fluid `u` (body faces, ghosts) |
 //! | `project_velocity` | `phi`, `alpha`, `rho_p`, `u` | `rho`, `mu`, MG weights, `p1`, `u` |
 //! | fluid step (VOF, properties, RK2 + projections) | `u`, `phi`, `alpha`, `rho_p` | `phi`, `rho`, `mu`, `u`, `p`, `p1` |
-//! | `reduce` + `hydro_force` | `u`, `rho`, `alpha`, `owner`, DEM `bodies` | per-body (F_h, T_h) |
+//! | `reduce` + `hydro_force` + `remember` | `u`, `rho`, `alpha`, `owner`, DEM `bodies` | per-body (F_h, T_h); the DEM velocity they alone give (f32 kicks) and ω̃ for the next `exchange` |
 //! | `dem_substeps` | (F_h, T_h) | DEM `ext` (held load), then the DEM step above n_sub times, `ext_work` |
 //!
 //! On the GPU ([`coupling::gpu::GpuCoupled::step`]) the same passes in the same order: the host
 //! reads back the DEM bodies and the fluid's max speeds for `time_step` (the shared rule
-//! [`coupling::time_step`]); `fraction`, `pad`, `prepare`, `impose` in one submit with
-//! `alpha_pad`, `rho_pad` copied into the fluid's `alpha_p`, `rho_p`; then
+//! [`coupling::time_step`]); `owner` and the fluid's `rho` kept, `fraction`, `pad` in one
+//! submit with `alpha_pad`, `rho_pad` copied into the fluid's `alpha_p`, `rho_p`;
+//! `properties_mixture`, `prepare`, `reduce`, `switch_cells`, `switch_momentum`, `exchange`,
+//! `impose` in a second; then
 //! [`fluid::gpu::GpuFluid::step_coupled`] (ghost fill, `properties_mixture`, weights, MG-PCG
 //! into `guess1`, correction = `project_velocity`; then VOF and the flow with
-//! `properties_mixture`); `reduce`, `hydro_force` → DEM `body_ext`; n_sub GPU DEM steps.
+//! `properties_mixture`, `rhs_mixture`); `reduce`, `hydro_force` → DEM `body_ext` and
+//! `body_x`; n_sub GPU DEM steps.
 //!
 //! ## Determinism
 //! Cell lists are sorted by index, neighbour lists built in a fixed cell order, forces gathered

@@ -137,7 +137,7 @@ fn neutrally_buoyant_sphere_stays_within_a_hundredth_of_its_diameter() {
     );
     assert!(drift < 0.01 * d, "drift {drift:e} m ≥ 0.01 d");
     // THINC is conservative for a solenoidal field (the coupled step projects the imposed
-    // field before the VOF): measured 4.9e-16; bound 1e-9 (the PCG tolerance 1e-6 on ∇·u
+    // field before the VOF): measured 4.8e-13; bound 1e-9 (the PCG tolerance 1e-6 on ∇·u
     // times the few steps' interface cells).
     assert!(dv < 1e-9, "water volume change {dv:e}");
 }
@@ -162,15 +162,17 @@ fn sphere_resting_on_the_floor_under_water_stays_put() {
     assert!(dist(x0, x1) < 0.01 * d);
 }
 
-/// Momentum in a closed periodic box without gravity (cases/validation/coupled_periodic.json):
-/// the one-fluid field momentum Σ ρ_f u h³ (the body included as its field) right after each
-/// step's `impose`, over 1000 steps. Conserved terms: the projection (Σ_f (p_R − p_L) telescopes
-/// on a periodic grid), the viscous flux form, and the reduce→impose exchange (the body takes
-/// exactly the field's momentum, docs/COUPLING.md). Broken by the re-weighting of the faces
-/// when the body moves (the next impose uses the fractions at tⁿ⁺¹, the reduce those at tⁿ:
-/// 9.2e-3 after 250 steps even at ρ_s = ρ_w, 8e-6 with the fix docs/COUPLING.md describes) and
-/// by the moving density under the advective-form predictor −(u·∇)u (which moves u, not ρu). The bound asserted is what the solver
-/// achieves (printed), with a margin of 2; the 1e-6 is not reached for that reason.
+/// Momentum in a closed periodic box without gravity (cases/validation/coupled_periodic.json,
+/// ρ_s = 2ρ_w, d/h = 4): the one-fluid field momentum Σ ρ_f u h³ (the body included as its
+/// field) after each step, over 1000 steps, against the 1e-6 of M|U₀|. The coupled step
+/// keeps it by construction (docs/COUPLING.md, momentum): the projection (Σ_f (p_R − p_L)
+/// telescopes on a periodic grid), the viscous flux form, the predictor's advective term
+/// weighted by the fluid's share of the face density (ρ_fl = ρ_w here: the water step's
+/// conservative form), and `exchange`, which imposes at the new fractions the rigid motion
+/// holding the field's momentum less what the change of the fractions made, plus the DEM's
+/// contact change only (its free kicks replayed in f32: 0 here). What is left is the f64
+/// rounding and the divergence the PCG leaves (the predictor's u ∇·u term): measured 3.85e-10
+/// (before: 1.36e-2).
 #[test]
 fn periodic_box_momentum_over_1000_steps() {
     let sc = load("validation/coupled_periodic.json");
@@ -195,16 +197,13 @@ fn periodic_box_momentum_over_1000_steps() {
         }
     }
     eprintln!("periodic: worst relative momentum change over 1000 steps {worst:.3e} (scale M|U0| = {scale:.3e})");
-    assert!(worst < PERIODIC_MOMENTUM_BOUND, "momentum change {worst:e}");
+    assert!(worst < 1e-6, "momentum change {worst:e}");
 }
-
-/// Measured worst relative momentum change of [`periodic_box_momentum_over_1000_steps`] × 2.
-const PERIODIC_MOMENTUM_BOUND: f64 = 2.8e-2; // measured 1.384e-2 (ρ_s = 2 ρ_w, d/h = 4)
 
 /// Reduced ten Cate et al. (2002) E1 (cases/validation/settling_sphere_reduced.json: d/h = 4,
 /// 1 s): the largest settling speed against the measured u_∞ = 0.038 m/s of the table
-/// (src/reference.rs). Measured −5.5 % at t = 1 s (−4.8 % at 1.5 s, where the speed has
-/// levelled off); the coarse grid under-resolves the Re ≈ 1.5 boundary layer (the full case,
+/// (src/reference.rs). Measured −5.7 % at t = 1 s (−5.5 % before the momentum-keeping
+/// exchange, and then −4.8 % at 1.5 s, where the speed has levelled off); the coarse grid under-resolves the Re ≈ 1.5 boundary layer (the full case,
 /// d/h = 16, is the 3 % validation run outside CI). Bound 8 %: the measured error and a margin
 /// for f64 rounding differences across machines, far below what a broken coupling gives
 /// (no coupling: free fall, 9.81 m/s² × 1 s; no force scaling: u ≈ 0).
@@ -262,7 +261,7 @@ fn doubling_dem_substeps_changes_settling_velocity_by_under_half_a_percent() {
 /// A light sphere (ρ_p/ρ_w = 0.3) released under water rises through the free surface
 /// (cases/validation/coupled_light_sphere.json), at the automatic steps: the run is stable,
 /// the sphere reaches the surface, and the water volume Σ φ h³ is kept to 1e-9 relative
-/// (measured 2.7e-11: THINC on the projected field; the residual is the PCG tolerance on ∇·u
+/// (measured 1.6e-11: THINC on the projected field; the residual is the PCG tolerance on ∇·u
 /// and the clamp of φ into [0, 1]).
 #[test]
 fn light_sphere_rises_through_the_surface_keeping_the_water_volume() {
@@ -279,7 +278,7 @@ fn light_sphere_rises_through_the_surface_keeping_the_water_volume() {
         top = top.max(body0(&mut c).0[2]);
     }
     // DEM energy balance with the hydrodynamic work booked (docs/COUPLING.md step 6):
-    // E_mech + dissipated − W_hydro stays E_mech(0). Measured 1.4e-5 of |W|; bound 1e-4: the work is booked
+    // E_mech + dissipated − W_hydro stays E_mech(0). Measured 2.2e-5 of |W|; bound 1e-4: the work is booked
     // from f32 half-step velocities per DEM step (tens of thousands of steps).
     let e1 = cdema::dem::energy::totals(&sc, &c.snapshot().unwrap());
     let w = c.hydro_work().unwrap()[0];
@@ -427,12 +426,12 @@ fn overlaps(sc: &Scene, snap: &cdema::backend::Snapshot) -> (f64, f64) {
 /// water under air (cases/validation/coupled_clump_impact.json), the hard case, 30 ms at
 /// the automatic steps. Asserted: a finite state every step; the deepest member overlap into
 /// any wall below 0.1 r (undamped Hertz with the whole clump's mass on one member,
-/// δ_max = (15 m v²/(16 E* √r))^(2/5), E* = E/(2(1 − ν²)): 0.14 r at 5 m/s, 0.061 r at the
-/// 1.75 m/s it arrives at after the water's drag and the impulsive start's added mass; measured
-/// 0.040 r with the damping); an impact and a rebound (vx > 0.5 m/s before the contact and
-/// vx < 0 after it; measured −0.25 m/s,
-/// the clump also spins up to 93 rad/s: it meets the wall with one member first); the water volume
-/// Σ φ h³ kept to 1e-9 (THINC on the projected field, as for the light sphere; measured 1.7e-11).
+/// δ_max = (15 m v²/(16 E* √r))^(2/5), E* = E/(2(1 − ν²)): 0.14 r at 5 m/s, 0.054 r at the
+/// 1.51 m/s it arrives at after the water's drag and the impulsive start's added mass; measured
+/// 0.037 r with the damping); an impact and a rebound (vx > 0.5 m/s before the contact and
+/// vx < 0 after it; measured −0.16 m/s, the clump also spins up to 79 rad/s: it meets the wall
+/// with one member first); the water volume Σ φ h³ kept to 1e-9 (THINC on the projected field,
+/// as for the light sphere; measured 7.3e-12).
 #[test]
 fn clump_hitting_a_wall_at_5_m_s_under_water_is_stable_and_rebounds() {
     let sc = load("validation/coupled_clump_impact.json");
@@ -466,19 +465,19 @@ fn clump_hitting_a_wall_at_5_m_s_under_water_is_stable_and_rebounds() {
 
 /// 200 clumps (templates two, three, four, d = 10 mm, 2650 kg/m³) packed on the floor under
 /// water moving at 3 m/s (cases/validation/coupled_bed_flow.json: x periodic for the water,
-/// air above, member d/h ≥ 1.8), 40 coupled steps (19 ms) at the automatic steps; the top
-/// clumps are swept along (measured: up to 2.53 m/s). Asserted every step, each bound with its
+/// air above, member d/h ≥ 1.8), 40 coupled steps (16 ms) at the automatic steps; the top
+/// clumps are swept along (measured: up to 2.03 m/s). Asserted every step, each bound with its
 /// reason:
 /// * no blow-up: finite bodies, and the water's largest face speed at most 1.25 × the largest
 ///   after the first step (no energy enters but the bed's fall, g t ≈ 0.2 m/s over the run;
-///   measured 3.46 m/s after the first step, 3.24 at the last);
+///   measured 3.49 m/s after the first step, at most 3.60);
 /// * no body faster than the fastest water after step 1 plus g t (the drag cannot drive a body
-///   past the water; measured 2.53 m/s against 3.65);
+///   past the water; measured 2.03 m/s against 3.65);
 /// * no sphere through the floor and every overlap (sphere–wall, spheres of different bodies)
 ///   below 0.25 r: the linear spring at the case's impact speed 3 m/s gives δ_max = v √(m*/k_n)
-///   = 0.16 r between the smallest clumps and 0.22 r against a wall (measured 1.7e-3 r at the
-///   walls, 6.6e-3 r between bodies: the bed is hit by water, not thrown);
-/// * the water volume Σ φ h³ kept to 1e-9 (THINC on the projected field; measured 7.9e-11).
+///   = 0.16 r between the smallest clumps and 0.22 r against a wall (measured 8.3e-3 r at the
+///   walls, 8.5e-3 r between bodies: the bed is hit by water, not thrown);
+/// * the water volume Σ φ h³ kept to 1e-9 (THINC on the projected field; measured 8.1e-12).
 #[test]
 fn bed_of_200_clumps_under_a_3_m_s_flow_is_stable() {
     let sc = load("validation/coupled_bed_flow.json");

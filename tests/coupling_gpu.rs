@@ -578,7 +578,7 @@ use cdema::fluid::cpu::ParticleCells;
 /// steps, against `CpuCoupled` on the same case. Differences come from the f32 coupling kernels
 /// (α_p ~1e-6, moments ~1e-6, the f32 6×6 solve) and the GPU DEM's f32 ulps; the sphere's
 /// velocity (0.16 m/s after 6 steps) must agree to 1e-4 of its size and its position to 1e-7 d.
-/// Measured on lavapipe: |Δv| 3.7e-9 of |v|, |Δx| 4.8e-10 d (the f32 kernels' differences are
+/// Measured on lavapipe: |Δv| 4.7e-10 of |v|, |Δx| 7.2e-11 d (the f32 kernels' differences are
 /// ~1e-7 of F_h, and F_h Δt / M is a fraction of v).
 #[test]
 fn gpu_coupling_chain_settling_sphere_matches_cpu_coupled() {
@@ -624,9 +624,15 @@ fn gpu_coupling_chain_settling_sphere_matches_cpu_coupled() {
         let snap = dem.snapshot().unwrap();
         let (dt, n_sub, speed) = host.time_step(&snap);
         gc.buffers.set_dt(&ctx.queue, dt);
-        // 1–2 on the GPU: fraction, impose.
+        // 1 on the GPU: keep owner and ρ of the last step, fraction.
         upload(&host.fluid);
-        run(&|p| gc.record_before_fluid(p));
+        let mut enc = dev.create_command_encoder(&Default::default());
+        gc.record_keep(&mut enc, &rho);
+        {
+            let mut p = enc.begin_compute_pass(&Default::default());
+            gc.record_fraction(&mut p);
+        }
+        ctx.queue.submit([enc.finish()]);
         let n = grid.cells();
         let alpha: Vec<f64> = rd(&gc.buffers.alpha_p, n).into_iter().map(f64::from).collect();
         let rho_p: Vec<f64> = rd(&gc.buffers.rho_p, n).into_iter().map(f64::from).collect();
@@ -638,6 +644,11 @@ fn gpu_coupling_chain_settling_sphere_matches_cpu_coupled() {
         };
         assert_eq!(padded, ParticleCells::from_compact(&grid, &alpha, &rho_p), "step {step}: padded α_p, ρ_p");
         host.fluid.set_particles(Some(padded));
+        // 2 on the GPU with the properties of the new fractions (the CPU's, uploaded):
+        // prepare, reduce, switch_momentum, exchange, impose.
+        host.fluid.refresh_properties();
+        upload(&host.fluid);
+        run(&|p| gc.record_impose(p));
         for (buf, f) in u.iter().zip(host.fluid.u.iter_mut()) {
             let v = rd(buf, f.data.len());
             for (x, y) in f.data.iter_mut().zip(v) {
@@ -713,7 +724,7 @@ fn coupled_pair(ctx: cdema::gpu::GpuContext, sc: &Scene, steps: usize) -> (Vec<(
 /// against CpuCoupled. The differences are now those of the f32 fluid step against the CPU's
 /// f64 one: the PCG stops at the same relative tolerance on f32 residuals (pressure to ~1e-6
 /// relative), the mixture ρ in f32 (1e-7), so u* and F_h differ by ~1e-7 of their size, and
-/// F_h Δt / M is a fraction of v. Measured on lavapipe: |Δv| 5.3e-9 of |v|, |Δx| 5.0e-10 d,
+/// F_h Δt / M is a fraction of v. Measured on lavapipe: |Δv| 1.4e-9 of |v|, |Δx| 3.7e-10 d,
 /// water volume 4.8e-8 (f32 Σ φ h³ over 4096 cells vs f64). Bounds: velocity 1e-6 of |v| and
 /// position 1e-7 d (~100× the measured: other adapters' f32 rounding), water volume 1e-6
 /// (~10 f32 ulps of the sum).
@@ -736,8 +747,8 @@ fn gpu_coupled_settling_sphere_matches_cpu_coupled() {
 /// (16×16×40 cells, free surface: the VOF and the air part of the mixture take part), 8
 /// coupled steps on both backends. Besides the settling sphere's sources, the f32 VOF (THINC
 /// fluxes) moves the surface and the air–water mixture differently at ~1e-7, and the clumps'
-/// rotation enters through ω × r in impose and the f32 6×6 solve. Measured on lavapipe: |Δv|
-/// ≤ 1.15e-6 of |v|, |Δx| ≤ 4.5e-7 d, water volume 1.3e-7. Bounds: 2e-5 of |v|, 1e-5 d
+/// rotation enters through ω × r in impose and the f32 6×6 solves. Measured on lavapipe: |Δv|
+/// ≤ 8.3e-7 of |v|, |Δx| ≤ 3.7e-7 d, water volume 1.3e-7. Bounds: 2e-5 of |v|, 1e-5 d
 /// (~20× the measured), water volume 1e-6 (~10 f32 ulps of the sum).
 /// Then a GPU rerun of the same case gives the same bits (no float atomics in any pass).
 #[test]
@@ -812,13 +823,16 @@ fn gpu_mixture_without_particles_is_the_water_step_bit_for_bit() {
 /// (cases/validation/coupled_clump_impact.json) for its first 10 coupled steps, before it reaches
 /// the wall, and the bed of 200 clumps under the 3 m/s flow (coupled_bed_flow.json) for its
 /// first 10 steps (contacts act there from the start: the bed is packed and swept). Same
-/// sources of difference as the clumps above (f32 fluid step and 6×6 solve), plus, in the bed,
-/// contacts between f32 states that differ at 1e-7, which the stiff springs amplify.
-/// Measured on lavapipe: impact |Δv| 4.5e-8 of |v|, |Δx| 8.0e-9 d, water volume 1.6e-7; bed
-/// worst body |Δv| 9.1e-6 of max(|v|, 0.1 m/s), |Δx| 3.6e-6 d, water volume 3.7e-8 (35.6 s for
-/// the bed's 10 steps, 2 contended cores). Bounds: the impact the clumps test's (2e-5 of |v|,
-/// 1e-5 d, water volume 1e-6); the bed 1e-4 of max(|v|, 0.1 m/s) and 5e-5 d (~10× the
-/// measured: the contacts' amplification grows with the steps), water volume 1e-6.
+/// sources of difference as the clumps above (f32 fluid step and 6×6 solves), plus, in the bed,
+/// contacts between f32 states that differ at 1e-7, which the stiff springs amplify, and
+/// members at d/h ≈ 1.8, whose 6×6 moments are ill-conditioned (the rotation block ~ r² of a
+/// few faces): the f32 solve of `exchange` puts its error into the imposed motion each step.
+/// Measured on lavapipe: impact |Δv| 1.2e-6 of |v|, |Δx| 9.2e-8 d, water volume 8.0e-8; bed
+/// worst body |Δv| 6.0e-4 of max(|v|, 0.1 m/s), |Δx| 3.6e-4 d, water volume 5.5e-8 (39 s for
+/// the bed's 10 steps, 2 contended cores; before the exchange imposed the DEM's motion, 9.1e-6
+/// and 3.6e-6 d). Bounds: the impact 2e-5 of |v|, 1e-5 d, water volume 1e-6 (as the clumps
+/// test); the bed 5e-3 of max(|v|, 0.1 m/s) and 5e-3 d (~10× the measured: contacts amplify it
+/// step by step), water volume 1e-6. A broken coupling or contact is O(1) here.
 #[test]
 fn gpu_coupled_hard_cases_match_cpu_coupled() {
     let Some(ctx) = common::gpu::context() else { return };
@@ -849,9 +863,71 @@ fn gpu_coupled_hard_cases_match_cpu_coupled() {
     );
     assert!(vmax > 1.0, "the flow does not sweep the bed ({vmax} m/s)");
     assert!(
-        worst.0 < 1e-4 && worst.1 < 5e-5 && dvol < 1e-6,
+        worst.0 < 5e-3 && worst.1 < 5e-3 && dvol < 1e-6,
         "bed: |Δv| {:e}, |Δx| {:e} d, volume {dvol:e}",
         worst.0,
         worst.1
     );
+}
+
+/// The field momentum Σ ρ_f u h³ of a GpuCoupled's fluid (u and ρ read back, in f64).
+fn gpu_field_momentum(g: &mut GpuCoupled) -> [f64; 3] {
+    g.download().unwrap();
+    let n = g.fluid.host.rho.data.len();
+    let rho = cdema::gpu::util::read_pod::<f32>(&g.ctx.device, &g.ctx.queue, &g.fluid.buffers.rho, n).unwrap();
+    let saved = std::mem::replace(&mut g.fluid.host.rho.data, rho.into_iter().map(f64::from).collect());
+    let p = cdema::coupling::rigid::field_momentum(&g.fluid.host);
+    g.fluid.host.rho.data = saved;
+    p
+}
+
+/// Momentum on the GPU (the CPU's `periodic_box_momentum_over_1000_steps`,
+/// cases/validation/coupled_periodic.json: 16³ periodic, no gravity, ρ_s = 2ρ_w, d/h = 4): the
+/// field momentum after each tenth step against that after step 1, relative to M|U₀|, over
+/// 200 steps (`CDEMA_GPU_MOMENTUM_STEPS` for more; lavapipe ~0.25 s per step on 2 contended
+/// cores), and the body's velocity against CpuCoupled's after the same steps. The GPU step keeps
+/// the momentum by the CPU's construction (exchange at the new fractions, the fluid's share of
+/// the advective term, the DEM's free kicks replayed: on the GPU too bit for bit equal to the
+/// DEM's); what is left is f32: the reduce's sums, the f32 6×6 solve and the imposed motion's
+/// rounding, ~1e-8 of the body's momentum per step. Measured on lavapipe: 2.5e-7 over 200
+/// steps (91 s on 2 contended cores), 8.1e-7 over 1000 (`CDEMA_GPU_MOMENTUM_STEPS=1000`,
+/// 360 s); |Δv| against the CPU 3.3e-8 of |v| after 200.
+/// Bounds: the issue's 1e-6; the velocity 1e-6 of |v| (the f32 step against the f64 one, as
+/// for the settling sphere).
+#[test]
+fn gpu_periodic_box_momentum_matches_cpu() {
+    let Some(ctx) = common::gpu::context() else { return };
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/validation/coupled_periodic.json");
+    let sc = cdema::case::load(&path).unwrap();
+    let mut g = GpuCoupled::new(ctx, &sc).unwrap();
+    let mut c = CpuCoupled::new(&sc, 1).unwrap();
+    g.step().unwrap();
+    c.step().unwrap();
+    let p0 = gpu_field_momentum(&mut g);
+    let scale = sc.bodies[0].mass * (0..3).map(|k| sc.bodies[0].velocity[k].powi(2)).sum::<f64>().sqrt();
+    let t0 = std::time::Instant::now();
+    let steps: usize = std::env::var("CDEMA_GPU_MOMENTUM_STEPS").ok().and_then(|s| s.parse().ok()).unwrap_or(200);
+    let mut worst: f64 = 0.0;
+    for n in 1..steps {
+        g.step().unwrap();
+        c.step().unwrap();
+        if n % 10 == 9 || n + 1 == steps {
+            let p = gpu_field_momentum(&mut g);
+            let err = (0..3).map(|k| (p[k] - p0[k]).powi(2)).sum::<f64>().sqrt() / scale;
+            worst = worst.max(err);
+            if n % 100 == 99 {
+                println!("GPU periodic: step {} rel. change {err:.3e}", n + 1);
+            }
+        }
+    }
+    let (vg, vc) = (g.snapshot().unwrap().bodies[0].vel, c.snapshot().unwrap().bodies[0].vel);
+    let vs = (0..3).map(|k| (vc[k] as f64).powi(2)).sum::<f64>().sqrt();
+    let dv = (0..3).map(|k| (vg[k] as f64 - vc[k] as f64).powi(2)).sum::<f64>().sqrt() / vs;
+    println!(
+        "GPU periodic: worst relative momentum change over {steps} steps {worst:.3e} ({:.1} s); body |v| {vs:.4e} m/s, \
+         GPU vs CPU |Δv| {dv:.2e} of |v|",
+        t0.elapsed().as_secs_f64()
+    );
+    assert!(worst < 1e-6, "momentum change {worst:e}");
+    assert!(dv < 1e-6, "GPU vs CPU velocity {dv:e} of |v|");
 }

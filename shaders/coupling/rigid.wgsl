@@ -16,10 +16,25 @@
 //!   M_c = Σ w, B row c = Σ w (r × e_c), J = Σ w (r × e_c)(r × e_c)ᵀ, rhs = [Σ w u_c e_c;
 //!   Σ w u_c (r × e_c)]. Each thread sums a fixed strided subset of the faces in order, then a
 //!   fixed tree over the workgroup: deterministic, no atomics.
-//! * `hydro_force` (bodies; r `body_c`, `bodies`; w `body_ext`): (Ũ, ω̃) = K⁻¹ rhs (Gaussian
+//! * `hydro_force` (bodies; r `body_c`, `bodies`; w `body_ext`, `body_x`): (Ũ, ω̃) = K⁻¹ rhs (Gaussian
 //!   elimination with partial pivoting, f32; a pivot ≤ 1e-12 of the trace: no load),
 //!   F_h = M (Ũ − Uⁿ)/Δt − M g, T_h = R diag(I) Rᵀ (ω̃ − ωⁿ)/Δt into `body_ext` (inactive
-//!   bodies: zero), so the DEM sub-steps hold it without a host round trip.
+//!   bodies: zero), so the DEM sub-steps hold it without a host round trip; into `body_x` the
+//!   DEM velocity that load alone gives over the n_sub = Δt/dt sub-steps (the DEM's f32 half
+//!   kicks v ← v + (F/m + g) dt/2, `params.dt`) and ω̃.
+//! * `switch_cells` (per fluid cell; r `owner`, `owner_old`, `rho`, `rho_old`; w `cell_sw`): the
+//!   body a cell's density change is booked to (its owner, the old one where it is empty now)
+//!   and the change ρ − ρ_old (a periodic ghost's equals its cell's).
+//! * `switch_momentum` (one workgroup per body; r `cell_sw`, `face_mask`, `u_*`, `body_c`; rw
+//!   `body_x`): the field momentum the change of the fractions made, Σ ½(ρ − ρ_old) u_c h³
+//!   over the two cells of each updated face, each half to the cell's booked body, over the
+//!   faces of the body's box widened by one cell (the old cells lie within it: bodies move
+//!   < h/2 per step).
+//! * `exchange` (bodies; r `body_c` (moments at the new fractions), `bodies`, `body_x`; rw
+//!   `body_c`): the motion `impose` writes, (U, ω) = K⁻¹ (rhs − [switched; 0]) plus the DEM's
+//!   velocity change beyond `free_vel` (its contacts) and ω_DEM − ω̃; before the first step, and
+//!   for bodies without moments, the DEM's motion `prepare` left. The twin of
+//!   `CpuCoupled::exchange`.
 
 @group(0) @binding(0) var<uniform> coupling: CouplingParams;
 @group(0) @binding(1) var<storage, read> bodies: array<Body>;
@@ -36,6 +51,15 @@
 /// Padded cell mixture density of the fluid's last `properties`, kg/m³.
 @group(0) @binding(10) var<storage, read> rho: array<f32>;
 @group(0) @binding(11) var<storage, read_write> body_ext: array<ForceTorque>;
+/// The DEM's parameters (its dt for the free kicks).
+@group(0) @binding(12) var<uniform> params: Params;
+@group(0) @binding(13) var<storage, read_write> body_x: array<BodyExchange>;
+/// `owner` and the fluid's `rho` of the last step (copied before this step's `fraction`).
+@group(0) @binding(14) var<storage, read> owner_old: array<u32>;
+@group(0) @binding(15) var<storage, read> rho_old: array<f32>;
+/// Per fluid cell (compact): the body its density change is booked to (owner, else the old
+/// owner; NO_OWNER) and that change ρ − ρ_old (f32 bits), kg/m³.
+@group(0) @binding(16) var<storage, read_write> cell_sw: array<vec2<u32>>;
 
 const N_SUMS: u32 = 24u;
 
@@ -336,22 +360,20 @@ fn quat_rotate(q: vec4<f32>, v: vec3<f32>) -> vec3<f32> {
     return (v * (q.w * q.w - b2) + b * (dot(v, b) * 2.0)) + cross(b, v) * (q.w * 2.0);
 }
 
-@compute @workgroup_size(WG)
-fn hydro_force(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let b = linear_index(gid, nwg);
-    if (b >= coupling.n_bodies) {
-        return;
-    }
-    let bd = bodies[b];
-    let bc = body_c[b];
-    body_ext[b] = ForceTorque(vec4<f32>(0.0), vec4<f32>(0.0));
-    if (bd.members.z != BODY_ACTIVE || bc.box_lo.w == 0) {
-        return;
-    }
+/// The rigid motion [U; ω] of the moments `s` with the linear rows' right-hand side less
+/// `shift` (Gaussian elimination with partial pivoting, f32). `.ok` false when a pivot falls
+/// to 1e-12 of the trace (no or too few faces).
+struct Solved {
+    x: array<f32, 6>,
+    ok: bool,
+}
+
+fn solve_moments(s: array<f32, 24>, shift: vec3<f32>) -> Solved {
+    var out: Solved;
+    out.ok = false;
     // K = [[diag(M), B], [Bᵀ, J]] from the sums; rhs.
     var k: array<array<f32, 6>, 6>;
     var r: array<f32, 6>;
-    let s = bc.sums;
     for (var i = 0u; i < 6u; i = i + 1u) {
         for (var j = 0u; j < 6u; j = j + 1u) {
             k[i][j] = 0.0;
@@ -363,7 +385,7 @@ fn hydro_force(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
             k[c][3u + j] = s[3u + 3u * c + j];
             k[3u + j][c] = s[3u + 3u * c + j];
         }
-        r[c] = s[18u + c];
+        r[c] = s[18u + c] - shift[c];
         r[3u + c] = s[21u + c];
     }
     k[3][3] = s[12];
@@ -380,7 +402,7 @@ fn hydro_force(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
         trace = trace + abs(k[i][i]);
     }
     if (!(trace > 0.0)) {
-        return;
+        return out;
     }
     for (var col = 0u; col < 6u; col = col + 1u) {
         var piv = col;
@@ -390,7 +412,7 @@ fn hydro_force(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
             }
         }
         if (abs(k[piv][col]) <= 1e-12 * trace) {
-            return;
+            return out;
         }
         let kr = k[col];
         k[col] = k[piv];
@@ -408,22 +430,185 @@ fn hydro_force(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
             }
         }
     }
-    var x: array<f32, 6>;
     for (var ii = 0; ii < 6; ii = ii + 1) {
         let row = u32(5 - ii);
         var acc = 0.0;
         for (var j = row + 1u; j < 6u; j = j + 1u) {
-            acc = acc + k[row][j] * x[j];
+            acc = acc + k[row][j] * out.x[j];
         }
-        x[row] = (r[row] - acc) / k[row][row];
+        out.x[row] = (r[row] - acc) / k[row][row];
     }
-    let dt = coupling.gravity_dt.w;
-    let mass = bd.pos_mass.w;
-    let uu = vec3<f32>(x[0], x[1], x[2]);
-    let ww = vec3<f32>(x[3], x[4], x[5]);
-    let force = mass * (uu - bc.vel.xyz) / dt - mass * coupling.gravity_dt.xyz;
-    let dw = (ww - bc.omega.xyz) / dt;
-    let q = bd.quat;
-    let torque = quat_rotate(q, bd.inertia.xyz * quat_rotate(vec4<f32>(-q.xyz, q.w), dw));
+    out.ok = true;
+    return out;
+}
+
+/// The DEM velocity of `bd` after n_sub steps under the load `force` and gravity alone: the
+/// DEM's half kicks (`integrate.wgsl` `half_kick` with no contact force), 2 n_sub of them.
+fn free_velocity(bd: Body, force: vec3<f32>) -> vec3<f32> {
+    let half = 0.5 * params.dt;
+    let m = bd.pos_mass.w;
+    let n_sub = u32(round(coupling.gravity_dt.w / params.dt));
+    var v = bd.vel.xyz;
+    for (var s = 0u; s < 2u * n_sub; s = s + 1u) {
+        v = v + (force / m + params.gravity.xyz) * half;
+    }
+    return v;
+}
+
+@compute @workgroup_size(WG)
+fn hydro_force(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let b = linear_index(gid, nwg);
+    if (b >= coupling.n_bodies) {
+        return;
+    }
+    let bd = bodies[b];
+    let bc = body_c[b];
+    var force = vec3<f32>(0.0);
+    var torque = vec3<f32>(0.0);
+    var omega = bd.omega.xyz;
+    var sol: Solved;
+    sol.ok = false;
+    if (bd.members.z == BODY_ACTIVE && bc.box_lo.w != 0) {
+        sol = solve_moments(bc.sums, vec3<f32>(0.0));
+    }
+    if (sol.ok) {
+        let dt = coupling.gravity_dt.w;
+        let mass = bd.pos_mass.w;
+        let uu = vec3<f32>(sol.x[0], sol.x[1], sol.x[2]);
+        let ww = vec3<f32>(sol.x[3], sol.x[4], sol.x[5]);
+        // Uⁿ, ωⁿ: the DEM body's (`exchange` may have written another motion into `body_c`).
+        force = mass * (uu - bd.vel.xyz) / dt - mass * coupling.gravity_dt.xyz;
+        let dw = (ww - bd.omega.xyz) / dt;
+        let q = bd.quat;
+        torque = quat_rotate(q, bd.inertia.xyz * quat_rotate(vec4<f32>(-q.xyz, q.w), dw));
+        omega = ww;
+    }
     body_ext[b] = ForceTorque(vec4<f32>(force, 0.0), vec4<f32>(torque, 0.0));
+    var bx = body_x[b];
+    bx.free_vel = vec4<f32>(free_velocity(bd, force), 1.0);
+    bx.field_omega = vec4<f32>(omega, 0.0);
+    body_x[b] = bx;
+}
+
+@compute @workgroup_size(WG)
+fn switch_cells(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let i = linear_index(gid, nwg);
+    if (i >= coupling.cells.w) {
+        return;
+    }
+    let n = coupling.cells.xyz;
+    let t = vec3<i32>(vec3<u32>(i % n.x, (i / n.x) % n.y, i / (n.x * n.y)));
+    var o = owner[i];
+    if (o == NO_OWNER) {
+        o = owner_old[i];
+    }
+    let pi = padded(t, n);
+    cell_sw[i] = vec2<u32>(o, bitcast<u32>(rho[pi] - rho_old[pi]));
+}
+
+var<workgroup> part3: array<f32, 192>; // 3 × WG
+
+@compute @workgroup_size(WG)
+fn switch_momentum(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let b = wid.x + wid.y * nwg.x;
+    let valid = b < coupling.n_bodies;
+    var acc = vec3<f32>(0.0);
+    var bc: BodyCoupling;
+    if (valid) {
+        bc = body_c[b];
+    }
+    if (valid && bc.box_lo.w != 0) {
+        let h = coupling.origin_h.w;
+        let h3 = h * h * h;
+        let n = vec3<i32>(coupling.cells.xyz);
+        for (var c = 0u; c < 3u; c = c + 1u) {
+            let d = face_dims(c);
+            let e = vec3<i32>(unit(c));
+            // Cells lo − 1 ..= hi + 1 and their faces; one period at most on periodic axes.
+            var lo = bc.box_lo.xyz - vec3<i32>(1);
+            var hi = bc.box_hi.xyz + vec3<i32>(1) + e;
+            for (var a = 0u; a < 3u; a = a + 1u) {
+                if (coupling.periodic[a] == 0u) {
+                    lo[a] = max(lo[a], 0);
+                    hi[a] = min(hi[a], n[a] - 1 + i32(a == c));
+                } else if (hi[a] - lo[a] + 1 > n[a]) {
+                    hi[a] = lo[a] + n[a] - 1;
+                }
+            }
+            let ext = vec3<u32>(max(hi - lo + vec3<i32>(1), vec3<i32>(0)));
+            let count = ext.x * ext.y * ext.z;
+            let off = mask_offset(c);
+            for (var f = lid; f < count; f = f + WG) {
+                let tb = lo + vec3<i32>(vec3<u32>(f % ext.x, (f / ext.x) % ext.y, f / (ext.x * ext.y)));
+                var t = tb;
+                for (var a = 0u; a < 3u; a = a + 1u) {
+                    if (coupling.periodic[a] != 0u) {
+                        t[a] = ((tb[a] % n[a]) + n[a]) % n[a];
+                    }
+                }
+                let fi = u32((t.z * i32(d.y) + t.y) * i32(d.x) + t.x);
+                if (face_mask[off + fi] == 0u) {
+                    continue;
+                }
+                let uc = u_get(c, padded(t, d)) * h3;
+                for (var side = 0u; side < 2u; side = side + 1u) {
+                    let tc = t - e * i32(1u - side);
+                    let ci = cell_at(tc);
+                    if (ci < 0) {
+                        continue;
+                    }
+                    let sw = cell_sw[u32(ci)];
+                    if (sw.x != b) {
+                        continue;
+                    }
+                    let dq = bitcast<f32>(sw.y);
+                    if (dq != 0.0) {
+                        acc[c] = acc[c] + 0.5 * dq * uc;
+                    }
+                }
+            }
+        }
+    }
+    for (var q = 0u; q < 3u; q = q + 1u) {
+        part3[q * WG + lid] = acc[q];
+    }
+    workgroupBarrier();
+    for (var stride = WG / 2u; stride > 0u; stride = stride / 2u) {
+        if (lid < stride) {
+            for (var q = 0u; q < 3u; q = q + 1u) {
+                part3[q * WG + lid] = part3[q * WG + lid] + part3[q * WG + lid + stride];
+            }
+        }
+        workgroupBarrier();
+    }
+    if (lid == 0u && valid) {
+        var bx = body_x[b];
+        bx.switched = vec4<f32>(part3[0], part3[WG], part3[2u * WG], 0.0);
+        body_x[b] = bx;
+    }
+}
+
+@compute @workgroup_size(WG)
+fn exchange(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let b = linear_index(gid, nwg);
+    if (b >= coupling.n_bodies) {
+        return;
+    }
+    let bd = bodies[b];
+    var bc = body_c[b];
+    let bx = body_x[b];
+    if (bd.members.z != BODY_ACTIVE || bc.box_lo.w == 0 || bx.free_vel.w == 0.0) {
+        return;
+    }
+    let sol = solve_moments(bc.sums, bx.switched.xyz);
+    if (!sol.ok) {
+        return;
+    }
+    bc.vel = vec4<f32>(vec3<f32>(sol.x[0], sol.x[1], sol.x[2]) + (bd.vel.xyz - bx.free_vel.xyz), 0.0);
+    bc.omega = vec4<f32>(vec3<f32>(sol.x[3], sol.x[4], sol.x[5]) + (bd.omega.xyz - bx.field_omega.xyz), 0.0);
+    body_c[b] = bc;
 }

@@ -38,3 +38,16 @@ struct BodyCoupling {
     /// [21, 24) Σ w u_c (r × e_c).
     sums: array<f32, 24>,
 }
+
+/// Per-body exchange state kept from one coupled step to the next (48 bytes; docs/COUPLING.md,
+/// momentum): written by `hydro_force`, read by the next step's `exchange`; `switch_momentum`
+/// writes `switched`.
+struct BodyExchange {
+    /// The DEM velocity the held load alone gives over the sub-steps, in the DEM's f32 kicks
+    /// (xyz), m/s; w = 1 once a step has written it.
+    free_vel: vec4<f32>,
+    /// The field's ω̃ of the last `reduce` (xyz; the DEM's ω where it has none), rad/s.
+    field_omega: vec4<f32>,
+    /// Field momentum the change of the fractions made, booked to this body (xyz), kg m/s.
+    switched: vec4<f32>,
+}

@@ -12,6 +12,8 @@
 //!   on the faces `mask` marks (updated faces), 0 on the others; MUSCL face values q with the
 //!   limiter `mp.par.z` (0 van Leer, 1 minmod, 2 central), upwinded by the interpolated
 //!   advecting velocity a. Same loop order as the CPU (d = 0, 1, 2 over the active axes).
+//! * `rhs_mixture` (as `rhs`, plus r `phi`): the coupled step's, the advective term × ρ_fl,f/ρ_f
+//!   with ρ_fl = φρ_w + (1 − φ)ρ_a of the two cells (twin of `CpuFluid::rhs` with particles).
 //! * `stage` (faces of component c; r `us` (= u_c), `base`, `f`, `mask`, w `pred`): the RK
 //!   combination pred = s_a·base + s_b·(u_c + Δt F) on the updated faces (stage 1: s = (0, 1),
 //!   base unused; stage 2: s = (½, ½), base = uⁿ); the other faces copy u_c (stage 1) or base
@@ -205,6 +207,95 @@ fn rhs(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) n
     }
     let rf = 0.5 * (rho[ca] + rho[cb]);
     f[p] = -(adv - uc * dv) / h + visc / (rf * h * h) + mp.par.y;
+}
+
+/// ρ_fl of padded cell `i`: the water–air density of φ alone (`properties`' formula).
+fn fluid_density(i: u32) -> f32 {
+    let s = clamp(phi[i], 0.0, 1.0);
+    return s * mp.phase.x + (1.0 - s) * mp.phase.y;
+}
+
+/// `rhs` of a coupled step (twin of `CpuFluid::rhs` with particle cells): the advective term
+/// weighted by the fluid's share ρ_fl,f/ρ_f of the face density, ρ_fl = φρ_w + (1 − φ)ρ_a
+/// (docs/COUPLING.md, momentum); the rest as `rhs`. `rhs` itself is the water-only path,
+/// kept as it was (a copy, not a shared function, so its compiled code and bits stay).
+@compute @workgroup_size(WG_FLUID)
+fn rhs_mixture(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nw: vec3<u32>) {
+    let id = gid.x + gid.y * nw.x * WG_FLUID;
+    if id >= mp.fd.w {
+        return;
+    }
+    let c = mp.n.w;
+    let t = vec3<u32>(id % mp.fd.x, (id / mp.fd.x) % mp.fd.y, id / (mp.fd.x * mp.fd.y));
+    let p = pid(c, t);
+    if mask[id] == 0u {
+        f[p] = 0.0;
+        return;
+    }
+    let h = mp.par.x;
+    let uc = ld(c, p);
+    let ca = pid(3u, t);
+    let cb = ca - stride(3u, c);
+    var adv = 0.0;
+    var dv = 0.0;
+    var visc = 0.0;
+    for (var d = 0u; d < 3u; d = d + 1u) {
+        if mp.axes[d] == 0u {
+            continue;
+        }
+        let sd = stride(c, d);
+        var am: f32;
+        var ap: f32;
+        if d == c {
+            am = 0.5 * (ld(c, p - sd) + uc);
+            ap = 0.5 * (uc + ld(c, p + sd));
+        } else {
+            let q = pid(d, t);
+            let sc = stride(d, c);
+            let sdd = stride(d, d);
+            am = 0.5 * (ld(d, q) + ld(d, q - sc));
+            ap = 0.5 * (ld(d, q + sdd) + ld(d, q + sdd - sc));
+        }
+        let um2 = ld(c, p - 2u * sd);
+        let um1 = ld(c, p - sd);
+        let up1 = ld(c, p + sd);
+        let up2 = ld(c, p + 2u * sd);
+        var qp: f32;
+        var qm: f32;
+        if ap >= 0.0 {
+            qp = recon(um1, uc, up1);
+        } else {
+            qp = recon(up2, up1, uc);
+        }
+        if am >= 0.0 {
+            qm = recon(um2, um1, uc);
+        } else {
+            qm = recon(up1, uc, um1);
+        }
+        adv = adv + (ap * qp - am * qm);
+        dv = dv + (ap - am);
+        var mum: f32;
+        var mup: f32;
+        if d == c {
+            mum = mu[cb];
+            mup = mu[ca];
+        } else {
+            let s = stride(3u, d);
+            mum = 0.25 * (mu[ca] + mu[cb] + mu[ca - s] + mu[cb - s]);
+            mup = 0.25 * (mu[ca] + mu[cb] + mu[ca + s] + mu[cb + s]);
+        }
+        visc = visc + (mup * (up1 - uc) - mum * (uc - um1));
+    }
+    let rf = 0.5 * (rho[ca] + rho[cb]);
+    let fl = 0.5 * (fluid_density(ca) + fluid_density(cb));
+    var a = adv - uc * dv;
+    // A factor within 1e-6 of 1 (no particle in the two cells: fl and rf then differ by the
+    // rounding of two formulas, and WGSL's division is not exact) is skipped, so that such a
+    // face is `rhs`'s bit for bit. `CpuFluid::rhs` skips the same.
+    if (abs(rf - fl) > SHARE_SKIP * rf) {
+        a = a * (fl / rf);
+    }
+    f[p] = -a / h + visc / (rf * h * h) + mp.par.y;
 }
 
 @compute @workgroup_size(WG_FLUID)

@@ -15,6 +15,8 @@ use crate::scene::Scene;
 /// * `particle cells` (α_p, ρ_p f64 per padded cell in the fluid), twice for the same reason;
 /// * `fraction bins` (a `Vec<u32>` header per cell and 4 bytes per sphere–cell candidate, each
 ///   sphere in at most (⌊(2r + h/s)/h⌋ + 2)³ cells);
+/// * `density copy` (the fluid's padded ρ, f64, kept through a step for the exchange) and
+///   `exchange state` (per body a free velocity f32×3 and ω̃ f64×3);
 /// * `scene copy` (the scene's spheres and bodies, which `CpuCoupled` keeps).
 ///
 /// Zero for a scene that is not coupled.
@@ -37,6 +39,8 @@ pub fn host_bytes(scene: &Scene) -> Vec<(&'static str, u64)> {
         ("fraction", 2 * cells * (8 + 4 + 8)),
         ("particle cells", 2 * padded * 16),
         ("fraction bins", cells * std::mem::size_of::<Vec<u32>>() as u64 + 4 * candidates),
+        ("density copy", 8 * padded),
+        ("exchange state", 36 * scene.bodies.len() as u64),
         (
             "scene copy",
             (std::mem::size_of_val(scene.spheres.as_slice()) + std::mem::size_of_val(scene.bodies.as_slice())) as u64,
@@ -80,8 +84,10 @@ const BODY_COUPLING_BYTES: u64 = 176;
 /// The coupling's own GPU buffers for `scene` (the GPU coupled step's `CouplingBuffers`):
 /// `alpha_p`, `owner`, `rho_p` (4 bytes per water cell each), their padded copies `alpha_pad`,
 /// `rho_pad` and the fluid's particle cells (`FluidBuffers::alpha_p`, `rho_p`; 4 bytes per
-/// padded cell each), `body_c` (one `BodyCoupling` per body) and `face_mask` (4 bytes per face
-/// of each component). Empty for a scene that is not coupled.
+/// padded cell each), `body_c` (one `BodyCoupling` per body), `body_x` (one 48-byte
+/// `BodyExchange` per body), `owner_old` (4 bytes per water cell), `rho_old` (4 per padded
+/// cell), `cell_sw` (8 per water cell) and `face_mask` (4 bytes per face of each component).
+/// Empty for a scene that is not coupled.
 pub fn gpu_buffer_sizes(scene: &Scene) -> Vec<(&'static str, u64)> {
     let Some(f) = &scene.fluid else { return Vec::new() };
     if scene.coupling.is_none() {
@@ -105,6 +111,10 @@ pub fn gpu_buffer_sizes(scene: &Scene) -> Vec<(&'static str, u64)> {
         ("alpha_pad, rho_pad", 8 * padded),
         ("fluid particle cells (alpha_p, rho_p)", 8 * padded),
         ("body_c", BODY_COUPLING_BYTES * scene.bodies.len().max(1) as u64),
+        ("body_x", 48 * scene.bodies.len().max(1) as u64),
+        ("owner_old", 4 * cells),
+        ("rho_old", 4 * padded),
+        ("cell_sw", 8 * cells),
         ("face_mask", 4 * faces),
     ]
 }
@@ -116,7 +126,7 @@ pub fn check_limits(scene: &Scene, limits: &wgpu::Limits) -> Result<()> {
     for (name, need) in gpu_buffer_sizes(scene) {
         if need > limit {
             let fix = match name {
-                "body_c" => "use fewer bodies or run on the CPU (--backend cpu)",
+                "body_c" | "body_x" => "use fewer bodies or run on the CPU (--backend cpu)",
                 _ => {
                     "use fewer water cells (fluid.cells, with a larger fluid.cell_size for the same box) or run on the \
                       CPU (--backend cpu)"

@@ -14,15 +14,21 @@
 //!    to the end time), Δt = n_sub dt_DEM.
 //! 1. `fraction` (r DEM `spheres`, `bodies`, `wear` → w `alpha`, `owner`, `rho_p`) at tⁿ;
 //!    the fluid's particle cells (padded α_p, ρ_p) from it.
-//! 2. `impose` (r `alpha`, `owner`, DEM `bodies` → rw fluid `u`, ghosts), then
-//!    `project_velocity` (properties and weights from φⁿ, α_p; MG-PCG into `p1`; rw `u`): the
-//!    imposed field made solenoidal ([`crate::fluid::cpu::CpuFluid::project_velocity`]).
+//! 2. `exchange` (r the last step's `alpha`, `owner` and fluid `rho`, the new ones after
+//!    [`crate::fluid::cpu::CpuFluid::refresh_properties`], `u`, DEM `bodies`, the last step's
+//!    free velocities → per-body motions; docs/COUPLING.md, momentum): the rigid motion holding
+//!    the field's momentum at the new fractions, less what the change of the fractions made,
+//!    plus the DEM's contact change. `impose` of those motions (r `alpha`, `owner` → rw fluid
+//!    `u`, ghosts), then `project_velocity` (properties and weights from φⁿ, α_p; MG-PCG into
+//!    `p1`; rw `u`): the imposed field made solenoidal
+//!    ([`crate::fluid::cpu::CpuFluid::project_velocity`]).
 //! 3. the fluid step with Δt: `vof.advect` with that field (r `u`, rw `phi`: the bodies carry
 //!    their φ ≈ 0 with them; [`crate::fluid::cpu::CpuFluid::advect_vof`]), then
 //!    [`crate::fluid::cpu::CpuFluid::step_flow`] (properties with α_p, ρ_p, weights, RK2
-//!    predictor + projections) → u*.
+//!    predictor with the advective term × ρ_fl,f/ρ_f + projections) → u*.
 //! 4. `reduce` (r `u`, `rho`, `alpha`, `owner` → per-body moments) and `hydro_force`
-//!    (→ per-body (F_h, T_h)).
+//!    (→ per-body (F_h, T_h)); `remember`: the DEM velocity that load alone gives in the DEM's
+//!    f32 kicks ([`rigid::free_velocity`]) and ω̃, for the next `exchange`.
 //! 5. `dem_substeps`: `set_external(F_h, T_h)` and n_sub DEM steps (contacts, bonds, walls).
 //! 6. energy: the DEM books the work of (F_h, T_h) per body ([`crate::backend::ExternalForces`]).
 
@@ -68,6 +74,9 @@ pub struct CpuCoupled {
     frac: Fraction,
     /// Body densities M / V, kg/m³.
     density: Vec<f64>,
+    /// Per body after the last step: the DEM velocity its hydrodynamic load alone gives
+    /// ([`rigid::free_velocity`]) and the field's ω̃ (`None` before the first step).
+    free: Option<Vec<([f32; 3], [f64; 3])>>,
     steps: u64,
     last: CoupledStats,
 }
@@ -95,6 +104,7 @@ impl CpuCoupled {
             spec,
             frac: Fraction::default(),
             density,
+            free: None,
             steps: 0,
             last: CoupledStats::default(),
         };
@@ -143,11 +153,13 @@ impl CpuCoupled {
     pub fn step(&mut self) -> Result<&CoupledStats> {
         let snap = self.dem.snapshot()?;
         let (dt, n_sub, speed) = self.time_step(&snap);
+        let (old, rho_old) = self.keep();
         self.fraction(&snap);
-        let motions: Vec<RigidMotion> = snap.bodies.iter().map(RigidMotion::of).collect();
+        let motions = self.exchange(&snap, &old, &rho_old);
         let fst = self.fluid_step(&motions, dt, speed)?;
         let moments = self.reduce(&motions);
         let hydro = rigid::hydro_force(&snap.bodies, &moments, dt, self.scene.gravity);
+        self.remember(&snap, &moments, &hydro, n_sub);
         self.dem_substeps(&hydro, n_sub)?;
         self.steps += 1;
         self.last = CoupledStats { dt, n_sub, fluid: fst, hydro };
@@ -195,6 +207,66 @@ impl CpuCoupled {
                 SolidSphere { centre: s.position(), radius: r, body: s.ids[0] }
             })
             .collect()
+    }
+
+    /// Step 2a, the motions `impose` writes (docs/COUPLING.md, momentum): per body the rigid
+    /// motion with the momenta the field holds on the body's faces at the NEW fractions (`frac`,
+    /// weights of the new mixture densities), less the momentum the change of the fractions
+    /// from `old` (densities `rho_old`) made ([`rigid::switch_momentum`]), plus the velocity
+    /// change the DEM's contacts gave in the last sub-steps (the DEM velocity less
+    /// [`rigid::free_velocity`]; ω: the DEM's less the field's ω̃). `impose` then changes the
+    /// field momentum by the contacts' share only. Before the first step, and for a body
+    /// without faces now, the DEM's motion.
+    pub fn exchange(
+        &mut self,
+        snap: &Snapshot,
+        old: &Fraction,
+        rho_old: &crate::fluid::grid::Field,
+    ) -> Vec<RigidMotion> {
+        let mut motions: Vec<RigidMotion> = snap.bodies.iter().map(RigidMotion::of).collect();
+        let Some(free) = self.free.take() else { return motions };
+        self.fluid.refresh_properties();
+        let mut moments = self.reduce(&motions);
+        let switched = rigid::switch_momentum(&self.fluid, rho_old, &self.frac, old, motions.len());
+        for (b, ((m, mo), (body, &(v_free, w_field)))) in
+            motions.iter_mut().zip(moments.iter_mut()).zip(snap.bodies.iter().zip(&free)).enumerate()
+        {
+            if body.members[2] != BODY_ACTIVE {
+                continue;
+            }
+            for (r, s) in mo.rhs[..3].iter_mut().zip(&switched[b]) {
+                *r -= s;
+            }
+            let Some((u, w)) = rigid::rigid_velocity(mo) else { continue };
+            for c in 0..3 {
+                m.velocity[c] = u[c] + (body.vel[c] as f64 - v_free[c] as f64);
+                m.omega[c] = w[c] + (body.omega[c] as f64 - w_field[c]);
+            }
+        }
+        motions
+    }
+
+    /// Before step 1: the last step's fractions and the fluid's cell densities (its last
+    /// properties), for [`CpuCoupled::exchange`].
+    pub fn keep(&mut self) -> (Fraction, crate::fluid::grid::Field) {
+        (std::mem::take(&mut self.frac), self.fluid.rho.clone())
+    }
+
+    /// After step 4: per body the DEM velocity the load `hydro` alone gives over `n_sub` steps
+    /// from `snap` and the field's ω̃ of `moments` (the next step's [`CpuCoupled::exchange`]
+    /// takes the contacts' change from them).
+    pub fn remember(&mut self, snap: &Snapshot, moments: &[BodyMoments], hydro: &[ForceTorque], n_sub: u64) {
+        let (dt, g) = (self.scene.time.dt as f32, self.scene.gravity.map(|x| x as f32));
+        let free = snap
+            .bodies
+            .iter()
+            .zip(moments.iter().zip(hydro))
+            .map(|(b, (m, f))| {
+                let w = rigid::rigid_velocity(m).map_or([0, 1, 2].map(|k| b.omega[k] as f64), |x| x.1);
+                (rigid::free_velocity(b, f, dt, g, n_sub), w)
+            })
+            .collect();
+        self.free = Some(free);
     }
 
     /// Step 2: the bodies' rigid motion into the faces they cover.

@@ -264,6 +264,77 @@ pub fn hydro_force(bodies: &[Body], moments: &[BodyMoments], dt: f64, gravity: [
         .collect()
 }
 
+/// The field momentum the change of the fractions makes, per body (kg m/s; index = body):
+/// Σ over updated faces of (ρ_f − ρ_f^old) u_c h³, each face's change ½Δρ_L + ½Δρ_R booked half
+/// to the owner of cell L and half to that of R (the new owner, or the old one where the cell
+/// is empty now). `rho_old` holds the cell densities the last fluid step used, `fl.rho` those
+/// of the new fractions `new` (after [`CpuFluid::refresh_properties`]), `old` the fractions of
+/// the last step. The only cells whose density changes are those whose α_p or owner changed, so
+/// every change is booked: Σ_b result = Σ ρ_f u h³ − Σ ρ_f^old u h³ (docs/COUPLING.md, momentum).
+pub fn switch_momentum(
+    fl: &CpuFluid,
+    rho_old: &crate::fluid::grid::Field,
+    new: &Fraction,
+    old: &Fraction,
+    bodies: usize,
+) -> Vec<[f64; 3]> {
+    let g = &fl.grid;
+    let h3 = g.h.powi(3);
+    let mut out = vec![[0.0; 3]; bodies];
+    let owner = |t: [isize; 3]| {
+        let i = cell(g, t)?;
+        let b = if new.owner[i] != NO_OWNER { new.owner[i] } else { old.owner.get(i).copied().unwrap_or(NO_OWNER) };
+        (b != NO_OWNER).then_some(b as usize)
+    };
+    for c in 0..3 {
+        let d = g.face_dims(c);
+        for k in 0..d[2] as isize {
+            for j in 0..d[1] as isize {
+                for i in 0..d[0] as isize {
+                    let t = [i, j, k];
+                    if !g.face_updated(c, t) {
+                        continue;
+                    }
+                    let rr = fl.rho.id(i, j, k);
+                    let rl = rr - fl.rho.stride(c);
+                    let (dl, dr) = (fl.rho.data[rl] - rho_old.data[rl], fl.rho.data[rr] - rho_old.data[rr]);
+                    if dl == 0.0 && dr == 0.0 {
+                        continue;
+                    }
+                    let uc = fl.u[c].at(i, j, k) * h3;
+                    let mut tl = t;
+                    tl[c] -= 1;
+                    for (dq, tc) in [(dl, tl), (dr, t)] {
+                        if dq != 0.0 {
+                            if let Some(o) = owner(tc).and_then(|b| out.get_mut(b)) {
+                                o[c] += 0.5 * dq * uc;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+/// The velocity a DEM body reaches after `n_sub` steps of `dt` (s) under the held load `load`
+/// and gravity `gravity` (m/s²) alone, in the DEM's own f32 arithmetic: two half-kicks
+/// v ← v + (F/m + g) dt/2 per step, as `dem::cpu` and `shaders/dem/integrate.wgsl` do when
+/// no contact or bond acts. The DEM's velocity minus this is exactly the velocity its contacts
+/// and bonds gave in the sub-steps (0 without any), without the f32 rounding of the kicks.
+pub fn free_velocity(b: &Body, load: &ForceTorque, dt: f32, gravity: [f32; 3], n_sub: u64) -> [f32; 3] {
+    let half = 0.5 * dt;
+    let m = b.pos_mass[3];
+    let mut v = [b.vel[0], b.vel[1], b.vel[2]];
+    for _ in 0..2 * n_sub {
+        for c in 0..3 {
+            v[c] += (load.force[c] / m + gravity[c]) * half;
+        }
+    }
+    v
+}
+
 /// Field momentum Σ ρ_f u_c h³ per component over the updated faces (kg m/s): with the bodies
 /// inside it, the one-fluid momentum the coupling conserves (docs/COUPLING.md, momentum).
 pub fn field_momentum(fl: &CpuFluid) -> [f64; 3] {

@@ -480,6 +480,14 @@ impl CpuFluid {
         self.particles.as_ref()
     }
 
+    /// ρ and μ of every padded cell from the current φ and particle cells: the properties
+    /// pass the step runs first ([`CpuFluid::project_velocity`], [`CpuFluid::step_flow`]). The
+    /// coupled step calls it before `impose` to weigh the faces with the new fractions
+    /// (docs/COUPLING.md, momentum); the step's own pass then gives the same bits again.
+    pub fn refresh_properties(&mut self) {
+        self.update_properties();
+    }
+
     /// φ ← min(φ, 1 − α_p) in every cell (ghosts refilled): water only in the non-solid part
     /// (the start of a coupled run: the bodies displace the water boxes' water).
     pub fn displace_water(&mut self, p: &ParticleCells) {
@@ -644,6 +652,19 @@ impl CpuFluid {
         let rho = &self.rho;
         let active: Vec<usize> = (0..3).filter(|&a| !(g.n[a] == 1 && g.periodic(a))).collect();
         let active = &active;
+        // With particles (a coupled step) the advective term is weighted by the fluid's share
+        // ρ_fl,f / ρ_f of the face density, ρ_fl = φρ_w + (1 − φ)ρ_a the density without the
+        // particles (docs/COUPLING.md, momentum): the fluid's momentum is advected as in the
+        // water step, the bodies' excess density moves with the bodies (the next fraction). A
+        // factor within SHARE_SKIP of 1 is skipped (as on the GPU, where it keeps a face
+        // without particles the water step's bits).
+        let (phi, wd, ad) = (&self.phi.data, self.spec.water.density, self.spec.air.density);
+        let cell_fluid = move |i: usize| {
+            let f = phi[i].clamp(0.0, 1.0);
+            f * wd + (1.0 - f) * ad
+        };
+        let face_fluid = move |ca: usize, cb: usize| 0.5 * (cell_fluid(ca) + cell_fluid(cb));
+        let fluid_rho = self.particles.as_ref().map(|_| &face_fluid);
         for (c, out_c) in out.iter_mut().enumerate() {
             let fc = &u[c];
             let grav = self.spec.gravity[c];
@@ -694,7 +715,15 @@ impl CpuFluid {
                             visc += mup * (up1 - uc) - mum * (uc - um1);
                         }
                         let rf = 0.5 * (rho.data[ca] + rho.data[cb]);
-                        piece[p - base] = -(adv - uc * div) / h + visc / (rf * h * h) + grav;
+                        piece[p - base] = match fluid_rho {
+                            None => -(adv - uc * div) / h + visc / (rf * h * h) + grav,
+                            Some(rfl) => {
+                                let fl = rfl(ca, cb);
+                                let a = adv - uc * div;
+                                let a = if (rf - fl).abs() > SHARE_SKIP * rf { a * (fl / rf) } else { a };
+                                -a / h + visc / (rf * h * h) + grav
+                            }
+                        };
                     }
                 }
             });
@@ -940,6 +969,12 @@ pub fn cap_to_end(dt: f64, left: f64) -> f64 {
         left
     }
 }
+
+/// The coupled step's advective share ρ_fl,f/ρ_f (docs/COUPLING.md, momentum) is applied only
+/// where it differs from 1 by more than this (relative): a face without particles keeps the water
+/// step's arithmetic (on the GPU its bits), a face with less particle than that is treated as
+/// without. Dimensionless, 1e-6 (the f32 step's own rounding is coarser).
+pub const SHARE_SKIP: f64 = 1e-6;
 
 /// Outflow boundary faces take the value of the face inside (zero gradient).
 pub fn extrapolate_outflow(grid: &Grid, u: &mut [Field; 3]) {

@@ -129,6 +129,21 @@ impl BodyCoupling {
     }
 }
 
+/// Per-body exchange state kept from one coupled step to the next (48 bytes; WGSL twin in
+/// `shaders/coupling/types.wgsl`; docs/COUPLING.md, momentum).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct BodyExchange {
+    /// The DEM velocity the held load alone gives over the sub-steps, in the DEM's f32 kicks
+    /// (xyz), m/s; w = 1 once a step has written it.
+    pub free_vel: [f32; 4],
+    /// The field's ω̃ of the last `reduce` (xyz; the DEM's ω where it has none), rad/s.
+    pub field_omega: [f32; 4],
+    /// Field momentum the change of the fractions made, booked to this body (xyz), kg m/s.
+    pub switched: [f32; 4],
+}
+const _: () = assert!(std::mem::size_of::<BodyExchange>() == 48);
+
 /// The coupling's own device state, by WGSL global name.
 pub struct CouplingBuffers {
     /// Uniform [`CouplingParams`].
@@ -144,6 +159,14 @@ pub struct CouplingBuffers {
     pub rho_pad: wgpu::Buffer,
     /// [`BodyCoupling`] per body.
     pub body_c: wgpu::Buffer,
+    /// [`BodyExchange`] per body (zero: no step yet).
+    pub body_x: wgpu::Buffer,
+    /// `owner` of the last step and the fluid's padded `rho` of its last properties, copied
+    /// before this step's `fraction` ([`GpuCoupling::record_keep`]).
+    pub owner_old: wgpu::Buffer,
+    pub rho_old: wgpu::Buffer,
+    /// u32 pair per fluid cell: the body its density change is booked to, the change (f32 bits).
+    pub cell_sw: wgpu::Buffer,
     /// u32 0/1 per face of each component (compact, x fastest, components in order): the
     /// faces the fluid step updates ([`Grid::updated_mask`]).
     pub face_mask: wgpu::Buffer,
@@ -167,6 +190,10 @@ impl CouplingBuffers {
             alpha_pad: util::buffer(device, "alpha_pad", params.padded_cells() * 4, STORAGE),
             rho_pad: util::buffer(device, "rho_pad", params.padded_cells() * 4, STORAGE),
             body_c: util::buffer(device, "body_c", nb * std::mem::size_of::<BodyCoupling>() as u64, STORAGE),
+            body_x: util::buffer(device, "body_x", nb * std::mem::size_of::<BodyExchange>() as u64, STORAGE),
+            owner_old: util::buffer(device, "owner_old", cells * 4, STORAGE),
+            rho_old: util::buffer(device, "rho_old", params.padded_cells() * 4, STORAGE),
+            cell_sw: util::buffer(device, "cell_sw", cells * 8, STORAGE),
             face_mask: util::buffer_init(
                 device,
                 "face_mask",
@@ -193,6 +220,10 @@ impl CouplingBuffers {
             "alpha_pad" => &self.alpha_pad,
             "rho_pad" => &self.rho_pad,
             "body_c" => &self.body_c,
+            "body_x" => &self.body_x,
+            "owner_old" => &self.owner_old,
+            "rho_old" => &self.rho_old,
+            "cell_sw" => &self.cell_sw,
             "face_mask" => &self.face_mask,
             _ => return None,
         })
@@ -226,16 +257,32 @@ impl GpuCoupling {
         Ok(GpuCoupling { buffers, fraction, rigid })
     }
 
-    /// Steps 1–2: `fraction` from the DEM state at tⁿ and its padded copy (`alpha_pad`,
-    /// `rho_pad` for the fluid's properties), the bodies' motion (`prepare`) and `impose` on
-    /// the fluid's faces (its ghost fill runs next, then the fluid step).
-    pub fn record_before_fluid(&self, pass: &mut wgpu::ComputePass<'_>) {
+    /// Before step 1: keep this step's old `owner` and the fluid's `rho` (its last
+    /// properties, buffer `fluid_rho`) for `switch_momentum`.
+    pub fn record_keep(&self, enc: &mut wgpu::CommandEncoder, fluid_rho: &wgpu::Buffer) {
+        let b = &self.buffers;
+        enc.copy_buffer_to_buffer(&b.owner, 0, &b.owner_old, 0, b.owner.size());
+        enc.copy_buffer_to_buffer(fluid_rho, 0, &b.rho_old, 0, b.rho_old.size());
+    }
+
+    /// Step 1: `fraction` from the DEM state at tⁿ and its padded copy (`alpha_pad`, `rho_pad`
+    /// for the fluid's properties; the caller copies them into the fluid's particle cells).
+    pub fn record_fraction(&self, pass: &mut wgpu::ComputePass<'_>) {
         for which in [FractionPass::Fraction, FractionPass::Pad] {
             pass.push_debug_group(&self.fraction.entry(which).label);
             self.fraction.dispatch(pass, which);
             pass.pop_debug_group();
         }
-        for which in [RigidPass::Prepare, RigidPass::Impose] {
+    }
+
+    /// Step 2, after the fluid's properties of the new fractions: the bodies' motion and cell
+    /// boxes (`prepare`), the field's moments at the new fractions (`reduce`), the momentum the
+    /// change of the fractions made (`switch_cells`, `switch_momentum`), the motions that keep
+    /// the field's momentum (`exchange`) and `impose` (the fluid's ghost fill runs next, then
+    /// its step).
+    pub fn record_impose(&self, pass: &mut wgpu::ComputePass<'_>) {
+        use RigidPass::*;
+        for which in [Prepare, Reduce, SwitchCells, Switch, Exchange, Impose] {
             pass.push_debug_group(&self.rigid.entry(which).label);
             self.rigid.dispatch(pass, which);
             pass.pop_debug_group();

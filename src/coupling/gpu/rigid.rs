@@ -1,7 +1,7 @@
 //! Host side of `shaders/coupling/rigid.wgsl`: the rigid projection (docs/COUPLING.md §2, §4,
 //! AMENDMENT 1 §3) — `prepare` (body motion and cell box), `impose` (per face), `reduce` (one
 //! workgroup per body, fixed-order tree), `hydro_force` (F_h, T_h straight into the DEM's
-//! `body_ext`).
+//! `body_ext`), `switch_momentum` and `exchange` (the momentum-keeping motions `impose` writes).
 
 use crate::dem::gpu::SimBuffers;
 use crate::dem::types::WG;
@@ -39,6 +39,9 @@ pub enum RigidPass {
     Impose,
     Reduce,
     HydroForce,
+    SwitchCells,
+    Switch,
+    Exchange,
 }
 
 pub struct RigidKernel {
@@ -46,14 +49,19 @@ pub struct RigidKernel {
     pub impose: Entry,
     pub reduce: Entry,
     pub hydro_force: Entry,
+    pub switch_cells: Entry,
+    pub switch_momentum: Entry,
+    pub exchange: Entry,
     body_groups: [u32; 3],
     face_groups: [u32; 3],
+    cell_groups: [u32; 3],
     reduce_groups: [u32; 3],
 }
 
 impl RigidKernel {
-    /// Binds the DEM's `bodies`, `spheres`, `body_ext`, the coupling's `coupling`, `body_c`,
-    /// `alpha_p`, `owner`, `face_mask` and the fluid's `u_x`, `u_y`, `u_z`, `rho`.
+    /// Binds the DEM's `params`, `bodies`, `spheres`, `body_ext`, the coupling's `coupling`,
+    /// `body_c`, `body_x`, `alpha_p`, `owner`, `owner_old`, `rho_old`, `cell_sw`, `face_mask` and the
+    /// fluid's `u_x`, `u_y`, `u_z`, `rho`.
     pub fn new(
         device: &wgpu::Device,
         dem: &SimBuffers,
@@ -71,8 +79,12 @@ impl RigidKernel {
             impose: Entry::new(device, &m, "impose", &get)?,
             reduce: Entry::new(device, &m, "reduce", &get)?,
             hydro_force: Entry::new(device, &m, "hydro_force", &get)?,
+            switch_cells: Entry::new(device, &m, "switch_cells", &get)?,
+            switch_momentum: Entry::new(device, &m, "switch_momentum", &get)?,
+            exchange: Entry::new(device, &m, "exchange", &get)?,
             body_groups: util::groups_2d(p.n_bodies as u64, WG, max_dim),
             face_groups: util::groups_2d(faces, WG, max_dim),
+            cell_groups: util::groups_2d(p.cells[3] as u64, WG, max_dim),
             reduce_groups: util::groups_2d(p.n_bodies as u64, 1, max_dim),
         })
     }
@@ -83,15 +95,19 @@ impl RigidKernel {
             RigidPass::Impose => &self.impose,
             RigidPass::Reduce => &self.reduce,
             RigidPass::HydroForce => &self.hydro_force,
+            RigidPass::SwitchCells => &self.switch_cells,
+            RigidPass::Switch => &self.switch_momentum,
+            RigidPass::Exchange => &self.exchange,
         }
     }
 
-    /// Record `which`: over bodies (prepare, hydro_force), faces (impose), one workgroup per
-    /// body (reduce).
+    /// Record `which`: over bodies (prepare, hydro_force, exchange), faces (impose), cells
+    /// (switch_cells), one workgroup per body (reduce, switch_momentum).
     pub fn dispatch(&self, pass: &mut wgpu::ComputePass<'_>, which: RigidPass) {
         let groups = match which {
             RigidPass::Impose => self.face_groups,
-            RigidPass::Reduce => self.reduce_groups,
+            RigidPass::SwitchCells => self.cell_groups,
+            RigidPass::Reduce | RigidPass::Switch => self.reduce_groups,
             _ => self.body_groups,
         };
         self.entry(which).dispatch(pass, groups);

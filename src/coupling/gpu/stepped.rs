@@ -2,8 +2,10 @@
 //! [`crate::coupling::CpuCoupled`], passes in the CPU's order:
 //! 0. host: `snapshot` of the DEM (bodies' speeds) and the fluid's max speeds read back after
 //!    its last step → [`crate::coupling::time_step`] (the CPU's rule) → Δt, n_sub.
-//! 1–2. [`GpuCoupling::record_before_fluid`] (fraction, padded copy, prepare, impose), then
-//!    `alpha_pad`, `rho_pad` copied into the fluid's `alpha_p`, `rho_p` (one submit).
+//! 1–2. [`GpuCoupled::record_before_fluid`]: `owner` and the fluid's ρ kept, fraction, padded
+//!    copy, `alpha_pad`, `rho_pad` copied into the fluid's `alpha_p`, `rho_p` (one submit); the
+//!    fluid's properties of the new fractions, prepare, reduce, switch_momentum, exchange,
+//!    impose (a second; docs/COUPLING.md, momentum).
 //! 2b–3. [`GpuFluid::step_coupled`]: projection of the imposed field, VOF, flow with the
 //!    mixture properties.
 //! 4. [`GpuCoupling::record_after_fluid`]: reduce and `hydro_force` into the DEM's `body_ext`.
@@ -68,8 +70,18 @@ impl GpuCoupled {
 
     /// One compute pass recorded by `f`, then the particle cells copied into the fluid's, submitted.
     fn record(&self, f: impl FnOnce(&Self, &mut wgpu::ComputePass<'_>)) {
+        self.record_after(|_, _| {}, f)
+    }
+
+    /// [`GpuCoupled::record`] with `pre` recorded into the encoder before the pass.
+    fn record_after(
+        &self,
+        pre: impl FnOnce(&Self, &mut wgpu::CommandEncoder),
+        f: impl FnOnce(&Self, &mut wgpu::ComputePass<'_>),
+    ) {
         let mut enc =
             self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("coupled") });
+        pre(self, &mut enc);
         {
             let mut pass =
                 enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("coupled"), timestamp_writes: None });
@@ -129,7 +141,7 @@ impl GpuCoupled {
         let (dt, n_sub, speed) =
             crate::coupling::time_step(&self.scene, &self.fluid.host, self.fluid.max_speed, self.fluid.t, &snap);
         self.coupling.buffers.set_dt(&self.ctx.queue, dt);
-        self.record(|c, pass| c.coupling.record_before_fluid(pass));
+        self.record_before_fluid();
         let fst = self.fluid.step_coupled(&self.ctx, dt, speed)?;
         self.record(|c, pass| c.coupling.record_after_fluid(pass));
         let nb = self.scene.bodies.len();
@@ -138,6 +150,20 @@ impl GpuCoupled {
         self.steps += 1;
         self.last = CoupledStats { dt, n_sub, fluid: fst, hydro };
         Ok(&self.last)
+    }
+
+    /// Steps 1–2 (Δt set): keep `owner` and the fluid's ρ, `fraction` and the padded copy into
+    /// the fluid's particle cells (one submit); the fluid's properties of the new fractions,
+    /// `prepare`, `reduce`, `switch_momentum`, `exchange`, `impose` (a second).
+    pub fn record_before_fluid(&self) {
+        self.record_after(
+            |c, enc| c.coupling.record_keep(enc, &c.fluid.buffers.rho),
+            |c, pass| c.coupling.record_fraction(pass),
+        );
+        self.record(|c, pass| {
+            c.fluid.record_refresh_properties(pass);
+            c.coupling.record_impose(pass);
+        });
     }
 
     /// Step until the fluid's end time or `t_end` (s), whichever is earlier.

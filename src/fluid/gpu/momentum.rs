@@ -79,6 +79,8 @@ pub struct MomentumKernel {
     /// The coupled step's mixture with the particle cells `alpha_p`, `rho_p`.
     pub properties_mixture: Entry,
     pub rhs: [Entry; 3],
+    /// The coupled step's F(u) (advective term × ρ_fl,f/ρ_f).
+    pub rhs_mixture: [Entry; 3],
     pub stage: [Entry; 3],
     padded: u64,
     faces: [u64; 3],
@@ -89,6 +91,7 @@ impl MomentumKernel {
     pub fn new(device: &wgpu::Device, b: &FluidBuffers) -> Result<MomentumKernel> {
         let m = crate::shaders::compile(device, "fluid/momentum.wgsl")?;
         let mut rhs = Vec::new();
+        let mut rhs_mixture = Vec::new();
         let mut stage = Vec::new();
         let mut properties = None;
         let mut mixture = None;
@@ -104,6 +107,7 @@ impl MomentumKernel {
             ];
             let look = b.bind(&map);
             rhs.push(Entry::new(device, &m, "rhs", &look)?);
+            rhs_mixture.push(Entry::new(device, &m, "rhs_mixture", &look)?);
             stage.push(Entry::new(device, &m, "stage", &look)?);
             if c == 0 {
                 properties = Some(Entry::new(device, &m, "properties", &look)?);
@@ -114,6 +118,7 @@ impl MomentumKernel {
             properties: util::entry_once(properties, "fluid momentum.properties")?,
             properties_mixture: util::entry_once(mixture, "fluid momentum.properties_mixture")?,
             rhs: util::entry_array(rhs, "fluid momentum.rhs")?,
+            rhs_mixture: util::entry_array(rhs_mixture, "fluid momentum.rhs_mixture")?,
             stage: util::entry_array(stage, "fluid momentum.stage")?,
             padded: b.padded_cells,
             faces: b.faces,
@@ -135,6 +140,13 @@ impl MomentumKernel {
     pub fn dispatch_rhs(&self, pass: &mut wgpu::ComputePass<'_>) {
         for c in 0..3 {
             self.rhs[c].dispatch(pass, groups(self.faces[c], self.max_dim));
+        }
+    }
+
+    /// Record the three `rhs_mixture` passes (a coupled step).
+    pub fn dispatch_rhs_mixture(&self, pass: &mut wgpu::ComputePass<'_>) {
+        for c in 0..3 {
+            self.rhs_mixture[c].dispatch(pass, groups(self.faces[c], self.max_dim));
         }
     }
 

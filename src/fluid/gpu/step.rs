@@ -217,7 +217,7 @@ impl GpuFluid {
             self.record_properties(&mut pass);
             k.weights.dispatch(&mut pass);
             self.record_eddy_viscosity(&mut pass);
-            k.momentum.dispatch_rhs(&mut pass);
+            self.record_rhs(&mut pass);
             k.momentum.dispatch_stage(&mut pass);
         }
         b.solver.copy_fine_weights(enc, &b.w);
@@ -241,7 +241,7 @@ impl GpuFluid {
             k.correct.dispatch(&mut pass, 0);
             k.fillu.dispatch(&mut pass);
             self.record_eddy_viscosity(&mut pass);
-            k.momentum.dispatch_rhs(&mut pass);
+            self.record_rhs(&mut pass);
             k.momentum.dispatch_stage(&mut pass);
         }
         enc.copy_buffer_to_buffer(&b.solver.sol, 0, &b.guess1, 0, b.cells * 4);
@@ -268,6 +268,24 @@ impl GpuFluid {
         enc.copy_buffer_to_buffer(&b.solver.sol, 0, &b.guess2, 0, b.cells * 4);
         enc.copy_buffer_to_buffer(&b.smax, 0, &b.staging, 0, 16);
         enc.copy_buffer_to_buffer(&b.stats_out, 0, &b.staging, 16, 16);
+    }
+
+    /// ρ, μ from φ and the particle cells (`properties_mixture`; a coupled set): the coupled
+    /// step records it before `impose` to weigh the faces with the new fractions (the step's
+    /// own properties pass then gives the same bits again). Twin of
+    /// [`cpu::CpuFluid::refresh_properties`].
+    pub fn record_refresh_properties(&self, pass: &mut wgpu::ComputePass<'_>) {
+        self.record_properties(pass);
+    }
+
+    /// F(u): with the particle cells the coupled step's `rhs_mixture` (the advective term
+    /// weighted by the fluid's share of the face density, as `CpuFluid::rhs`), else `rhs`.
+    fn record_rhs(&self, pass: &mut wgpu::ComputePass<'_>) {
+        if self.particles {
+            self.pipelines.momentum.dispatch_rhs_mixture(pass);
+        } else {
+            self.pipelines.momentum.dispatch_rhs(pass);
+        }
     }
 
     /// ρ, μ: the water–air mixture of φ, or with the particle cells in a coupled step.
