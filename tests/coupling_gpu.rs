@@ -931,3 +931,35 @@ fn gpu_periodic_box_momentum_matches_cpu() {
     assert!(worst < 1e-6, "momentum change {worst:e}");
     assert!(dv < 1e-6, "GPU vs CPU velocity {dv:e} of |v|");
 }
+
+/// `GpuCoupled::step` reads back only the bodies (for the time step), not the whole DEM
+/// snapshot nor the loads: a run that also takes a full snapshot before and reads the loads after
+/// every step gives the same bits (bodies, u, φ) after 6 steps of the periodic case, and the loads
+/// read back are those `hydro_force` wrote (finite, not all zero).
+#[test]
+fn gpu_coupled_step_reads_back_only_the_bodies() {
+    let Some(ctx) = common::gpu::context() else { return };
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/validation/coupled_periodic.json");
+    let sc = cdema::case::load(&path).unwrap();
+    let mut a = GpuCoupled::new(ctx, &sc).unwrap();
+    let mut b = GpuCoupled::new(common::gpu::context().unwrap(), &sc).unwrap();
+    for _ in 0..6 {
+        a.step().unwrap();
+        assert!(a.stats().hydro.is_empty());
+        b.snapshot().unwrap();
+        b.step().unwrap();
+        let loads = b.hydro_loads().unwrap();
+        assert_eq!(loads.len(), sc.bodies.len());
+        assert!(
+            loads.iter().all(|l| l.force.iter().all(|x| x.is_finite())) && loads.iter().any(|l| l.force != [0.0; 4])
+        );
+    }
+    let (sa, sb) = (a.snapshot().unwrap(), b.snapshot().unwrap());
+    assert_eq!(bytemuck::cast_slice::<_, u8>(&sa.bodies), bytemuck::cast_slice::<_, u8>(&sb.bodies), "bodies' bits");
+    a.download().unwrap();
+    b.download().unwrap();
+    for c in 0..3 {
+        assert_eq!(a.fluid.host.u[c].data, b.fluid.host.u[c].data, "u{c} bits");
+    }
+    assert_eq!(a.fluid.host.phi.data, b.fluid.host.phi.data, "φ bits");
+}

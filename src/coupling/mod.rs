@@ -59,7 +59,8 @@ pub struct CoupledStats {
     pub n_sub: u64,
     /// The fluid step's statistics.
     pub fluid: StepStats,
-    /// Hydrodynamic load held over the sub-steps, per body.
+    /// Hydrodynamic load held over the sub-steps, per body (empty on the GPU, which does not
+    /// read it back every step: `GpuCoupled::hydro_loads`).
     pub hydro: Vec<ForceTorque>,
 }
 

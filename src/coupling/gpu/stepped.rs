@@ -1,7 +1,7 @@
 //! [`GpuCoupled`]: the whole coupled step on the GPU (docs/COUPLING.md), the twin of
 //! [`crate::coupling::CpuCoupled`], passes in the CPU's order:
-//! 0. host: `snapshot` of the DEM (bodies' speeds) and the fluid's max speeds read back after
-//!    its last step → [`crate::coupling::time_step`] (the CPU's rule) → Δt, n_sub.
+//! 0. host: the DEM's `bodies` (their speeds; not the whole snapshot) and the fluid's max speeds
+//!    read back after its last step → [`crate::coupling::time_step`] (the CPU's rule) → Δt, n_sub.
 //! 1–2. [`GpuCoupled::record_before_fluid`]: `owner` and the fluid's ρ kept, fraction, padded
 //!    copy, `alpha_pad`, `rho_pad` copied into the fluid's `alpha_p`, `rho_p` (one submit); the
 //!    fluid's properties of the new fractions, prepare, reduce, switch_momentum, exchange,
@@ -19,7 +19,7 @@ use crate::coupling::case::{self, CouplingSpec};
 use crate::coupling::gpu::{FluidRefs, FractionPass, GpuCoupling};
 use crate::coupling::CoupledStats;
 use crate::dem::gpu::GpuBackend;
-use crate::dem::types::ForceTorque;
+use crate::dem::types::{Body, ForceTorque};
 use crate::error::{Error, Result};
 use crate::fluid::gpu::GpuFluid;
 use crate::gpu::{util, GpuContext};
@@ -106,7 +106,8 @@ impl GpuCoupled {
     pub fn steps(&self) -> u64 {
         self.steps
     }
-    /// The last step's statistics (`fluid.vof_clamp` is not measured on the GPU: 0).
+    /// The last step's statistics (`fluid.vof_clamp` is not measured on the GPU: 0; `hydro` is
+    /// empty: [`GpuCoupled::hydro_loads`] reads the loads back).
     pub fn stats(&self) -> &CoupledStats {
         &self.last
     }
@@ -126,6 +127,13 @@ impl GpuCoupled {
     pub fn water_volume(&self) -> f64 {
         self.fluid.volume
     }
+    /// The hydrodynamic loads (F_h, T_h) the last step held, per body, read back from the DEM's
+    /// `body_ext` (the step itself does not read them: its `stats().hydro` is empty).
+    pub fn hydro_loads(&self) -> Result<Vec<ForceTorque>> {
+        let nb = self.scene.bodies.len();
+        util::read_pod::<ForceTorque>(&self.ctx.device, &self.ctx.queue, &self.dem.buffers.body_ext, nb)
+    }
+
     /// Work of the hydrodynamic loads on each body since t = 0, J.
     pub fn hydro_work(&mut self) -> Result<Vec<f64>> {
         self.dem.external_work()
@@ -137,18 +145,20 @@ impl GpuCoupled {
 
     /// One coupled step (module doc, steps 0–5).
     pub fn step(&mut self) -> Result<&CoupledStats> {
-        let snap = self.dem.snapshot()?;
+        // `time_step` needs the bodies' speeds only: read back the bodies, not the whole DEM
+        // state (the DEM checks its own status in `advance`).
+        let nb = self.scene.bodies.len();
+        let bodies = util::read_pod::<Body>(&self.ctx.device, &self.ctx.queue, &self.dem.buffers.bodies, nb)?;
+        let snap = Snapshot { bodies, ..Default::default() };
         let (dt, n_sub, speed) =
             crate::coupling::time_step(&self.scene, &self.fluid.host, self.fluid.max_speed, self.fluid.t, &snap);
         self.coupling.buffers.set_dt(&self.ctx.queue, dt);
         self.record_before_fluid();
         let fst = self.fluid.step_coupled(&self.ctx, dt, speed)?;
         self.record(|c, pass| c.coupling.record_after_fluid(pass));
-        let nb = self.scene.bodies.len();
-        let hydro = util::read_pod::<ForceTorque>(&self.ctx.device, &self.ctx.queue, &self.dem.buffers.body_ext, nb)?;
         self.dem.advance(n_sub)?;
         self.steps += 1;
-        self.last = CoupledStats { dt, n_sub, fluid: fst, hydro };
+        self.last = CoupledStats { dt, n_sub, fluid: fst, hydro: Vec::new() };
         Ok(&self.last)
     }
 
