@@ -3,7 +3,7 @@
 //! | module | role |
 //! |---|---|
 //! | [`fraction`] | α_p, owner body and ρ_p per water cell from the spheres |
-//! | [`rigid`] | impose the bodies' rigid motion on the faces, reduce the field's momenta, the hydrodynamic load |
+//! | [`rigid`] | impose the bodies' rigid motion on the faces, reduce the field's momenta, the hydrodynamic load, the momentum a change of the fractions makes, the DEM's free kicks |
 //! | [`gpu`] | the wgpu twins of the above, one kernel struct per `shaders/coupling/*.wgsl` |
 //! | [`case`] | the `coupling` section of a case ([`CouplingSpec`]) and the checks of a coupled scene |
 //! | [`memory`] | host bytes of the coupling state and the coupled step's own GPU buffers (`cdema check`, `run`'s gates) |

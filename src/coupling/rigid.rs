@@ -2,7 +2,9 @@
 //! `impose` writes the DEM bodies' rigid motion into the faces they cover, `reduce` measures
 //! the momentum and angular momentum the field holds on those faces, [`rigid_velocity`] turns
 //! them into the rigid motion with the same momenta, and [`hydro_force`] into the load the DEM
-//! holds over its sub-steps.
+//! holds over its sub-steps; [`switch_momentum`] books the field momentum a change of the
+//! fractions makes and [`free_velocity`] replays the DEM's kicks without contacts, for the
+//! momentum-keeping exchange (`CpuCoupled::exchange`, docs/COUPLING.md, momentum).
 //!
 //! Face weights: a face of component c between cells L = t − e_c and R = t gets for body b
 //! a_b = ½ α_p(L)[owner(L) = b] + ½ α_p(R)[owner(R) = b]; only faces the fluid step updates
