@@ -71,11 +71,7 @@ pub const MODULES: &[ModuleSpec] = &[
     ModuleSpec { main: "fluid/stats.wgsl", preludes: FLUID, includes: &["fluid/faces.wgsl"] },
     ModuleSpec { main: "fluid/smagorinsky.wgsl", preludes: FLUID, includes: &[] },
     ModuleSpec { main: "coupling/fraction.wgsl", preludes: COUPLING, includes: COUPLING_BASE },
-    ModuleSpec {
-        main: "coupling/rigid.wgsl",
-        preludes: COUPLING,
-        includes: &["common/types.wgsl", "common/math.wgsl", "coupling/types.wgsl", "common/kahan.wgsl"],
-    },
+    ModuleSpec { main: "coupling/rigid.wgsl", preludes: COUPLING, includes: COUPLING_BASE.split_at(3).0 },
 ];
 
 /// The registered module whose main file is `main` (path under `shaders/`).

@@ -578,7 +578,7 @@ use cdema::fluid::cpu::ParticleCells;
 /// steps, against `CpuCoupled` on the same case. Differences come from the f32 coupling kernels
 /// (α_p ~1e-6, moments ~1e-6, the f32 6×6 solve) and the GPU DEM's f32 ulps; the sphere's
 /// velocity (0.16 m/s after 6 steps) must agree to 1e-4 of its size and its position to 1e-7 d.
-/// Measured on lavapipe: |Δv| 1.5e-9 of |v|, |Δx| 1.3e-10 d (the f32 kernels' differences are
+/// Measured on lavapipe: |Δv| 4.7e-10 of |v|, |Δx| 7.2e-11 d (the f32 kernels' differences are
 /// ~1e-7 of F_h, and F_h Δt / M is a fraction of v).
 #[test]
 fn gpu_coupling_chain_settling_sphere_matches_cpu_coupled() {
@@ -724,7 +724,7 @@ fn coupled_pair(ctx: cdema::gpu::GpuContext, sc: &Scene, steps: usize) -> (Vec<(
 /// against CpuCoupled. The differences are now those of the f32 fluid step against the CPU's
 /// f64 one: the PCG stops at the same relative tolerance on f32 residuals (pressure to ~1e-6
 /// relative), the mixture ρ in f32 (1e-7), so u* and F_h differ by ~1e-7 of their size, and
-/// F_h Δt / M is a fraction of v. Measured on lavapipe: |Δv| 1.3e-9 of |v|, |Δx| 3.9e-10 d,
+/// F_h Δt / M is a fraction of v. Measured on lavapipe: |Δv| 1.4e-9 of |v|, |Δx| 3.7e-10 d,
 /// water volume 4.8e-8 (f32 Σ φ h³ over 4096 cells vs f64). Bounds: velocity 1e-6 of |v| and
 /// position 1e-7 d (~100× the measured: other adapters' f32 rounding), water volume 1e-6
 /// (~10 f32 ulps of the sum).
@@ -827,7 +827,7 @@ fn gpu_mixture_without_particles_is_the_water_step_bit_for_bit() {
 /// contacts between f32 states that differ at 1e-7, which the stiff springs amplify, and
 /// members at d/h ≈ 1.8, whose 6×6 moments are ill-conditioned (the rotation block ~ r² of a
 /// few faces): the f32 solve of `exchange` puts its error into the imposed motion each step.
-/// Measured on lavapipe: impact |Δv| 1.2e-6 of |v|, |Δx| 7.8e-8 d, water volume 8.0e-8; bed
+/// Measured on lavapipe: impact |Δv| 1.2e-6 of |v|, |Δx| 9.2e-8 d, water volume 8.0e-8; bed
 /// worst body |Δv| 6.0e-4 of max(|v|, 0.1 m/s), |Δx| 3.6e-4 d, water volume 5.5e-8 (39 s for
 /// the bed's 10 steps, 2 contended cores; before the exchange imposed the DEM's motion, 9.1e-6
 /// and 3.6e-6 d). Bounds: the impact 2e-5 of |v|, 1e-5 d, water volume 1e-6 (as the clumps
@@ -884,15 +884,16 @@ fn gpu_field_momentum(g: &mut GpuCoupled) -> [f64; 3] {
 /// Momentum on the GPU (the CPU's `periodic_box_momentum_over_1000_steps`,
 /// cases/validation/coupled_periodic.json: 16³ periodic, no gravity, ρ_s = 2ρ_w, d/h = 4): the
 /// field momentum after each tenth step against that after step 1, relative to M|U₀|, over
-/// 200 steps (`CDEMA_GPU_MOMENTUM_STEPS` for more; lavapipe ~0.3 s per step on 2 contended
+/// 200 steps (`CDEMA_GPU_MOMENTUM_STEPS` for more; lavapipe ~0.25 s per step on 2 contended
 /// cores), and the body's velocity against CpuCoupled's after the same steps. The GPU step keeps
 /// the momentum by the CPU's construction (exchange at the new fractions, the fluid's share of
 /// the advective term, the DEM's free kicks replayed: on the GPU too bit for bit equal to the
-/// DEM's); what is left is f32: the f32 6×6 solve, the imposed motion's rounding and the f32
-/// fluid step (the reduce's sums are compensated). Measured on lavapipe: 1.7e-7 over 200 steps
-/// (68 s; with plain f32 sums 2.5e-7, and 4.3e-7 over 1000); |Δv| against the CPU 3.4e-8 of |v| after 200 steps (2.6e-6 after 1000,
-/// as the body slows). Bounds: the 1e-6; the velocity 1e-5 of |v| (the f32 step
-/// against the f64 one over up to 1000 steps).
+/// DEM's); what is left is f32: the reduce's sums, the f32 6×6 solve and the imposed motion's
+/// rounding, ~1e-8 of the body's momentum per step. Measured on lavapipe: 2.5e-7 over 200
+/// steps (91 s on 2 contended cores), 8.1e-7 over 1000 (`CDEMA_GPU_MOMENTUM_STEPS=1000`,
+/// 360 s); |Δv| against the CPU 3.3e-8 of |v| after 200.
+/// Bounds: the 1e-6; the velocity 1e-6 of |v| (the f32 step against the f64 one, as
+/// for the settling sphere).
 #[test]
 fn gpu_periodic_box_momentum_matches_cpu() {
     let Some(ctx) = common::gpu::context() else { return };
@@ -928,7 +929,7 @@ fn gpu_periodic_box_momentum_matches_cpu() {
         t0.elapsed().as_secs_f64()
     );
     assert!(worst < 1e-6, "momentum change {worst:e}");
-    assert!(dv < 1e-5, "GPU vs CPU velocity {dv:e} of |v|");
+    assert!(dv < 1e-6, "GPU vs CPU velocity {dv:e} of |v|");
 }
 
 /// `GpuCoupled::step` reads back only the bodies (for the time step), not the whole DEM

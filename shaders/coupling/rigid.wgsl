@@ -15,8 +15,7 @@
 //!   w = a_b ρ_f h³ (ρ_f = ½(ρ_L + ρ_R), the fluid's padded mixture density):
 //!   M_c = Σ w, B row c = Σ w (r × e_c), J = Σ w (r × e_c)(r × e_c)ᵀ, rhs = [Σ w u_c e_c;
 //!   Σ w u_c (r × e_c)]. Each thread sums a fixed strided subset of the faces in order, then a
-//!   fixed tree over the workgroup: deterministic, no atomics; compensated (Kahan accounts,
-//!   two-sum in the tree), so the exchange's motion holds the field's momentum beyond f32 sums.
+//!   fixed tree over the workgroup: deterministic, no atomics.
 //! * `hydro_force` (bodies; r `body_c`, `bodies`; w `body_ext`, `body_x`): (Ũ, ω̃) = K⁻¹ rhs (Gaussian
 //!   elimination with partial pivoting, f32; a pivot ≤ 1e-12 of the trace: no load),
 //!   F_h = M (Ũ − Uⁿ)/Δt − M g, T_h = R diag(I) Rᵀ (ω̃ − ωⁿ)/Δt into `body_ext` (inactive
@@ -255,8 +254,7 @@ fn impose(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups
     }
 }
 
-/// Compensated partial sums (s, c) of the threads: value s − c (`kahan_add`).
-var<workgroup> part: array<vec2<f32>, 1536>; // N_SUMS × WG
+var<workgroup> part: array<f32, 1536>; // N_SUMS × WG
 
 @compute @workgroup_size(WG)
 fn reduce(
@@ -266,9 +264,9 @@ fn reduce(
 ) {
     let b = wid.x + wid.y * nwg.x;
     let valid = b < coupling.n_bodies;
-    var acc: array<vec2<f32>, 24>;
+    var acc: array<f32, 24>;
     for (var q = 0u; q < N_SUMS; q = q + 1u) {
-        acc[q] = vec2<f32>(0.0);
+        acc[q] = 0.0;
     }
     var bc: BodyCoupling;
     if (valid) {
@@ -320,18 +318,18 @@ fn reduce(
                 let wt = a * rho_f * h3;
                 let uc = u_get(c, padded(t, d));
                 let rxe = cross(arm(face_pos(c, t), bc.centre.xyz), unit(c));
-                acc[c] = kahan_add(acc[c], wt);
+                acc[c] = acc[c] + wt;
                 for (var j = 0u; j < 3u; j = j + 1u) {
-                    acc[3u + 3u * c + j] = kahan_add(acc[3u + 3u * c + j], wt * rxe[j]);
-                    acc[21u + j] = kahan_add(acc[21u + j], wt * uc * rxe[j]);
+                    acc[3u + 3u * c + j] = acc[3u + 3u * c + j] + wt * rxe[j];
+                    acc[21u + j] = acc[21u + j] + wt * uc * rxe[j];
                 }
-                acc[12u] = kahan_add(acc[12u], wt * rxe.x * rxe.x);
-                acc[13u] = kahan_add(acc[13u], wt * rxe.x * rxe.y);
-                acc[14u] = kahan_add(acc[14u], wt * rxe.x * rxe.z);
-                acc[15u] = kahan_add(acc[15u], wt * rxe.y * rxe.y);
-                acc[16u] = kahan_add(acc[16u], wt * rxe.y * rxe.z);
-                acc[17u] = kahan_add(acc[17u], wt * rxe.z * rxe.z);
-                acc[18u + c] = kahan_add(acc[18u + c], wt * uc);
+                acc[12u] = acc[12u] + wt * rxe.x * rxe.x;
+                acc[13u] = acc[13u] + wt * rxe.x * rxe.y;
+                acc[14u] = acc[14u] + wt * rxe.x * rxe.z;
+                acc[15u] = acc[15u] + wt * rxe.y * rxe.y;
+                acc[16u] = acc[16u] + wt * rxe.y * rxe.z;
+                acc[17u] = acc[17u] + wt * rxe.z * rxe.z;
+                acc[18u + c] = acc[18u + c] + wt * uc;
             }
         }
     }
@@ -342,18 +340,14 @@ fn reduce(
     for (var stride = WG / 2u; stride > 0u; stride = stride / 2u) {
         if (lid < stride) {
             for (var q = 0u; q < N_SUMS; q = q + 1u) {
-                // (s₁ − c₁) + (s₂ − c₂): the two s summed error-free, the c's and the error kept.
-                let a = part[q * WG + lid];
-                let b = part[q * WG + lid + stride];
-                let t = two_sum(a.x, b.x);
-                part[q * WG + lid] = vec2<f32>(t.x, (a.y + b.y) - t.y);
+                part[q * WG + lid] = part[q * WG + lid] + part[q * WG + lid + stride];
             }
         }
         workgroupBarrier();
     }
     if (lid == 0u && valid) {
         for (var q = 0u; q < N_SUMS; q = q + 1u) {
-            bc.sums[q] = part[q * WG].x - part[q * WG].y;
+            bc.sums[q] = part[q * WG];
         }
         body_c[b] = bc;
     }
