@@ -137,7 +137,7 @@ fn neutrally_buoyant_sphere_stays_within_a_hundredth_of_its_diameter() {
     );
     assert!(drift < 0.01 * d, "drift {drift:e} m ≥ 0.01 d");
     // THINC is conservative for a solenoidal field (the coupled step projects the imposed
-    // field before the VOF): measured 4.9e-16; bound 1e-9 (the PCG tolerance 1e-6 on ∇·u
+    // field before the VOF): measured 4.8e-13; bound 1e-9 (the PCG tolerance 1e-6 on ∇·u
     // times the few steps' interface cells).
     assert!(dv < 1e-9, "water volume change {dv:e}");
 }
@@ -162,15 +162,17 @@ fn sphere_resting_on_the_floor_under_water_stays_put() {
     assert!(dist(x0, x1) < 0.01 * d);
 }
 
-/// Momentum in a closed periodic box without gravity (cases/validation/coupled_periodic.json):
-/// the one-fluid field momentum Σ ρ_f u h³ (the body included as its field) right after each
-/// step's `impose`, over 1000 steps. Conserved terms: the projection (Σ_f (p_R − p_L) telescopes
-/// on a periodic grid), the viscous flux form, and the reduce→impose exchange (the body takes
-/// exactly the field's momentum, docs/COUPLING.md). Broken by the re-weighting of the faces
-/// when the body moves (the next impose uses the fractions at tⁿ⁺¹, the reduce those at tⁿ:
-/// 9.2e-3 after 250 steps even at ρ_s = ρ_w, 8e-6 with the fix docs/COUPLING.md describes) and
-/// by the moving density under the advective-form predictor −(u·∇)u (which moves u, not ρu). The bound asserted is what the solver
-/// achieves (printed), with a margin of 2; the issue's 1e-6 is not reached for that reason.
+/// Momentum in a closed periodic box without gravity (cases/validation/coupled_periodic.json,
+/// ρ_s = 2ρ_w, d/h = 4): the one-fluid field momentum Σ ρ_f u h³ (the body included as its
+/// field) after each step, over 1000 steps, against the issue's 1e-6 of M|U₀|. The coupled step
+/// keeps it by construction (docs/COUPLING.md, momentum): the projection (Σ_f (p_R − p_L)
+/// telescopes on a periodic grid), the viscous flux form, the predictor's advective term
+/// weighted by the fluid's share of the face density (ρ_fl = ρ_w here: the water step's
+/// conservative form), and `exchange`, which imposes at the new fractions the rigid motion
+/// holding the field's momentum less what the change of the fractions made, plus the DEM's
+/// contact change only (its free kicks replayed in f32: 0 here). What is left is the f64
+/// rounding and the divergence the PCG leaves (the predictor's u ∇·u term): measured 3.85e-10
+/// (before: 1.36e-2).
 #[test]
 fn periodic_box_momentum_over_1000_steps() {
     let sc = load("validation/coupled_periodic.json");
@@ -195,16 +197,13 @@ fn periodic_box_momentum_over_1000_steps() {
         }
     }
     eprintln!("periodic: worst relative momentum change over 1000 steps {worst:.3e} (scale M|U0| = {scale:.3e})");
-    assert!(worst < PERIODIC_MOMENTUM_BOUND, "momentum change {worst:e}");
+    assert!(worst < 1e-6, "momentum change {worst:e}");
 }
-
-/// Measured worst relative momentum change of [`periodic_box_momentum_over_1000_steps`] × 2.
-const PERIODIC_MOMENTUM_BOUND: f64 = 2.8e-2; // measured 1.384e-2 (ρ_s = 2 ρ_w, d/h = 4)
 
 /// Reduced ten Cate et al. (2002) E1 (cases/validation/settling_sphere_reduced.json: d/h = 4,
 /// 1 s): the largest settling speed against the measured u_∞ = 0.038 m/s of the table
-/// (src/reference.rs). Measured −5.5 % at t = 1 s (−4.8 % at 1.5 s, where the speed has
-/// levelled off); the coarse grid under-resolves the Re ≈ 1.5 boundary layer (the full case,
+/// (src/reference.rs). Measured −5.7 % at t = 1 s (−5.5 % before the momentum-keeping
+/// exchange, and then −4.8 % at 1.5 s, where the speed has levelled off); the coarse grid under-resolves the Re ≈ 1.5 boundary layer (the full case,
 /// d/h = 16, is the 3 % validation run outside CI). Bound 8 %: the measured error and a margin
 /// for f64 rounding differences across machines, far below what a broken coupling gives
 /// (no coupling: free fall, 9.81 m/s² × 1 s; no force scaling: u ≈ 0).
@@ -262,7 +261,7 @@ fn doubling_dem_substeps_changes_settling_velocity_by_under_half_a_percent() {
 /// A light sphere (ρ_p/ρ_w = 0.3) released under water rises through the free surface
 /// (cases/validation/coupled_light_sphere.json), at the automatic steps: the run is stable,
 /// the sphere reaches the surface, and the water volume Σ φ h³ is kept to 1e-9 relative
-/// (measured 2.7e-11: THINC on the projected field; the residual is the PCG tolerance on ∇·u
+/// (measured 1.6e-11: THINC on the projected field; the residual is the PCG tolerance on ∇·u
 /// and the clamp of φ into [0, 1]).
 #[test]
 fn light_sphere_rises_through_the_surface_keeping_the_water_volume() {
@@ -279,7 +278,7 @@ fn light_sphere_rises_through_the_surface_keeping_the_water_volume() {
         top = top.max(body0(&mut c).0[2]);
     }
     // DEM energy balance with the hydrodynamic work booked (docs/COUPLING.md step 6):
-    // E_mech + dissipated − W_hydro stays E_mech(0). Measured 1.4e-5 of |W|; bound 1e-4: the work is booked
+    // E_mech + dissipated − W_hydro stays E_mech(0). Measured 2.2e-5 of |W|; bound 1e-4: the work is booked
     // from f32 half-step velocities per DEM step (tens of thousands of steps).
     let e1 = cdema::dem::energy::totals(&sc, &c.snapshot().unwrap());
     let w = c.hydro_work().unwrap()[0];
@@ -397,4 +396,124 @@ fn sphere_hitting_a_wall_at_5_m_s_under_water_is_stable_and_rebounds() {
     );
     assert!(x_max < wall - 0.9 * r, "the sphere went {x_max} m into the wall at {wall} m");
     assert!(v_min < 0.0, "no rebound");
+}
+
+/// The deepest overlap of a member sphere into a plane wall (the floor among them) and of two
+/// spheres of different bodies, each relative to the (smaller) sphere radius.
+fn overlaps(sc: &Scene, snap: &cdema::backend::Snapshot) -> (f64, f64) {
+    use cdema::scene::WallShape;
+    let live: Vec<_> =
+        snap.spheres.iter().filter(|s| s.ids[2] != 0).map(|s| (s.position(), s.pos_r[3] as f64, s.ids[0])).collect();
+    let (mut wall, mut pair) = (0.0f64, 0.0f64);
+    for (i, &(x, r, b)) in live.iter().enumerate() {
+        for w in &sc.walls {
+            if let WallShape::Plane { point, normal } = w.shape {
+                let d: f64 = (0..3).map(|k| (x[k] - point[k]) * normal[k]).sum();
+                wall = wall.max((r - d) / r);
+            }
+        }
+        for &(y, s, c) in &live[i + 1..] {
+            if c != b {
+                pair = pair.max((r + s - dist(x, y)) / r.min(s));
+            }
+        }
+    }
+    (wall, pair)
+}
+
+/// A clump (template `two`: two spheres r = 8.4 mm at centre distance r, volume-equivalent
+/// d = 20 mm, 2500 kg/m³, random orientation) thrown at 5 m/s at the x_max wall of a box of
+/// water under air (cases/validation/coupled_clump_impact.json), the issue's hard case, 30 ms at
+/// the automatic steps. Asserted: a finite state every step; the deepest member overlap into
+/// any wall below 0.1 r (undamped Hertz with the whole clump's mass on one member,
+/// δ_max = (15 m v²/(16 E* √r))^(2/5), E* = E/(2(1 − ν²)): 0.14 r at 5 m/s, 0.054 r at the
+/// 1.51 m/s it arrives at after the water's drag and the impulsive start's added mass; measured
+/// 0.037 r with the damping); an impact and a rebound (vx > 0.5 m/s before the contact and
+/// vx < 0 after it; measured −0.16 m/s, the clump also spins up to 79 rad/s: it meets the wall
+/// with one member first); the water volume Σ φ h³ kept to 1e-9 (THINC on the projected field,
+/// as for the light sphere; measured 7.3e-12).
+#[test]
+fn clump_hitting_a_wall_at_5_m_s_under_water_is_stable_and_rebounds() {
+    let sc = load("validation/coupled_clump_impact.json");
+    assert!(sc.bodies.len() == 1 && sc.bodies[0].sphere_count == 2, "the case is one two-sphere clump");
+    let mut c = CpuCoupled::new(&sc, 0).unwrap();
+    let v0 = c.water_volume();
+    let (mut wall_max, mut v_min, mut v_arrive, mut w_max): (f64, f64, f64, f64) = (0.0, 0.0, 0.0, 0.0);
+    while c.time() < sc.fluid.as_ref().unwrap().time.end - 1e-9 {
+        c.step().unwrap();
+        let s = c.snapshot().unwrap();
+        let (wall, _) = overlaps(&sc, &s);
+        let b = &s.bodies[0];
+        assert!(b.vel.iter().chain(&b.omega).all(|x| x.is_finite()), "non-finite body state at step {}", c.steps());
+        if wall <= 0.0 && v_min >= 0.0 {
+            v_arrive = b.vel[0] as f64;
+        }
+        wall_max = wall_max.max(wall);
+        v_min = v_min.min(b.vel[0] as f64);
+        w_max = w_max.max((0..3).map(|k| (b.omega[k] as f64).powi(2)).sum::<f64>().sqrt());
+    }
+    let dv = (c.water_volume() - v0).abs() / v0;
+    eprintln!(
+        "clump impact: arrives at vx {v_arrive:.3} m/s, deepest member overlap {wall_max:.3e} r, slowest vx {v_min:.3e} m/s, \
+         largest |ω| {w_max:.3e} rad/s, water volume change {dv:.2e}, {} steps",
+        c.steps()
+    );
+    assert!(wall_max < 0.1, "member overlap {wall_max} r");
+    assert!(v_arrive > 0.5 && v_min < 0.0, "no impact and rebound (arrived at {v_arrive} m/s, slowest vx {v_min} m/s)");
+    assert!(dv < 1e-9, "water volume change {dv:e}");
+}
+
+/// 200 clumps (templates two, three, four, d = 10 mm, 2650 kg/m³) packed on the floor under
+/// water moving at 3 m/s (cases/validation/coupled_bed_flow.json: x periodic for the water,
+/// air above, member d/h ≥ 1.8), 40 coupled steps (16 ms) at the automatic steps; the top
+/// clumps are swept along (measured: up to 2.03 m/s). Asserted every step, each bound with its
+/// reason:
+/// * no blow-up: finite bodies, and the water's largest face speed at most 1.25 × the largest
+///   after the first step (no energy enters but the bed's fall, g t ≈ 0.2 m/s over the run;
+///   measured 3.49 m/s after the first step, at most 3.60);
+/// * no body faster than the fastest water after step 1 plus g t (the drag cannot drive a body
+///   past the water; measured 2.03 m/s against 3.65);
+/// * no sphere through the floor and every overlap (sphere–wall, spheres of different bodies)
+///   below 0.25 r: the linear spring at the case's impact speed 3 m/s gives δ_max = v √(m*/k_n)
+///   = 0.16 r between the smallest clumps and 0.22 r against a wall (measured 8.3e-3 r at the
+///   walls, 8.5e-3 r between bodies: the bed is hit by water, not thrown);
+/// * the water volume Σ φ h³ kept to 1e-9 (THINC on the projected field; measured 8.1e-12).
+#[test]
+fn bed_of_200_clumps_under_a_3_m_s_flow_is_stable() {
+    let sc = load("validation/coupled_bed_flow.json");
+    assert_eq!(sc.bodies.len(), 200);
+    let mut c = CpuCoupled::new(&sc, 0).unwrap();
+    let v0 = c.water_volume();
+    let t0 = std::time::Instant::now();
+    let (mut wall_max, mut pair_max, mut vb_max, mut uf_max, mut uf1) = (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    for _ in 0..40 {
+        c.step().unwrap();
+        let s = c.snapshot().unwrap();
+        assert!(s.bodies.iter().all(|b| b.vel.iter().chain(&b.omega).all(|x| x.is_finite())), "non-finite body");
+        let (wall, pair) = overlaps(&sc, &s);
+        wall_max = wall_max.max(wall);
+        pair_max = pair_max.max(pair);
+        for b in &s.bodies {
+            vb_max = vb_max.max((0..3).map(|k| (b.vel[k] as f64).powi(2)).sum::<f64>().sqrt());
+        }
+        let uf = c.fluid.max_speed().into_iter().fold(0.0, f64::max);
+        if c.steps() == 1 {
+            uf1 = uf;
+        }
+        uf_max = uf_max.max(uf);
+    }
+    let dv = (c.water_volume() - v0).abs() / v0;
+    let g_t = 9.81 * c.time();
+    eprintln!(
+        "bed of 200 clumps: {} steps to t = {:.4e} s ({:.1} s wall): largest water speed {uf_max:.3} m/s (after step 1 \
+         {uf1:.3}), largest body speed {vb_max:.3} m/s, overlap wall {wall_max:.2e} r, pair {pair_max:.2e} r, water \
+         volume change {dv:.2e}",
+        c.steps(),
+        c.time(),
+        t0.elapsed().as_secs_f64()
+    );
+    assert!(uf_max <= 1.25 * uf1, "water speed grew to {uf_max} m/s from {uf1} m/s");
+    assert!(vb_max <= uf1 + g_t, "a body at {vb_max} m/s, faster than the water {uf1} m/s + g t");
+    assert!(wall_max < 0.25 && pair_max < 0.25, "overlap wall {wall_max} r, pair {pair_max} r");
+    assert!(dv < 1e-9, "water volume change {dv:e}");
 }

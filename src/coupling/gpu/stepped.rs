@@ -1,9 +1,11 @@
 //! [`GpuCoupled`]: the whole coupled step on the GPU (docs/COUPLING.md), the twin of
 //! [`crate::coupling::CpuCoupled`], passes in the CPU's order:
-//! 0. host: `snapshot` of the DEM (bodies' speeds) and the fluid's max speeds read back after
-//!    its last step → [`crate::coupling::time_step`] (the CPU's rule) → Δt, n_sub.
-//! 1–2. [`GpuCoupling::record_before_fluid`] (fraction, padded copy, prepare, impose), then
-//!    `alpha_pad`, `rho_pad` copied into the fluid's `alpha_p`, `rho_p` (one submit).
+//! 0. host: the DEM's `bodies` (their speeds; not the whole snapshot) and the fluid's max speeds
+//!    read back after its last step → [`crate::coupling::time_step`] (the CPU's rule) → Δt, n_sub.
+//! 1–2. [`GpuCoupled::record_before_fluid`]: `owner` and the fluid's ρ kept, fraction, padded
+//!    copy, `alpha_pad`, `rho_pad` copied into the fluid's `alpha_p`, `rho_p` (one submit); the
+//!    fluid's properties of the new fractions, prepare, reduce, switch_momentum, exchange,
+//!    impose (a second; docs/COUPLING.md, momentum).
 //! 2b–3. [`GpuFluid::step_coupled`]: projection of the imposed field, VOF, flow with the
 //!    mixture properties.
 //! 4. [`GpuCoupling::record_after_fluid`]: reduce and `hydro_force` into the DEM's `body_ext`.
@@ -17,7 +19,7 @@ use crate::coupling::case::{self, CouplingSpec};
 use crate::coupling::gpu::{FluidRefs, FractionPass, GpuCoupling};
 use crate::coupling::CoupledStats;
 use crate::dem::gpu::GpuBackend;
-use crate::dem::types::ForceTorque;
+use crate::dem::types::{Body, ForceTorque};
 use crate::error::{Error, Result};
 use crate::fluid::gpu::GpuFluid;
 use crate::gpu::{util, GpuContext};
@@ -69,8 +71,18 @@ impl GpuCoupled {
 
     /// One compute pass recorded by `f`, then the particle cells copied into the fluid's, submitted.
     fn record(&self, f: impl FnOnce(&Self, &mut wgpu::ComputePass<'_>)) {
+        self.record_after(|_, _| {}, f)
+    }
+
+    /// [`GpuCoupled::record`] with `pre` recorded into the encoder before the pass.
+    fn record_after(
+        &self,
+        pre: impl FnOnce(&Self, &mut wgpu::CommandEncoder),
+        f: impl FnOnce(&Self, &mut wgpu::ComputePass<'_>),
+    ) {
         let mut enc =
             self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("coupled") });
+        pre(self, &mut enc);
         {
             let mut pass =
                 enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("coupled"), timestamp_writes: None });
@@ -95,7 +107,8 @@ impl GpuCoupled {
     pub fn steps(&self) -> u64 {
         self.steps
     }
-    /// The last step's statistics (`fluid.vof_clamp` is not measured on the GPU: 0).
+    /// The last step's statistics (`fluid.vof_clamp` is not measured on the GPU: 0; `hydro` is
+    /// empty: [`GpuCoupled::hydro_loads`] reads the loads back).
     pub fn stats(&self) -> &CoupledStats {
         &self.last
     }
@@ -115,6 +128,13 @@ impl GpuCoupled {
     pub fn water_volume(&self) -> f64 {
         self.fluid.volume
     }
+    /// The hydrodynamic loads (F_h, T_h) the last step held, per body, read back from the DEM's
+    /// `body_ext` (the step itself does not read them: its `stats().hydro` is empty).
+    pub fn hydro_loads(&self) -> Result<Vec<ForceTorque>> {
+        let nb = self.scene.bodies.len();
+        util::read_pod::<ForceTorque>(&self.ctx.device, &self.ctx.queue, &self.dem.buffers.body_ext, nb)
+    }
+
     /// Work of the hydrodynamic loads on each body since t = 0, J.
     pub fn hydro_work(&mut self) -> Result<Vec<f64>> {
         self.dem.external_work()
@@ -126,19 +146,35 @@ impl GpuCoupled {
 
     /// One coupled step (module doc, steps 0–5).
     pub fn step(&mut self) -> Result<&CoupledStats> {
-        let snap = self.dem.snapshot()?;
+        // `time_step` needs the bodies' speeds only: read back the bodies, not the whole DEM
+        // state (the DEM checks its own status in `advance`).
+        let nb = self.scene.bodies.len();
+        let bodies = util::read_pod::<Body>(&self.ctx.device, &self.ctx.queue, &self.dem.buffers.bodies, nb)?;
+        let snap = Snapshot { bodies, ..Default::default() };
         let (dt, n_sub, speed) =
             crate::coupling::time_step(&self.scene, &self.fluid.host, self.fluid.max_speed, self.fluid.t, &snap);
         self.coupling.buffers.set_dt(&self.ctx.queue, dt);
-        self.record(|c, pass| c.coupling.record_before_fluid(pass));
+        self.record_before_fluid();
         let fst = self.fluid.step_coupled(&self.ctx, dt, speed)?;
         self.record(|c, pass| c.coupling.record_after_fluid(pass));
-        let nb = self.scene.bodies.len();
-        let hydro = util::read_pod::<ForceTorque>(&self.ctx.device, &self.ctx.queue, &self.dem.buffers.body_ext, nb)?;
         self.dem.advance(n_sub)?;
         self.steps += 1;
-        self.last = CoupledStats { dt, n_sub, fluid: fst, hydro };
+        self.last = CoupledStats { dt, n_sub, fluid: fst, hydro: Vec::new() };
         Ok(&self.last)
+    }
+
+    /// Steps 1–2 (Δt set): keep `owner` and the fluid's ρ, `fraction` and the padded copy into
+    /// the fluid's particle cells (one submit); the fluid's properties of the new fractions,
+    /// `prepare`, `reduce`, `switch_momentum`, `exchange`, `impose` (a second).
+    pub fn record_before_fluid(&self) {
+        self.record_after(
+            |c, enc| c.coupling.record_keep(enc, &c.fluid.buffers.rho),
+            |c, pass| c.coupling.record_fraction(pass),
+        );
+        self.record(|c, pass| {
+            c.fluid.record_refresh_properties(pass);
+            c.coupling.record_impose(pass);
+        });
     }
 
     /// Step until the fluid's end time or `t_end` (s), whichever is earlier.
