@@ -338,19 +338,44 @@ pub fn time_step(
     (n as f64 * dt_dem, n, speed)
 }
 
-/// Checkpoints ([`crate::checkpoint`]): the water, the DEM (with the held hydrodynamic load)
-/// and the step count; the solid fraction is rebuilt from the DEM state at every step.
+/// Checkpoints ([`crate::checkpoint`]): the water, the DEM (with the held hydrodynamic load),
+/// the step count, and what the next step's `exchange` reads of the last one: the last
+/// fractions (α_p, owner, ρ_p) and the per-body free velocities and field ω̃ (`free`).
 impl CpuCoupled {
     pub fn save_state(&self, e: &mut crate::checkpoint::Enc) {
         e.tag("coupled.cpu");
         e.u64(self.steps);
         self.fluid.save_state(e);
         self.dem.save_state(e);
+        e.tag("coupled.cpu.exchange");
+        e.f64s(&self.frac.alpha);
+        e.pods(&self.frac.owner);
+        e.f64s(&self.frac.rho_p);
+        e.bool(self.free.is_some());
+        if let Some(free) = &self.free {
+            let v: Vec<[f32; 3]> = free.iter().map(|x| x.0).collect();
+            let w: Vec<[f64; 3]> = free.iter().map(|x| x.1).collect();
+            e.pods(&v);
+            e.pods(&w);
+        }
     }
     pub fn load_state(&mut self, d: &mut crate::checkpoint::Dec) -> Result<()> {
         d.tag("coupled.cpu")?;
         self.steps = d.u64()?;
         self.fluid.load_state(d)?;
-        self.dem.load_state(d)
+        self.dem.load_state(d)?;
+        d.tag("coupled.cpu.exchange")?;
+        self.frac = Fraction { alpha: d.f64s()?, owner: d.pods()?, rho_p: d.f64s()? };
+        self.free = if d.bool()? {
+            let v: Vec<[f32; 3]> = d.pods()?;
+            let w: Vec<[f64; 3]> = d.pods()?;
+            if v.len() != w.len() {
+                return Err(d.corrupt("coupled.cpu.exchange: free velocity and ω̃ counts differ"));
+            }
+            Some(v.into_iter().zip(w).collect())
+        } else {
+            None
+        };
+        Ok(())
     }
 }
