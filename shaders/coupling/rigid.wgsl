@@ -174,7 +174,8 @@ fn prepare(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroup
     }
     let live = bd.members.z == BODY_ACTIVE && bd.members.y > 0u && all(hi >= lo);
     bc.box_lo = vec4<i32>(lo, select(0, 1, live));
-    bc.box_hi = vec4<i32>(hi, 0);
+    let loaded = bd.members.y > 0u && spheres[bd.members.x].ids.y != coupling.unloaded.x;
+    bc.box_hi = vec4<i32>(hi, select(0, 1, loaded));
     for (var q = 0u; q < N_SUMS; q = q + 1u) {
         bc.sums[q] = 0.0;
     }
@@ -345,7 +346,7 @@ fn hydro_force(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
     let bd = bodies[b];
     let bc = body_c[b];
     body_ext[b] = ForceTorque(vec4<f32>(0.0), vec4<f32>(0.0));
-    if (bd.members.z != BODY_ACTIVE || bc.box_lo.w == 0) {
+    if (bd.members.z != BODY_ACTIVE || bc.box_lo.w == 0 || bc.box_hi.w == 0) {
         return;
     }
     // K = [[diag(M), B], [Bᵀ, J]] from the sums; rhs.

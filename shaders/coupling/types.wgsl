@@ -1,7 +1,7 @@
 //! WGSL twins of the coupling's host structs (`src/coupling/gpu/mod.rs`; same names, fields and
 //! byte offsets: `tests/shader_layout.rs` checks them against naga's layouter).
 
-/// Fluid grid and coupling constants (uniform, 80 bytes).
+/// Fluid grid and coupling constants (uniform, 96 bytes).
 struct CouplingParams {
     /// Fluid grid lower corner (xyz), m; w = cell edge h, m.
     origin_h: vec4<f32>,
@@ -17,6 +17,8 @@ struct CouplingParams {
     search: f32,
     /// Gravity (xyz), m/s²; w = the coupled step Δt, s.
     gravity_dt: vec4<f32>,
+    /// x: the material whose bodies get no hydrodynamic load (0xffffffff: none); y, z, w: 0.
+    unloaded: vec4<u32>,
 }
 
 /// Per-body coupling state (176 bytes; docs/COUPLING.md §4 and AMENDMENT 1 §3): the motion
@@ -25,7 +27,8 @@ struct BodyCoupling {
     /// Lowest fluid cell of the box (xyz, may be < 0 or wrap on periodic axes); w = 1 when
     /// the body takes part (active, with spheres, box not empty).
     box_lo: vec4<i32>,
-    /// Highest fluid cell of the box (xyz, inclusive).
+    /// Highest fluid cell of the box (xyz, inclusive); w = 1 when the body receives the
+    /// hydrodynamic load (its material is not `unloaded.x`).
     box_hi: vec4<i32>,
     /// Centre of mass X at tⁿ (xyz), m.
     centre: vec4<f32>,

@@ -754,7 +754,8 @@ pub fn feed(
         ));
     }
     let v = spec.velocity;
-    let g = gravity;
+    // A carried stream moves at the feed velocity: no gravity in the assumed motion.
+    let g = if spec.carried { [0.0; 3] } else { gravity };
     let moving = v.iter().chain(g.iter()).any(|x| *x != 0.0);
     // Free-flight displacement τ after entry (the schedule's assumption, module doc).
     let disp = |tau: f64| -> V3 { [0, 1, 2].map(|k| v[k] * tau + 0.5 * g[k] * tau * tau) };

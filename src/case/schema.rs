@@ -465,6 +465,11 @@ pub struct FeedSpec {
     /// m/s, initial velocity of every fed body. Default 0.
     #[serde(default)]
     pub velocity: V3,
+    /// The schedule's overlap check assumes the earlier bodies move on at `velocity` without
+    /// gravity (carried by a stream at that velocity: a feed inside flowing water) instead of
+    /// in free flight. Default false (free flight).
+    #[serde(default)]
+    pub carried: bool,
     /// [[template name, weight], …] as in `clump_pack`. Required.
     pub templates: Vec<(String, f64)>,
     /// Grading curve name. Exclusive with `size`; one is required.

@@ -25,18 +25,27 @@ pub struct CouplingSpec {
     /// method resolves each particle on the grid and needs cells finer than the particles.
     #[serde(default)]
     pub allow_coarse_cells: bool,
+    /// Whether the concrete spheres receive the hydrodynamic load. Default false: the water
+    /// sees the bed (its spheres are solid with their DEM motion) but the bed does not feel
+    /// the water. A bond's period (π √(m/k_n): 0.2 ms for r_c = 5 mm at E = 3e7 Pa) is shorter
+    /// than a coupled step (about 1 ms in cases/channel_short.json), and a load held over
+    /// several bond periods pumps energy into the lattice (measured there: top-layer bed
+    /// spheres at 1 m/s after 0.1 s, hydrodynamic work +2.7 J). Plucked spheres then feel no
+    /// water either (see docs/COUPLING.md, "Concrete beds").
+    #[serde(default)]
+    pub concrete_loads: bool,
 }
 
 impl Default for CouplingSpec {
     fn default() -> Self {
-        CouplingSpec { subsamples: DEFAULT_SUBSAMPLES, allow_coarse_cells: false }
+        CouplingSpec { subsamples: DEFAULT_SUBSAMPLES, allow_coarse_cells: false, concrete_loads: false }
     }
 }
 
 /// Parse the `coupling` value of a case.
 pub fn parse(file: &std::path::Path, v: &serde_json::Value) -> Result<CouplingSpec> {
     let spec: CouplingSpec = serde_json::from_value(v.clone())
-        .map_err(|e| Error::case(file, "coupling", format!("{e} (fields: subsamples, allow_coarse_cells)")))?;
+        .map_err(|e| Error::case(file, "coupling", format!("{e} (fields: subsamples, allow_coarse_cells, concrete_loads)")))?;
     if !(1..=16).contains(&spec.subsamples) {
         return Err(Error::case(
             file,
@@ -74,6 +83,9 @@ pub fn check_scene(scene: &Scene) -> Result<()> {
     let lo = f.origin;
     let hi = [0, 1, 2].map(|k| lo[k] + f.cells[k] as f64 * f.cell_size);
     let sides = f.boundaries.sides();
+    // Rounding slack: a lattice sphere that touches a grid side (a concrete bed filling the
+    // grid's width) computes x ± r a few ulps past it.
+    let slack = 1e-9 * f.cell_size;
     for (b, body) in scene.bodies.iter().enumerate().filter(|(_, b)| b.insert_step == 0) {
         let q = body.orientation;
         let q = glam::DQuat::from_xyzw(q[0], q[1], q[2], q[3]).normalize();
@@ -84,7 +96,7 @@ pub fn check_scene(scene: &Scene) -> Result<()> {
                 if sides[k][0] == Side::Periodic {
                     continue;
                 }
-                if x[k] - sp.radius < lo[k] || x[k] + sp.radius > hi[k] {
+                if x[k] - sp.radius < lo[k] - slack || x[k] + sp.radius > hi[k] + slack {
                     return Err(Error::case(
                         file,
                         "fluid.cells",

@@ -147,7 +147,8 @@ impl CpuCoupled {
         let motions: Vec<RigidMotion> = snap.bodies.iter().map(RigidMotion::of).collect();
         let fst = self.fluid_step(&motions, dt, speed)?;
         let moments = self.reduce(&motions);
-        let hydro = rigid::hydro_force(&snap.bodies, &moments, dt, self.scene.gravity);
+        let mut hydro = rigid::hydro_force(&snap.bodies, &moments, dt, self.scene.gravity);
+        rigid::drop_unloaded(&self.scene, &mut hydro);
         self.dem_substeps(&hydro, n_sub)?;
         self.steps += 1;
         self.last = CoupledStats { dt, n_sub, fluid: fst, hydro };

@@ -15,6 +15,7 @@ use super::fraction::{image, Fraction, NO_OWNER};
 use crate::dem::types::{Body, ForceTorque, BODY_ACTIVE};
 use crate::fluid::cpu::CpuFluid;
 use crate::fluid::grid::{fill_velocity, Grid};
+use crate::scene::Scene;
 
 /// The rigid motion of one body as the water sees it.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -262,6 +263,25 @@ pub fn hydro_force(bodies: &[Body], moments: &[BodyMoments], dt: f64, gravity: [
             }
         })
         .collect()
+}
+
+/// The material whose bodies get no hydrodynamic load: the concrete's unless the case's
+/// `coupling.concrete_loads` is true (`CouplingSpec::concrete_loads`); `None`: every body is loaded.
+pub fn unloaded_material(scene: &Scene) -> Option<usize> {
+    let c = scene.concrete.as_ref()?;
+    let loads = scene.coupling.as_ref().is_some_and(|s| s.concrete_loads);
+    (!loads).then_some(c.material)
+}
+
+/// Zero the loads of the bodies of `scene` whose first member sphere is of the
+/// [`unloaded_material`] (the GPU's `prepare` marks the same bodies, `hydro_force` skips them).
+pub fn drop_unloaded(scene: &Scene, loads: &mut [ForceTorque]) {
+    let Some(m) = unloaded_material(scene) else { return };
+    for (b, l) in scene.bodies.iter().zip(loads.iter_mut()) {
+        if scene.spheres.get(b.first_sphere).is_some_and(|s| s.material == m) {
+            *l = ForceTorque::default();
+        }
+    }
 }
 
 /// Field momentum Σ ρ_f u_c h³ per component over the updated faces (kg m/s): with the bodies

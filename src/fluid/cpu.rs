@@ -37,6 +37,9 @@ pub struct CpuFluid {
     pub u: [Field; 3],
     /// Water fraction per cell (ghosts filled).
     pub phi: Field,
+    /// Water volume the VOF moved in and out through the grid's sides since t = 0, m³
+    /// ([`vof::BoundaryFlux`]; the CPU path counts it, the GPU step does not).
+    pub boundary_flux: vof::BoundaryFlux,
     /// Pressure per cell (compact, x fastest), Pa; gauge as the solver leaves it (mean-free in a
     /// closed box, 0 on outflow faces otherwise).
     pub p: Vec<f64>,
@@ -235,6 +238,7 @@ impl CpuFluid {
             f: u.clone(),
             u,
             phi,
+            boundary_flux: vof::BoundaryFlux::default(),
             p: vec![0.0; n[0] * n[1] * n[2]],
             p1: vec![0.0; n[0] * n[1] * n[2]],
             rho: Field::new(n),
@@ -828,7 +832,16 @@ impl CpuFluid {
         if self.single_phase {
             return 0.0;
         }
-        vof::advect_threads(&self.grid, &mut self.phi, &self.u, dt, self.step, self.spec.advection.thinc_beta, self.threads)
+        vof::advect_counted(
+            &self.grid,
+            &mut self.phi,
+            &self.u,
+            dt,
+            self.step,
+            self.spec.advection.thinc_beta,
+            self.threads,
+            &mut self.boundary_flux,
+        )
     }
 
     /// The rest of a step of `dt` after [`CpuFluid::advect_vof`]: properties, weights, the two

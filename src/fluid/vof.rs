@@ -73,6 +73,33 @@ pub fn advect_threads(
     beta: f64,
     threads: usize,
 ) -> f64 {
+    advect_counted(grid, phi, u, dt, step, beta, threads, &mut BoundaryFlux::default())
+}
+
+/// Water volume the VOF sweeps moved through the grid's non-periodic sides, m³: `inward`
+/// through any side into the grid, `outward` out of it (each boundary face's THINC flux, the
+/// fluxes the cell updates use, × h³; faces of solid cells excluded). With the divergence
+/// correction Σ φ_c ∇·u Δt (≈ 0 for a projected field) and the clamps, the change of Σ φ h³
+/// over a step is inward − outward.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct BoundaryFlux {
+    pub inward: f64,
+    pub outward: f64,
+}
+
+/// [`advect_threads`] that also adds the sweeps' boundary fluxes to `bf` (summed serially over
+/// the faces in a fixed order: the same bits for any thread count).
+#[allow(clippy::too_many_arguments)]
+pub fn advect_counted(
+    grid: &Grid,
+    phi: &mut Field,
+    u: &[Field; 3],
+    dt: f64,
+    step: u64,
+    beta: f64,
+    threads: usize,
+    bf: &mut BoundaryFlux,
+) -> f64 {
     let n = grid.n;
     let h = grid.h;
     let fill = |g: &Grid, f: &mut Field| fill_scalar(g, f, |wet| if wet { 1.0 } else { 0.0 });
@@ -116,6 +143,9 @@ pub fn advect_threads(
             }
         });
         let fid = |t: [usize; 3]| (t[2] * fd[1] + t[1]) * fd[0] + t[0];
+        if !grid.periodic(d) {
+            count_boundary(grid, d, &flux, fd, bf);
+        }
         let flux = &flux;
         let phic = &phic;
         let shape = Field { n: phi.n, np: phi.np, data: Vec::new() };
@@ -153,6 +183,37 @@ pub fn advect_threads(
         fill(grid, phi);
     }
     clamp
+}
+
+/// Add the boundary faces of axis `d` of `flux` (fractions of a cell, face dims `fd`) to `bf`:
+/// the face at index 0 lets in what is positive, the face at n[d] lets out what is positive.
+fn count_boundary(grid: &Grid, d: usize, flux: &[f64], fd: [usize; 3], bf: &mut BoundaryFlux) {
+    let h3 = grid.h.powi(3);
+    let (a, b) = ((d + 1) % 3, (d + 2) % 3);
+    for side in [0, grid.n[d]] {
+        for jb in 0..grid.n[b] {
+            for ja in 0..grid.n[a] {
+                let mut t = [0usize; 3];
+                t[d] = side;
+                t[a] = ja;
+                t[b] = jb;
+                let mut cell = t;
+                if side > 0 {
+                    cell[d] -= 1;
+                }
+                if grid.solid[grid.cell_index(cell[0], cell[1], cell[2])] >= 0.5 {
+                    continue;
+                }
+                let f = flux[(t[2] * fd[1] + t[1]) * fd[0] + t[0]] * h3;
+                let into = if side == 0 { f } else { -f };
+                if into > 0.0 {
+                    bf.inward += into;
+                } else {
+                    bf.outward -= into;
+                }
+            }
+        }
+    }
 }
 
 #[cfg(test)]

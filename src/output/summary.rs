@@ -133,6 +133,10 @@ pub struct DemSummary {
     /// spheres); only for scenes with concrete.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub abrasion: Option<AbrasionSummary>,
+    /// The paper's Fig. 7 at the last stop: depth / (β × volume through `passages[0]`) along
+    /// the centre line (`output::abrasion_rate`); only for scenes with concrete and a passage.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub abrasion_rate: Option<crate::output::abrasion_rate::RateSummary>,
     pub time_step: TimeStepSummary,
 }
 
@@ -181,6 +185,40 @@ pub struct CouplingSummary {
     pub cells_per_diameter_min: f64,
     /// Largest body speed |U| seen at an output stop, m/s.
     pub max_body_speed_m_s: f64,
+    /// Water through the grid's sides against the water stored (open grids: inflow and
+    /// outflow sides); CPU path only (the GPU step does not count its boundary fluxes).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub water_balance: Option<WaterBalance>,
+}
+
+/// Water volume balance of an open grid since t = 0, m³: what the VOF moved in and out through
+/// the sides, the change of the stored volume Σ φ h³, and the residual in − out − stored (the
+/// divergence correction and clamps of the VOF, ≈ 0 for a projected field); `relative` =
+/// |residual| / max(in, out, stored volume at t = 0).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct WaterBalance {
+    pub inflow_m3: f64,
+    pub outflow_m3: f64,
+    pub stored_change_m3: f64,
+    pub residual_m3: f64,
+    pub relative: f64,
+}
+
+impl WaterBalance {
+    /// The balance from the boundary totals `inflow`, `outflow` and the stored volume at t = 0
+    /// (`start`) and now (`now`), m³.
+    pub fn new(inflow: f64, outflow: f64, start: f64, now: f64) -> WaterBalance {
+        let stored = now - start;
+        let residual = inflow - outflow - stored;
+        let scale = inflow.max(outflow).max(start);
+        WaterBalance {
+            inflow_m3: inflow,
+            outflow_m3: outflow,
+            stored_change_m3: stored,
+            residual_m3: residual,
+            relative: if scale > 0.0 { residual.abs() / scale } else { 0.0 },
+        }
+    }
 }
 
 /// DEM sub-steps of the coupled steps.

@@ -40,8 +40,9 @@ use crate::coupling::gpu::GpuCoupled;
 use crate::coupling::{CoupledStats, CouplingSpec, CpuCoupled};
 use crate::dem::types::BODY_ACTIVE;
 use crate::error::{Error, Result};
+use crate::fluid::vof::BoundaryFlux;
 use crate::fluid::FluidSpec;
-use crate::output::summary::{CouplingSummary, Parts, SubstepSummary, Summary, WaterVolume};
+use crate::output::summary::{CouplingSummary, Parts, SubstepSummary, Summary, WaterBalance, WaterVolume};
 use crate::output::vtk::{self, PvdPart};
 use crate::scene::Scene;
 
@@ -95,6 +96,14 @@ impl CoupledSim {
         match self {
             CoupledSim::Cpu(c) => (c.fluid.water_volume(), c.fluid.max_speed(), c.fluid.max_divergence()),
             CoupledSim::Gpu(g) => (g.fluid.volume, g.fluid.max_speed, g.fluid.max_divergence),
+        }
+    }
+    /// Water moved in and out through the grid's sides since t = 0 (CPU only; `None` on the
+    /// GPU, whose VOF does not count it).
+    pub fn boundary_flux(&self) -> Option<BoundaryFlux> {
+        match self {
+            CoupledSim::Cpu(c) => Some(c.fluid.boundary_flux),
+            CoupledSim::Gpu(_) => None,
         }
     }
     /// DEM state.
@@ -267,8 +276,8 @@ impl Stepper for CoupledStepper<'_> {
         let snap = self.sim.snapshot()?;
         let work: f64 = self.sim.hydro_work()?.iter().sum();
         let clock = self.clock();
-        self.coupling.observe(&snap, clock, work, self.sim.water_volume());
-        self.dem.observe_with_work(self.scene, snap, clock.step, work)
+        self.coupling.observe(&snap, clock, work, self.sim.water_volume(), self.sim.boundary_flux());
+        self.dem.observe_with_work(self.scene, snap, clock.step, clock.time, work)
     }
     fn series_row(&mut self) -> Result<()> {
         let t = self.sim.time();
@@ -337,6 +346,8 @@ pub struct CouplingRecord {
     speed: f64,
     max_speed: f64,
     body_state: Vec<[f64; 6]>,
+    /// Water through the grid's sides since t = 0 at the stop (CPU path only).
+    flux: Option<BoundaryFlux>,
 }
 
 impl CouplingRecord {
@@ -363,6 +374,7 @@ impl CouplingRecord {
             speed: 0.0,
             max_speed: 0.0,
             body_state: Vec::new(),
+            flux: None,
         }
     }
     /// `coupled_series.csv` in `dir`, its header written.
@@ -370,7 +382,9 @@ impl CouplingRecord {
         let Some(dir) = dir else { return Ok(()) };
         let path = dir.join(COUPLED_SERIES_FILE);
         let mut w = BufWriter::new(File::create(&path).map_err(|e| Error::io(&path, e))?);
-        let mut h = String::from("t_s,step,dt_s,n_sub,water_volume_m3,hydro_work_j,max_body_speed_m_s");
+        let mut h = String::from(
+            "t_s,step,dt_s,n_sub,water_volume_m3,hydro_work_j,max_body_speed_m_s,water_in_m3,water_out_m3",
+        );
         if self.body_columns {
             for b in 0..self.bodies {
                 h.push_str(&format!(",b{b}_x_m,b{b}_y_m,b{b}_z_m,b{b}_vx_m_s,b{b}_vy_m_s,b{b}_vz_m_s"));
@@ -395,8 +409,9 @@ impl CouplingRecord {
         self.last = (st.dt, st.n_sub);
     }
     /// The state at a stop: DEM snapshot, clock, hydrodynamic work since t = 0 (J), water
-    /// volume (m³).
-    pub fn observe(&mut self, snap: &Snapshot, clock: Clock, work: f64, volume: f64) {
+    /// volume (m³), water through the grid's sides since t = 0 (CPU path only).
+    pub fn observe(&mut self, snap: &Snapshot, clock: Clock, work: f64, volume: f64, flux: Option<BoundaryFlux>) {
+        self.flux = flux;
         self.clock = clock;
         self.work = work;
         self.volume = volume;
@@ -421,15 +436,18 @@ impl CouplingRecord {
     pub fn series_row(&mut self) -> Result<()> {
         let Some((path, w)) = &mut self.series else { return Ok(()) };
         let (dt, n_sub) = if self.clock.step == 0 { (0.0, 0) } else { self.last };
+        let (w_in, w_out) = self.flux.map_or((f64::NAN, f64::NAN), |f| (f.inward, f.outward));
         let mut row = format!(
-            "{:e},{},{:e},{},{:e},{:e},{:e}",
+            "{:e},{},{:e},{},{:e},{:e},{:e},{:e},{:e}",
             self.clock.time,
             self.clock.step,
             dt,
             n_sub,
             self.volume,
             self.work + 0.0,
-            self.speed
+            self.speed,
+            w_in + 0.0,
+            w_out + 0.0
         );
         for s in &self.body_state {
             for x in s {
@@ -472,6 +490,7 @@ impl CouplingRecord {
             subsamples,
             cells_per_diameter_min: self.cells_per_diameter_min,
             max_body_speed_m_s: self.max_speed,
+            water_balance: self.flux.map(|f| WaterBalance::new(f.inward, f.outward, self.volume_start, self.volume)),
         }
     }
 }

@@ -20,6 +20,7 @@ use crate::dem::{flow, wear};
 use crate::error::{Error, Result};
 use crate::output::series::SeriesWriter;
 use crate::output::summary::{AbrasionSummary, Counts, DemSummary, EnergySummary, Parts, Summary, TimeStepSummary};
+use crate::output::abrasion_rate::{self, RateProfile};
 use crate::output::{abrasion, vtk};
 use crate::scene::Scene;
 
@@ -126,12 +127,31 @@ impl Stepper for DemStepper<'_> {
     }
 }
 
-/// Extra series.csv columns: gravel flow, then concrete wear, then (runs with external loads:
-/// coupled runs) the external work.
+/// Whether the scene writes the abrasion rate per sediment volume passed (the paper's Fig. 7):
+/// concrete and at least one passage plane (the first counts V(x₀)).
+fn has_rate(scene: &Scene) -> bool {
+    scene.concrete.is_some() && !scene.passages.is_empty()
+}
+
+/// The Fig. 7 profile of the depth `map` at time `t` (s): along the centre of the concrete's y
+/// extent, with the net volume through `passages[0]` of `fl`.
+fn rate_profile(scene: &Scene, map: &abrasion::DepthMap, fl: Option<&flow::Flow>, t: f64) -> Option<RateProfile> {
+    let c = scene.concrete.as_ref()?;
+    let volume = fl?.passages.first()?.net_m3;
+    let y_c = 0.5 * (c.map_min[1] + c.map_max[1]);
+    Some(abrasion_rate::centre_profile(map, y_c, volume, scene.beta, t))
+}
+
+/// Extra series.csv columns: gravel flow, then concrete wear (and the Fig. 7 centre-line
+/// depth and rate with a passage), then (runs with external loads: coupled runs) the external
+/// work.
 fn extra_columns(scene: &Scene, external: bool) -> Vec<String> {
     let mut c = flow::columns(scene);
     if scene.concrete.is_some() {
         c.extend(["abraded_volume_m3", "concrete_energy_j", "bonds_broken", "spheres_plucked"].map(String::from));
+    }
+    if has_rate(scene) {
+        c.extend(abrasion_rate::SERIES_COLUMNS.map(String::from));
     }
     if external {
         c.push("external_work_j".into());
@@ -139,11 +159,21 @@ fn extra_columns(scene: &Scene, external: bool) -> Vec<String> {
     c
 }
 
-/// Values for [`extra_columns`], from this snapshot's flow, wear and external work.
-fn extra_values(fl: Option<&flow::Flow>, w: Option<&wear::WearState>, external: Option<f64>) -> Vec<f64> {
+/// Values for [`extra_columns`], from this snapshot's flow, wear, Fig. 7 profile (mean depth
+/// and its rate, NaN while nothing has passed x₀) and external work.
+fn extra_values(
+    fl: Option<&flow::Flow>,
+    w: Option<&wear::WearState>,
+    rate: Option<&RateProfile>,
+    external: Option<f64>,
+) -> Vec<f64> {
     let mut v = fl.map(flow::values).unwrap_or_default();
     if let Some(w) = w {
         v.extend([w.abraded_volume_m3, w.energy_j, w.bonds_broken as f64, w.spheres_plucked as f64]);
+    }
+    if let Some(p) = rate {
+        let d = p.mean_depth();
+        v.extend([d, p.rate(d).unwrap_or(f64::NAN)]);
     }
     v.extend(external);
     v
@@ -195,6 +225,9 @@ pub struct DemRecord {
     snap_counts: (u64, u32, u32),
     flow: Option<flow::Flow>,
     wear: Option<AbrasionSummary>,
+    /// The Fig. 7 profile of the stop observed last, and those written at frame stops.
+    rate: Option<RateProfile>,
+    rate_history: Vec<RateProfile>,
 }
 
 impl DemRecord {
@@ -233,11 +266,12 @@ impl DemRecord {
     /// kept); else its sums become the stop's (the first snapshot, step 0, also sets
     /// E_total(0), the energy scale and the initial bed).
     pub fn observe(&mut self, scene: &Scene, snap: Snapshot, step: u64) -> Result<()> {
-        self.observe_with_work(scene, snap, step, 0.0)
+        self.observe_with_work(scene, snap, step, step as f64 * scene.time.dt, 0.0)
     }
-    /// [`Self::observe`] for a run with external loads: `work` is their work on the bodies
-    /// since t = 0, J (ignored by a record made with [`Self::new`]).
-    pub fn observe_with_work(&mut self, scene: &Scene, snap: Snapshot, step: u64, work: f64) -> Result<()> {
+    /// [`Self::observe`] for a run with external loads, at simulated time `t` (s; a coupled
+    /// run's steps are not DEM steps): `work` is their work on the bodies since t = 0, J
+    /// (ignored by a record made with [`Self::new`]).
+    pub fn observe_with_work(&mut self, scene: &Scene, snap: Snapshot, step: u64, t: f64, work: f64) -> Result<()> {
         check_finite(&snap, step)?;
         if !work.is_finite() {
             return Err(Error::BlowUp {
@@ -271,6 +305,13 @@ impl DemRecord {
             max_depth_m: self.wear.as_ref().map_or(0.0, |a| a.max_depth_m),
             mean_depth_m: self.wear.as_ref().map_or(0.0, |a| a.mean_depth_m),
         });
+        self.rate = match (&worn, &self.snap0) {
+            (Some(w), Some(s0)) if has_rate(scene) => {
+                let map = abrasion::depth_map(scene, s0, &snap, &w.gamma, &w.plucked);
+                rate_profile(scene, &map, self.flow.as_ref(), t)
+            }
+            _ => None,
+        };
         self.worn = worn;
         self.snap = snap;
         Ok(())
@@ -278,7 +319,7 @@ impl DemRecord {
     /// A series.csv row of the stop at simulated time `t` (s).
     pub fn series_row(&mut self, t: f64) -> Result<()> {
         if let Some(w) = &mut self.series {
-            let extra = extra_values(self.flow.as_ref(), self.worn.as_ref(), self.work);
+            let extra = extra_values(self.flow.as_ref(), self.worn.as_ref(), self.rate.as_ref(), self.work);
             w.row(t, self.step, &self.e, self.balance, &extra)?;
         }
         Ok(())
@@ -308,6 +349,13 @@ impl DemRecord {
                 a.max_depth_m = map.max;
                 a.mean_depth_m = map.mean;
             }
+        }
+        if let Some(p) = &self.rate {
+            abrasion_rate::write_csv(&dir.join(abrasion_rate::RATE_CSV), std::slice::from_ref(p))?;
+            if self.rate_history.last().is_none_or(|q| q.t != p.t) {
+                self.rate_history.push(p.clone());
+            }
+            abrasion_rate::write_csv(&dir.join(abrasion_rate::RATE_HISTORY_CSV), &self.rate_history)?;
         }
         Ok(())
     }
@@ -379,6 +427,7 @@ impl DemRecord {
             timings_s: timings,
             gravel: self.flow.clone(),
             abrasion: self.wear.clone(),
+            abrasion_rate: self.rate.as_ref().map(|p| p.summary(&scene.passages[0].name)),
             time_step: TimeStepSummary {
                 dt_s: scene.time.dt,
                 auto: scene.time.auto,

@@ -57,8 +57,11 @@ pub struct CouplingParams {
     pub search: f32,
     /// Gravity (xyz), m/s²; w = the coupled step Δt, s.
     pub gravity_dt: [f32; 4],
+    /// x: the material whose bodies get no hydrodynamic load (`rigid::unloaded_material`;
+    /// u32::MAX: none); y, z, w: 0.
+    pub unloaded: [u32; 4],
 }
-const _: () = assert!(std::mem::size_of::<CouplingParams>() == 80);
+const _: () = assert!(std::mem::size_of::<CouplingParams>() == 96);
 
 impl CouplingParams {
     /// Cells of the fluid's padded cell layout, (n + 2G) per axis.
@@ -78,6 +81,7 @@ impl CouplingParams {
             n_spheres: scene.spheres.len() as u32,
             search: (scene.max_radius() + scene.neighbor.skin) as f32,
             gravity_dt: [scene.gravity[0] as f32, scene.gravity[1] as f32, scene.gravity[2] as f32, 0.0],
+            unloaded: [super::rigid::unloaded_material(scene).map_or(u32::MAX, |m| m as u32), 0, 0, 0],
         }
     }
 }
@@ -90,7 +94,8 @@ pub struct BodyCoupling {
     /// Lowest fluid cell of the box (xyz, may be < 0 or wrap on periodic axes); w = 1 when the
     /// body takes part (active, with spheres, box not empty).
     pub box_lo: [i32; 4],
-    /// Highest fluid cell of the box (xyz, inclusive).
+    /// Highest fluid cell of the box (xyz, inclusive); w = 1 when the body receives the
+    /// hydrodynamic load (its material is not `CouplingParams::unloaded`).
     pub box_hi: [i32; 4],
     /// Centre of mass X at tⁿ (xyz), m.
     pub centre: [f32; 4],
