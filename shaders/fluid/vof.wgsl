@@ -67,7 +67,7 @@ fn thinc(up: f32, a: f32, down: f32, c: f32, beta: f32) -> f32 {
         return 0.0;
     }
     let gamma = down - up;
-    if a < THINC_EPS || a > 1.0 - THINC_EPS || gamma == 0.0 {
+    if a < THINC_EPS || a > 1.0 - THINC_EPS || abs(gamma) < THINC_GAMMA_EPS {
         return a * c;
     }
     let g = sign(gamma);

@@ -19,6 +19,14 @@ use super::par;
 /// Cells with α outside [ε, 1 − ε] take the donor flux.
 pub const THINC_EPS: f64 = 1e-8;
 
+/// Cells whose neighbours differ by less than this (|φ_down − φ_up| < δ_γ) take the donor flux
+/// too: THINC reconstructs a sharp interface whose side is sign(φ_down − φ_up), which is
+/// rounding noise when the neighbours are equal up to it (f32: ~1e-7). Found on the channel's
+/// bed, where every pore cell is partly filled and lattice cells repeat the same φ: the CPU's
+/// f64 took sharp interfaces of noise-picked sides where the GPU's f32 saw equal neighbours
+/// (water fraction 6.6e-2 apart after one step).
+pub const THINC_GAMMA_EPS: f64 = 1e-4;
+
 #[inline]
 fn lncosh(x: f64) -> f64 {
     let a = x.abs();
@@ -33,7 +41,7 @@ pub fn thinc_flux(up: f64, a: f64, down: f64, c: f64, beta: f64) -> f64 {
         return 0.0;
     }
     let gamma = down - up;
-    if !(THINC_EPS..=1.0 - THINC_EPS).contains(&a) || gamma == 0.0 {
+    if !(THINC_EPS..=1.0 - THINC_EPS).contains(&a) || gamma.abs() < THINC_GAMMA_EPS {
         return a * c;
     }
     let g = gamma.signum();

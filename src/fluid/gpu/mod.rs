@@ -107,6 +107,7 @@ pub fn prelude() -> String {
         ],
     );
     s.push_str(&format!("const THINC_EPS: f32 = {:e};\n", super::vof::THINC_EPS as f32));
+    s.push_str(&format!("const THINC_GAMMA_EPS: f32 = {:e};\n", super::vof::THINC_GAMMA_EPS as f32));
     s
 }
 
