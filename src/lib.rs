@@ -21,7 +21,8 @@
 //! | [`sim`] | the one driver of every kind of run: [`sim::run`] builds the scene's [`sim::Stepper`] (DEM: [`sim::DemStepper`] over a `Backend`; water: [`sim::WaterStepper`] over [`fluid::Solver`]; coupled: [`sim::CoupledStepper`] over [`coupling::CpuCoupled`] or [`coupling::gpu::GpuCoupled`], the DEM's and the water's outputs at one cadence, `coupled.pvd` pairing their frames) and drives it with one cadence of series rows, frames, progress line and summary.json (the order of one run is in its module doc); blow-up stops; `cdema compare`'s snapshot comparison |
 //! | [`pool`] | the CPU path's persistent worker pool (DEM passes and water loops) |
 //! | [`memory`] | host memory (`/proc/meminfo`, `CDEMA_MEMORY_LIMIT_BYTES`) against a case's estimate: `check` warns, `run` refuses (exit 2) unless `--force` |
-//! | [`output`] | series.csv, summary.json (typed: the driver's header, the DEM section, the `water` and `coupling` sections), VTK `.vtp` frames + `.pvd` collections (one part, or several per time: [`output::vtk::write_pvd_parts`]) |
+//! | [`output`] | series.csv, summary.json (typed: the driver's header, the DEM section, the `water` and `coupling` sections), VTK `.vtp` frames + `.pvd` collections (one part, or several per time: [`output::vtk::write_pvd_parts`]), the abrasion-depth map ([`output::abrasion`]) and the paper's Fig. 7 data, depth / (β × volume through x₀) along the centre line ([`output::abrasion_rate`]) |
+//! | [`estimate`] | `cdema check`'s wall-time estimates per backend: steps × measured unit costs (README benchmarks) |
 //! | [`reference`] | published reference tables (Martin & Moyce, Ghia, ten Cate), built in from `cases/validation/reference/` |
 //! | [`validate`] | `cdema validate`: the bundled validation cases (`cases/validation/`) run against their references, one table, `validation.md` / `validation.json` |
 //! | [`coupling`] | water + DEM bodies (APM rigid projection, docs/COUPLING.md): [`coupling::fraction`] (α_p, owner, ρ_p per water cell), [`coupling::rigid`] (impose, reduce, hydrodynamic load), [`coupling::CpuCoupled`] (the coupled step on the CPU; its passes and the buffers each reads and writes are in the [`coupling`] module doc), [`coupling::gpu`] (the GPU twins: fraction, impose, reduce, hydro_force into the DEM's `body_ext`, chained by [`coupling::gpu::GpuCoupling`]; [`coupling::gpu::GpuCoupled`]: the whole coupled step on the GPU — GPU DEM, [`fluid::gpu::GpuFluid::step_coupled`] with the mixture properties of the particle cells, the coupling kernels), [`coupling::memory`] (its host bytes and GPU buffers for `check` and `run`'s gates); DEM loads through [`backend::ExternalForces`] |
@@ -188,6 +189,7 @@ pub mod case;
 pub mod coupling;
 pub mod dem;
 pub mod error;
+pub mod estimate;
 pub mod fluid;
 pub mod gpu;
 pub mod memory;

@@ -569,6 +569,7 @@ fn cmd_check(a: CheckArgs) -> Result<ExitCode> {
             human_bytes(cdema::fluid::cpu::frame_bytes(f))
         );
         report_memory(&scene)?;
+        print_estimate(&scene);
         match f.time.dt {
             Some(dt) => println!(
                 "time step: fixed dt = {dt:.4e} s (start-time limit {:.4e} s; the run stops if the Courant number passes {})",
@@ -618,8 +619,24 @@ fn cmd_check(a: CheckArgs) -> Result<ExitCode> {
         human_bytes(big)
     );
     report_memory(&scene)?;
+    print_estimate(&scene);
     report_gpu_limits(a.backend, |ctx| cdema::dem::gpu::check_limits(&scene, &ctx.adapter.limits()).map(|()| String::new()))?;
     Ok(ExitCode::SUCCESS)
+}
+
+/// The `wall time` lines of `check`: per backend, steps × the measured unit costs of
+/// `cdema::estimate` (README benchmarks; no hardware GPU measured, so none estimated).
+fn print_estimate(scene: &Scene) {
+    for e in cdema::estimate::wall_time(scene) {
+        let sub = if e.n_sub > 0.0 { format!(", {:.0} DEM sub-steps each", e.n_sub) } else { String::new() };
+        println!(
+            "wall time (estimate): {} about {} ({:.3e} steps{sub}; measured unit costs, src/estimate.rs)",
+            e.backend,
+            cdema::estimate::human_seconds(e.seconds),
+            e.steps
+        );
+    }
+    println!("wall time (estimate): hardware GPU not estimated (no hardware GPU has run cdema yet)");
 }
 
 /// The `dem:` line of `check`.
@@ -692,6 +709,7 @@ fn check_coupled(a: &CheckArgs, scene: &Scene) -> Result<ExitCode> {
         human_bytes(part(cdema::coupling::memory::gpu_buffer_sizes(scene)))
     );
     report_memory(scene)?;
+    print_estimate(scene);
     report_gpu_limits(a.backend, |ctx| {
         gpu_limits_ok(scene, ctx).map(|()| format!(" (largest buffer {})", human_bytes(big)))
     })?;

@@ -152,11 +152,17 @@ fn trimmed_channel_balances_water_gravel_and_abrasion() {
         assert!(e >= -1e-12, "concrete sphere {i}: negative abrasion energy {e:e} J");
         if e > 1e-12 {
             abraded += 1;
-            assert!(touched[i], "concrete sphere {i} at {:?} abraded ({e:e} J) but no grain came near it", s.position());
+            assert!(
+                touched[i],
+                "concrete sphere {i} at {:?} abraded ({e:e} J) but no grain came near it",
+                s.position()
+            );
         }
     }
     let touched_n = touched.iter().filter(|&&t| t).count();
-    println!("abrasion: {abraded} bed spheres abraded, {touched_n} within reach of a grain (max grain speed {vmax:.2} m/s)");
+    println!(
+        "abrasion: {abraded} bed spheres abraded, {touched_n} within reach of a grain (max grain speed {vmax:.2} m/s)"
+    );
     assert!(abraded > 0, "no abrasion: the check would be empty");
 }
 
@@ -189,21 +195,32 @@ fn trimmed_channel_cli_writes_fig7_files() {
     for c in cdema::output::abrasion_rate::SERIES_COLUMNS {
         assert!(head.split(',').any(|h| h == c), "series.csv lacks {c}");
     }
-    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-    let r = &s["dem"]["abrasion_rate"];
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let r = &s["abrasion_rate"];
     assert_eq!(r["passage"], "x0");
     assert!((r["centre_y_m"].as_f64().unwrap() - 0.02).abs() < 1e-12);
     let wb = &s["coupling"]["water_balance"];
     assert!(wb["inflow_m3"].as_f64().unwrap() > 0.0, "{wb}");
 }
 
-/// GPU vs CPU on the trimmed channel, 12 coupled steps (the first grains enter; bed, inflow,
+/// GPU vs CPU on the trimmed channel to t = 0.035 s (the first grains enter at 0.02 s; bed, inflow,
 /// outflow, tilted gravity): the same (Δt, n_sub) every step, gravel positions and velocities,
 /// the water volume and the abrasion energy of the bed. The f32 fluid step differs from the
 /// CPU's f64 one by ~1e-7 of its fields (tests/coupling_gpu.rs), the DEM by f32 rounding
 /// through its contacts; bounds: grain positions 1e-5 of the smallest grain diameter and
 /// velocities 1e-4 of the fastest grain's speed (≈ 20× what the clump test measures, the feed
-/// adds impacts), water volume 1e-6 (10 f32 ulps of the sum).
+/// adds impacts), water volume 1e-6 (10 f32 ulps of the sum). Measured on lavapipe (36 steps,
+/// 2 grains in): |Δx| 1.9e-8 d, |Δv| 1.6e-7 of 1.12 m/s, water volume 1.4e-7, every step the
+/// same (Δt, n_sub). No grain has touched the bed by then (ΣΔE = 0 on both): the abrasion
+/// itself is checked on the CPU (above).
+///
+///
+/// This test found THINC's sharp interface taking sides from rounding noise in the bed's
+/// pore cells (every one partly filled, lattice cells with the same φ): after one step the
+/// backends' water fractions were 6.6e-2 apart, all in the bed; `vof::THINC_GAMMA_EPS` (donor
+/// flux where the neighbours differ by < 1e-4) brought the VOF of that step to the input's
+/// 5.7e-4 (Σ|Δφ| in cells).
 #[test]
 fn trimmed_channel_gpu_matches_cpu() {
     let Some(ctx) = common::gpu::context() else { return };
@@ -211,13 +228,17 @@ fn trimmed_channel_gpu_matches_cpu() {
     let gravel = sc.materials.iter().position(|m| m.name == "gravel").unwrap();
     let mut cpu = CpuCoupled::new(&sc, 1).unwrap();
     let mut gpu = cdema::coupling::gpu::GpuCoupled::new(ctx, &sc).unwrap();
-    for step in 0..12 {
+    // To t = 0.035 s: the first grains enter at 0.02 s.
+    let mut step = 0;
+    while cpu.time() < 0.035 {
+        step += 1;
         let c = cpu.step().unwrap().clone();
         let g = gpu.step().unwrap().clone();
         assert_eq!((g.n_sub, g.dt), (c.n_sub, c.dt), "step {step}: the time step rule differs");
     }
     let (sg, scp) = (gpu.snapshot().unwrap(), cpu.snapshot().unwrap());
-    let d_min = sc.spheres.iter().filter(|s| s.material == gravel).map(|s| 2.0 * s.radius).fold(f64::INFINITY, f64::min);
+    let d_min =
+        sc.spheres.iter().filter(|s| s.material == gravel).map(|s| 2.0 * s.radius).fold(f64::INFINITY, f64::min);
     let (mut dx, mut dv, mut vmax, mut grains) = (0.0f64, 0.0f64, 0.0f64, 0);
     for (k, (bg, bc)) in sg.bodies.iter().zip(&scp.bodies).enumerate() {
         if sc.spheres[sc.bodies[k].first_sphere].material != gravel {
@@ -236,7 +257,7 @@ fn trimmed_channel_gpu_matches_cpu() {
     let e = |s: &cdema::backend::Snapshot| s.wear.iter().map(|w| kahan_value(w.abrasion)).sum::<f64>();
     let (eg, ec) = (e(&sg), e(&scp));
     println!(
-        "12 coupled steps to t = {:.4} s, {grains} grains active: GPU vs CPU |Δx| {:.2e} d, |Δv| {:.2e} of {vmax:.3} m/s, water volume {dvol:.2e}, bed ΣΔE GPU {eg:.4e} J CPU {ec:.4e} J",
+        "{step} coupled steps to t = {:.4} s, {grains} grains active: GPU vs CPU |Δx| {:.2e} d, |Δv| {:.2e} of {vmax:.3} m/s, water volume {dvol:.2e}, bed ΣΔE GPU {eg:.4e} J CPU {ec:.4e} J",
         cpu.time(),
         dx / d_min,
         dv / vmax.max(1e-9)

@@ -506,7 +506,8 @@ fn bundled_gravel_in_water_starts() {
     assert_eq!(s["coupling"]["bodies"], 38);
     assert_eq!(s["coupling"]["steps"], 3);
     let (head, rows) = csv(&out.join("coupled_series.csv"));
-    assert_eq!(head.len(), 7, "no per-body columns for 38 bodies: {head:?}");
+    // t, step, dt, n_sub, volume, work, speed, water in, water out
+    assert_eq!(head.len(), 9, "no per-body columns for 38 bodies: {head:?}");
     assert_eq!(rows.len(), 4);
     // Water volume: see coupled_run_writes_three_sections_and_paired_frames.
     assert!(f(&s["coupling"]["water_volume_m3"]["relative_error"]) < 1e-9, "{}", s["coupling"]);

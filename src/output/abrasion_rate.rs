@@ -201,7 +201,8 @@ mod tests {
         assert!((p.rate(p.cells[0].1).unwrap() - 2.5e-3 / vb).abs() < 1e-12);
         let s = p.summary("x0");
         assert_eq!(s.cells, 4);
-        assert!((s.max_depth_m - 1.2e-2).abs() < 1e-15);
+        // column 3: (4 · 2 + 4 · 3) · 1e-3 / 2
+        assert!((s.max_depth_m - 1.0e-2).abs() < 1e-15);
     }
 
     /// Inside a row: that row only; no volume passed: rate undefined (NaN in the CSV).

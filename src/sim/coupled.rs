@@ -7,7 +7,8 @@
 //!   the hydrodynamic work; `balance_error_j` = E_total(t) − E_total(0) − external_work_j),
 //!   `fluid_series.csv` (the water's: the step's Δt, solves, volume, speeds, divergence, CFL)
 //!   and `coupled_series.csv` (t, step, Δt, n_sub, water volume, hydrodynamic work, largest
-//!   body speed; each body's centre and velocity when the case has at most
+//!   body speed, water in and out through the grid's sides since t = 0 — CPU path, NaN on the
+//!   GPU; each body's centre and velocity when the case has at most
 //!   [`BODY_COLUMNS_MAX`] bodies): one row of each at every coupled step (series.csv and
 //!   coupled_series.csv also at t = 0).
 //! * Frames at t = 0, at the first step at or past each multiple of `fluid.output.every` s

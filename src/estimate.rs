@@ -1,0 +1,173 @@
+//! Wall-time estimates for `cdema check`: steps × measured unit costs (per water cell-step,
+//! per sphere-step of the DEM, per cell of the coupling passes), per backend.
+//!
+//! **Where the unit costs come from** ([`UNIT_COSTS`]): the README's benchmark tables, all
+//! measured on this project's 2-core development machine ("Intel(R) Xeon(R) Processor"), the
+//! GPU column on Mesa's lavapipe software adapter on the same two cores. No hardware GPU has run
+//! cdema yet, so there is no hardware-GPU row: an estimate for one is not given.
+//!
+//! **Steps.** DEM-only: the case's step count. Water and coupled: end time / Δt with Δt the
+//! fluid's own rule (CFL, viscosity, gravity) for the face speeds s_c = k (U_c + √(2 |g| H))
+//! per axis c, U_c the largest initial or inflow speed along c, H the grid's height (the fall
+//! speed of water over it), k = [`SPEED_FACTOR`] (calibrated on `cases/channel_short.json`;
+//! `gravel_in_water` would give 0.44, i.e. 40 % fewer steps than it took: expect ±50 % on
+//! the step count). A coupled step also
+//! runs n_sub = ⌊Δt / dt_DEM⌋ DEM sub-steps over all spheres.
+//!
+//! Formula of a coupled run: N_c · [C (c_fluid + c_fraction + c_reduce) + n_sub S c_dem], with
+//! N_c coupled steps, C water cells, S spheres; water-only N_w · C · c_water; DEM-only
+//! N · S · c_dem.
+
+use crate::fluid::grid::Side;
+use crate::scene::Scene;
+
+/// Measured unit costs of one backend, seconds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct UnitCosts {
+    /// What ran and where.
+    pub backend: &'static str,
+    /// Water-only step, per cell (VOF, two RK2 stages, two MG-PCG solves to 1e-6).
+    pub water_cell: f64,
+    /// Coupled fluid step per cell (the extra projection of the imposed field + VOF + flow).
+    pub coupled_cell: f64,
+    /// Fraction + impose, per cell.
+    pub fraction_cell: f64,
+    /// Reduce + hydrodynamic load, per cell.
+    pub reduce_cell: f64,
+    /// DEM, per sphere-step: bonded concrete scenes, and other scenes.
+    pub dem_bonded: f64,
+    pub dem_sphere: f64,
+}
+
+/// The measured costs (README "Benchmarks"):
+/// * water_cell: 3-D dam break 128³, `cargo bench --bench fluid` (2026-12-13): CPU 2 threads
+///   2.26e5 cell-steps/s, lavapipe 3.20e4;
+/// * coupled_cell, fraction_cell, reduce_cell: one coupled step by pass, 64³ cells + 1000
+///   clumps, `cargo bench --bench coupled` (2026-12-16): extra projection + fluid step 1952 ms
+///   (CPU 2 threads) / 15891 ms (lavapipe), fraction + impose 129 / 506 ms, reduce +
+///   hydro_force 12.6 / 97 ms, each over 262144 cells;
+/// * dem_bonded: 100k-sphere concrete slab with gravel, 7.094e6 / 1.598e6 sphere-steps/s;
+///   dem_sphere: settled bed of 10k spheres, 8.112e6 / 1.748e6 sphere-steps/s
+///   (`cargo bench --bench dem`, 2026-12-13).
+pub const UNIT_COSTS: [UnitCosts; 2] = [
+    UnitCosts {
+        backend: "cpu (2 threads, 2-core development machine)",
+        water_cell: 1.0 / 2.26e5,
+        coupled_cell: 1.952 / 262144.0,
+        fraction_cell: 0.129 / 262144.0,
+        reduce_cell: 0.0126 / 262144.0,
+        dem_bonded: 1.0 / 7.094e6,
+        dem_sphere: 1.0 / 8.112e6,
+    },
+    UnitCosts {
+        backend: "gpu (lavapipe, software, same 2 cores)",
+        water_cell: 1.0 / 3.20e4,
+        coupled_cell: 15.891 / 262144.0,
+        fraction_cell: 0.506 / 262144.0,
+        reduce_cell: 0.097 / 262144.0,
+        dem_bonded: 1.0 / 1.598e6,
+        dem_sphere: 1.0 / 1.748e6,
+    },
+];
+
+/// k of the face-speed model: cases/channel_short.json (U = 1 m/s along x, H = 0.08 m so
+/// √(2gH) = 1.25 m/s, h = 5 mm, CFL 0.5) took 511 coupled steps to 0.3 s (2026-12-16): mean
+/// Δt = 5.87e-4 s = 0.5 h / Σ_c s_c, Σ_c s_c = 4.26 m/s = k (1 + 3 × 1.25) → k = 0.74.
+/// (gravel_in_water: 588 steps to 0.5 s at h = 4 mm, H = 0.16 m → k = 0.44.)
+pub const SPEED_FACTOR: f64 = 0.74;
+
+/// An estimate for one backend.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Estimate {
+    pub backend: &'static str,
+    /// Wall seconds.
+    pub seconds: f64,
+    /// Steps counted (coupled, fluid or DEM steps).
+    pub steps: f64,
+    /// DEM sub-steps per coupled step (coupled runs), else 0.
+    pub n_sub: f64,
+}
+
+/// Steps of the fluid part to its end time at the face speeds the rule assumes.
+fn fluid_steps(scene: &Scene) -> Option<(f64, f64)> {
+    let f = scene.fluid.as_ref()?;
+    let dt = match f.time.dt {
+        Some(dt) => dt,
+        None => {
+            let mut s = f.initial_velocity.map(f64::abs);
+            for side in f.boundaries.sides().iter().flatten() {
+                if let Side::Inflow { velocity, .. } | Side::Moving { velocity } = side {
+                    for k in 0..3 {
+                        s[k] = s[k].max(velocity[k].abs());
+                    }
+                }
+            }
+            let g = f.gravity.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let fall = (2.0 * g * f.cells[2] as f64 * f.cell_size).sqrt();
+            f.adaptive_dt(s.map(|x| SPEED_FACTOR * (x + fall)))
+        }
+    };
+    Some(((f.time.end / dt).ceil().max(1.0), dt))
+}
+
+/// The estimates of `scene` for every backend of [`UNIT_COSTS`].
+pub fn wall_time(scene: &Scene) -> Vec<Estimate> {
+    let spheres = scene.spheres.len() as f64;
+    let cells = scene.fluid.as_ref().map_or(0.0, |f| f.cells.iter().product::<usize>() as f64);
+    let coupled = scene.fluid.is_some() && !scene.spheres.is_empty();
+    UNIT_COSTS
+        .iter()
+        .map(|u| {
+            let dem = if scene.concrete.is_some() { u.dem_bonded } else { u.dem_sphere };
+            let (seconds, steps, n_sub) = match fluid_steps(scene) {
+                Some((n, dt)) if coupled => {
+                    let n_sub = (dt / scene.time.dt).floor().max(1.0);
+                    let per = cells * (u.coupled_cell + u.fraction_cell + u.reduce_cell) + n_sub * spheres * dem;
+                    (n * per, n, n_sub)
+                }
+                Some((n, _)) => (n * cells * u.water_cell, n, 0.0),
+                None => {
+                    let n = scene.steps as f64;
+                    (n * spheres * dem, n, 0.0)
+                }
+            };
+            Estimate { backend: u.backend, seconds, steps, n_sub }
+        })
+        .collect()
+}
+
+/// "1.2 h", "3.4 min", "56 s", "2.1 d".
+pub fn human_seconds(s: f64) -> String {
+    if s >= 86400.0 {
+        format!("{:.1} d", s / 86400.0)
+    } else if s >= 3600.0 {
+        format!("{:.1} h", s / 3600.0)
+    } else if s >= 60.0 {
+        format!("{:.1} min", s / 60.0)
+    } else {
+        format!("{s:.2} s")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The coupled formula by hand for a small coupled case: N_c (C Σc + n_sub S c_dem).
+    #[test]
+    fn coupled_estimate_is_the_formula() {
+        let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/gravel_in_water.json");
+        let sc = crate::case::load(&p).unwrap();
+        let e = wall_time(&sc);
+        let f = sc.fluid.as_ref().unwrap();
+        let (n, dt) = fluid_steps(&sc).unwrap();
+        let n_sub = (dt / sc.time.dt).floor();
+        let u = &UNIT_COSTS[0];
+        let c = (f.cells[0] * f.cells[1] * f.cells[2]) as f64;
+        let want = n
+            * (c * (u.coupled_cell + u.fraction_cell + u.reduce_cell) + n_sub * sc.spheres.len() as f64 * u.dem_sphere);
+        assert!((e[0].seconds - want).abs() <= 1e-12 * want);
+        assert_eq!(e[0].n_sub, n_sub);
+        assert!(e[1].seconds > e[0].seconds, "lavapipe is the slower one in every measured pass");
+    }
+}
