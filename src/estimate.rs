@@ -71,10 +71,10 @@ pub const UNIT_COSTS: [UnitCosts; 2] = [
 ];
 
 /// k of the face-speed model: cases/channel_short.json (U = 1 m/s along x, H = 0.08 m so
-/// √(2gH) = 1.25 m/s, h = 5 mm, CFL 0.5) took 511 coupled steps to 0.3 s (2026-12-16): mean
-/// Δt = 5.87e-4 s = 0.5 h / Σ_c s_c, Σ_c s_c = 4.26 m/s = k (1 + 3 × 1.25) → k = 0.74.
+/// √(2gH) = 1.25 m/s, h = 5 mm, CFL 0.5) took 503 coupled steps to 0.3 s (2026-12-16): mean
+/// Δt = 5.96e-4 s = 0.5 h / Σ_c s_c, Σ_c s_c = 4.19 m/s = k (1 + 3 × 1.25) → k = 0.73.
 /// (gravel_in_water: 588 steps to 0.5 s at h = 4 mm, H = 0.16 m → k = 0.44.)
-pub const SPEED_FACTOR: f64 = 0.74;
+pub const SPEED_FACTOR: f64 = 0.73;
 
 /// An estimate for one backend.
 #[derive(Clone, Debug, PartialEq)]

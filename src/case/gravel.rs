@@ -821,7 +821,7 @@ pub fn feed(
                     "the feed region is too small for the rate: no free spot for feed body {k} \
                      (template `{}`, size {d} m, t = {time:.4e} s) after {} attempts; the {} bodies fed \
                      before it that are still in the region (free flight at the feed velocity and \
-                     gravity) fill {:.3} of it (expected a larger region, a higher feed speed or a \
+                     gravity, or at the feed velocity alone with `carried`) fill {:.3} of it (expected a larger region, a higher feed speed or a \
                      lower rate)",
                     lib.templates[tid].name,
                     draw.attempts,
