@@ -625,3 +625,41 @@ fn channel_feed_passes_and_leaves_on_cpu() {
     }
     assert!(forward > 10 && removed > 0, "forward {forward}, removed {removed}");
 }
+
+/// `carried`: the schedule's overlap check follows the earlier bodies at the feed velocity
+/// alone (a stream carrying them, no gravity): at entry a body overlaps no earlier feed body at
+/// that body's carried position (entry + v τ), within what a body moves in the rounding of its
+/// entry to a step (|v| dt); the poses differ from the free-flight schedule's (same seed).
+#[test]
+fn feed_carried_schedule() {
+    let mut v = base();
+    let mut f = feed_spec();
+    f["velocity"] = json!([0.5, 0, 0]);
+    f["carried"] = json!(true);
+    v["feeds"] = json!([f]);
+    v["time"] = json!({ "dt": "auto", "end": 0.3 });
+    let s = ok(&v);
+    let dt = s.time.dt;
+    let n0 = s.bodies.iter().filter(|b| b.insert_step == 0).count();
+    assert!(s.bodies.len() - n0 > 50, "{} feed bodies", s.bodies.len() - n0);
+    let vel = DVec3::new(0.5, 0.0, 0.0);
+    for k in n0..s.bodies.len() {
+        let tk = s.bodies[k].insert_step as f64 * dt;
+        let mk = members(&s, k);
+        for j in n0..k {
+            let shift = vel * (tk - s.bodies[j].insert_step as f64 * dt);
+            for (cj, rj) in members(&s, j) {
+                for (ck, rk) in &mk {
+                    let ov = rj + rk - (cj + shift - *ck).length();
+                    let tol = vel.length() * dt;
+                    assert!(ov <= tol * 1.0001, "feed body {k} overlaps body {j} by {ov:e} m (tolerance {tol:e} m)");
+                }
+            }
+        }
+    }
+    let mut free = v.clone();
+    free["feeds"][0]["carried"] = json!(false);
+    let sf = ok(&free);
+    let moved = s.bodies[n0..].iter().zip(&sf.bodies[n0..]).any(|(a, b)| a.position != b.position);
+    assert!(moved, "carried and free flight gave the same schedule: the option does nothing");
+}

@@ -62,8 +62,8 @@ fn gravel_upstream(sc: &Scene, snap: &cdema::backend::Snapshot, gravel: usize, x
 ///   fluxes of the boundary faces, `CpuFluid::boundary_flux`) against the change of Σ φ h³.
 ///   They differ only by the VOF's divergence correction Σ φ_c ∇·u Δt and its clamps; φ moves
 ///   with the projected (imposed) field, |∇·u| ≤ 1e-4 1/s after a solve to 1e-6, so over the
-///   run that is below 1e-4 × 0.15 s × the stored volume ≈ 1e-5 of it; measured 5.3e-10 of the
-///   inflow (202 steps). Bound: 1e-7 of the inflow (a side left out of the count would be
+///   run that is below 1e-4 × 0.15 s × the stored volume ≈ 1e-5 of it; measured 2.8e-10 of the
+///   inflow (200 steps). Bound: 1e-7 of the inflow (a side left out of the count would be
 ///   ~0.8 of it).
 /// * **Gravel through x₀.** Volume fed − net volume through x₀ = volume of the gravel still
 ///   upstream (nothing is removed upstream of x₀; the outflow is downstream): a count of the
