@@ -159,7 +159,8 @@ impl CpuCoupled {
         let motions = self.exchange(&snap, &old, &rho_old);
         let fst = self.fluid_step(&motions, dt, speed)?;
         let moments = self.reduce(&motions);
-        let hydro = rigid::hydro_force(&snap.bodies, &moments, dt, self.scene.gravity);
+        let mut hydro = rigid::hydro_force(&snap.bodies, &moments, dt, self.scene.gravity);
+        rigid::drop_unloaded(&self.scene, &mut hydro);
         self.remember(&snap, &moments, &hydro, n_sub);
         self.dem_substeps(&hydro, n_sub)?;
         self.steps += 1;
