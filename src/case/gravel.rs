@@ -754,7 +754,8 @@ pub fn feed(
         ));
     }
     let v = spec.velocity;
-    let g = gravity;
+    // A carried stream moves at the feed velocity: no gravity in the assumed motion.
+    let g = if spec.carried { [0.0; 3] } else { gravity };
     let moving = v.iter().chain(g.iter()).any(|x| *x != 0.0);
     // Free-flight displacement τ after entry (the schedule's assumption, module doc).
     let disp = |tau: f64| -> V3 { [0, 1, 2].map(|k| v[k] * tau + 0.5 * g[k] * tau * tau) };
@@ -820,7 +821,7 @@ pub fn feed(
                     "the feed region is too small for the rate: no free spot for feed body {k} \
                      (template `{}`, size {d} m, t = {time:.4e} s) after {} attempts; the {} bodies fed \
                      before it that are still in the region (free flight at the feed velocity and \
-                     gravity) fill {:.3} of it (expected a larger region, a higher feed speed or a \
+                     gravity, or at the feed velocity alone with `carried`) fill {:.3} of it (expected a larger region, a higher feed speed or a \
                      lower rate)",
                     lib.templates[tid].name,
                     draw.attempts,
