@@ -603,7 +603,8 @@ fn exchange(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgrou
     let bd = bodies[b];
     var bc = body_c[b];
     let bx = body_x[b];
-    if (bd.members.z != BODY_ACTIVE || bc.box_lo.w == 0 || bx.free_vel.w == 0.0) {
+    // box_hi.w = 0: a body of the unloaded material keeps its DEM motion (no load to book)
+    if (bd.members.z != BODY_ACTIVE || bc.box_lo.w == 0 || bc.box_hi.w == 0 || bx.free_vel.w == 0.0) {
         return;
     }
     let sol = solve_moments(bc.sums, bx.switched.xyz);

@@ -233,7 +233,8 @@ impl CpuCoupled {
         for (b, ((m, mo), (body, &(v_free, w_field)))) in
             motions.iter_mut().zip(moments.iter_mut()).zip(snap.bodies.iter().zip(&free)).enumerate()
         {
-            if body.members[2] != BODY_ACTIVE {
+            // an unloaded (concrete) body gets no load, so it keeps the DEM's motion
+            if body.members[2] != BODY_ACTIVE || rigid::is_unloaded(&self.scene, b) {
                 continue;
             }
             for (r, s) in mo.rhs[..3].iter_mut().zip(&switched[b]) {

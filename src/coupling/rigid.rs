@@ -346,6 +346,12 @@ pub fn unloaded_material(scene: &Scene) -> Option<usize> {
     (!loads).then_some(c.material)
 }
 
+/// Whether body `b` of `scene` is of the [`unloaded_material`] (its first member sphere's).
+pub fn is_unloaded(scene: &Scene, b: usize) -> bool {
+    let Some(m) = unloaded_material(scene) else { return false };
+    scene.bodies.get(b).and_then(|b| scene.spheres.get(b.first_sphere)).is_some_and(|s| s.material == m)
+}
+
 /// Zero the loads of the bodies of `scene` whose first member sphere is of the
 /// [`unloaded_material`] (the GPU's `prepare` marks the same bodies, `hydro_force` skips them).
 pub fn drop_unloaded(scene: &Scene, loads: &mut [ForceTorque]) {
