@@ -427,6 +427,14 @@ impl DemRecord {
             e.u64(a.spheres_plucked);
         }
         crate::checkpoint::save_frames(e, &self.pvd);
+        // the Fig. 7 history rows written so far (abrasion_rate_history.csv is rewritten whole)
+        e.tag("record.dem.rate_history");
+        e.u64(self.rate_history.len() as u64);
+        for p in &self.rate_history {
+            e.f64s(&[p.t, p.y, p.volume_beta_m3]);
+            let cells: Vec<f64> = p.cells.iter().flat_map(|c| [c.0, c.1, c.2]).collect();
+            e.f64s(&cells);
+        }
     }
     /// Back from [`Self::save`].
     pub fn load(&mut self, d: &mut Dec) -> Result<()> {
@@ -468,6 +476,21 @@ impl DemRecord {
             None
         };
         self.pvd = crate::checkpoint::load_frames(d)?;
+        d.tag("record.dem.rate_history")?;
+        let n = d.u64()?;
+        self.rate_history.clear();
+        for _ in 0..n {
+            let h = d.f64s()?;
+            let [t, y, volume_beta_m3] = h[..] else {
+                return Err(d.corrupt("3 rate-profile figures expected"));
+            };
+            let c = d.f64s()?;
+            if c.len() % 3 != 0 {
+                return Err(d.corrupt("rate-profile cells come in triples"));
+            }
+            let cells = c.chunks_exact(3).map(|x| (x[0], x[1], x[2])).collect();
+            self.rate_history.push(RateProfile { t, y, volume_beta_m3, cells });
+        }
         Ok(())
     }
     /// The energy balance of the stop against `blowup.energy_growth` × scale.
