@@ -44,20 +44,6 @@ fn mg_pcg_iterations_grow_little_from_32_to_128() {
     }
 }
 
-/// Single-phase fluid of density 1 and kinematic viscosity `nu` filling the grid.
-fn single_phase(spec: &mut FluidSpec, nu: f64) {
-    let ph = Phase { density: 1.0, viscosity: nu };
-    spec.water = ph;
-    spec.air = ph;
-    spec.gravity = [0.0; 3];
-    let n = spec.cells;
-    let h = spec.cell_size;
-    spec.water_boxes = vec![BoxRegion {
-        min: [0.0; 3],
-        max: [n[0] as f64 * h, n[1] as f64 * h, n[2] as f64 * h],
-    }];
-}
-
 /// Taylor–Green vortex (MODEL.md §5) in x–z on [0, 2π]², U = 1, k = 1, ν = 0.05, to t = 0.5 at a
 /// fixed Δt = 0.2 h (Courant ≤ 0.4). Returns the L2 error of u and w over all faces.
 fn taylor_green(n: usize) -> f64 {
@@ -65,7 +51,7 @@ fn taylor_green(n: usize) -> f64 {
     let h = two_pi / n as f64;
     let nu = 0.05;
     let mut spec = FluidSpec::new([n, 1, n], h, periodic2d(), 0.5);
-    single_phase(&mut spec, nu);
+    common::fluid::single_phase(&mut spec, 1.0, nu);
     spec.time.dt = Some(0.2 * h);
     let mut f = CpuFluid::new(&spec).unwrap();
     f.set_velocity(metrics::taylor_green_initial);
@@ -215,7 +201,7 @@ fn cavity_spec(n: usize) -> FluidSpec {
     b.y_max = Side::Periodic;
     b.z_max = Side::Moving { velocity: [1.0, 0.0, 0.0] };
     let mut spec = FluidSpec::new([n, 1, n], 1.0 / n as f64, b, 100.0);
-    single_phase(&mut spec, 0.01);
+    common::fluid::single_phase(&mut spec, 1.0, 0.01);
     spec
 }
 

@@ -3,22 +3,12 @@
 //! independent reference (analytic solution or conservation law). 2-D cases live in the x–z
 //! plane with a 1-cell periodic y axis. Measured figures: docs/FLUID.md.
 
-use cdema::fluid::case::{Boundaries, BoxRegion, FluidSpec, Phase};
+use cdema::fluid::case::{Boundaries, BoxRegion, FluidSpec};
 use cdema::fluid::grid::Side;
 use cdema::fluid::CpuFluid;
 use cdema::validate::fluid::metrics;
 
-/// Single-phase fluid (water = air, so no VOF runs) of density `rho` and kinematic viscosity
-/// `nu`, no gravity, filling the grid.
-fn single_phase(spec: &mut FluidSpec, rho: f64, nu: f64) {
-    let ph = Phase { density: rho, viscosity: nu * rho };
-    spec.water = ph;
-    spec.air = ph;
-    spec.gravity = [0.0; 3];
-    let n = spec.cells;
-    let h = spec.cell_size;
-    spec.water_boxes = vec![BoxRegion { min: [0.0; 3], max: [n[0] as f64 * h, n[1] as f64 * h, n[2] as f64 * h] }];
-}
+mod common;
 
 /// Plane Poiseuille channel: uniform inflow U at x_min (depth H, the channel height, so every face is wet), outflow
 /// at x_max, no-slip walls at z = 0 and z = H; H = 20 cells, L = 6H, ρ = 1, ν = 0.1, U = 1 (Re =
@@ -57,7 +47,7 @@ fn poiseuille_channel_inflow_outflow_matches_analytic_profile_and_pressure_drop(
     b.x_max = Side::Outflow;
     let nx = ratio * nz;
     let mut spec = FluidSpec::new([nx, 1, nz], h, b, 3.0);
-    single_phase(&mut spec, rho, nu);
+    common::fluid::single_phase(&mut spec, rho, nu);
     spec.initial_velocity = [u_in, 0.0, 0.0];
     let mut f = CpuFluid::new(&spec).unwrap();
 
@@ -215,7 +205,7 @@ fn smagorinsky_shear_wave_initial_decay_matches_galerkin_rate() {
     let kw = 2.0 * std::f64::consts::PI / len;
     let measure = |nu: f64, cs: Option<f64>, amp: f64| {
         let mut spec = FluidSpec::new([1, 1, n], h, Boundaries::all(Side::Periodic), 1.0);
-        single_phase(&mut spec, 1.0, nu);
+        common::fluid::single_phase(&mut spec, 1.0, nu);
         spec.smagorinsky = cs;
         spec.time.dt = Some(1e-4);
         let mut f = CpuFluid::new(&spec).unwrap();

@@ -2,23 +2,13 @@
 //! closed forms: the discrete amplification of a shear wave, the continuous decay rate, the
 //! Couette profile under a moving lid, and the explicit step it replaces.
 
-use cdema::fluid::case::{Boundaries, BoxRegion, FluidSpec, Phase, ViscousScheme};
+use cdema::fluid::case::{Boundaries, FluidSpec, ViscousScheme};
 use cdema::fluid::grid::Side;
 use cdema::fluid::CpuFluid;
 
-const AMP: f64 = 1e-3;
+mod common;
 
-/// Single-phase fluid of density 1 and kinematic viscosity `nu` filling the grid, no gravity.
-fn single_phase(spec: &mut FluidSpec, nu: f64) {
-    let ph = Phase { density: 1.0, viscosity: nu };
-    spec.water = ph;
-    spec.air = ph;
-    spec.gravity = [0.0; 3];
-    let n = spec.cells;
-    let h = spec.cell_size;
-    spec.water_boxes =
-        vec![BoxRegion { min: [0.0; 3], max: [n[0] as f64 * h, n[1] as f64 * h, n[2] as f64 * h] }];
-}
+const AMP: f64 = 1e-3;
 
 /// The explicit step's viscous bound 0.9 h²/(2dν) (d = 2 active axes here).
 fn explicit_limit(h: f64, nu: f64) -> f64 {
@@ -32,7 +22,7 @@ fn shear_wave(n: usize, dt: f64, steps: usize, scheme: ViscousScheme) -> (f64, f
     let h = 1.0 / n as f64;
     let nu = 0.01;
     let mut spec = FluidSpec::new([n, 1, n], h, Boundaries::all(Side::Periodic), 1e9);
-    single_phase(&mut spec, nu);
+    common::fluid::single_phase(&mut spec, 1.0, nu);
     spec.solver.viscous = scheme;
     spec.time.dt = Some(dt);
     let k = 2.0 * std::f64::consts::PI;
@@ -127,7 +117,7 @@ fn couette_under_a_moving_lid_reaches_the_linear_profile() {
     b.z_min = Side::NoSlip;
     b.z_max = Side::Moving { velocity: [0.01, 0.0, 0.0] };
     let mut spec = FluidSpec::new([n, 1, n], h, b, 1e9);
-    single_phase(&mut spec, nu);
+    common::fluid::single_phase(&mut spec, 1.0, nu);
     spec.solver.viscous = ViscousScheme::Implicit;
     let dt = 50.0 * explicit_limit(h, nu);
     spec.time.dt = Some(dt);
@@ -157,7 +147,7 @@ fn implicit_dt_has_no_viscous_limit_and_threads_keep_the_bits() {
     let n = 24;
     let h = 1.0 / n as f64;
     let mut spec = FluidSpec::new([n, 1, n], h, Boundaries::all(Side::Periodic), 1e9);
-    single_phase(&mut spec, 0.5);
+    common::fluid::single_phase(&mut spec, 1.0, 0.5);
     spec.initial_velocity = [0.1, 0.0, 0.0];
     let lim = explicit_limit(h, 0.5);
     assert!((spec.adaptive_dt([0.1, 0.0, 0.0]) - lim).abs() < 1e-15 * lim);
@@ -188,7 +178,7 @@ fn closed_box_blob_implicit_converges_to_explicit_at_first_order() {
     let nu = 0.05;
     let run = |scheme, frac: f64, steps: usize| {
         let mut spec = FluidSpec::new([n, n, n], h, Boundaries::all(Side::NoSlip), 1e9);
-        single_phase(&mut spec, nu);
+        common::fluid::single_phase(&mut spec, 1.0, nu);
         spec.solver.viscous = scheme;
         spec.time.dt = Some(frac * 0.9 * h * h / (6.0 * nu));
         let mut f = CpuFluid::new(&spec).unwrap();

@@ -1021,35 +1021,38 @@ pub const SHARE_SKIP: f64 = 1e-6;
 
 /// Outflow boundary faces take the value of the face inside (zero gradient).
 pub fn extrapolate_outflow(grid: &Grid, u: &mut [Field; 3]) {
-    for c in 0..3 {
-        for s in 0..2 {
-            if grid.sides[c][s] != Side::Outflow {
-                continue;
-            }
-            let na = grid.n[c] as isize;
-            let (bnd, inner) = if s == 0 { (0, 1) } else { (na, na - 1) };
-            let d = grid.face_dims(c);
-            let (a1, a2) = match c {
-                0 => (1, 2),
-                1 => (0, 2),
-                _ => (0, 1),
-            };
-            let f = &mut u[c];
-            for y in 0..d[a2] as isize {
-                for x in 0..d[a1] as isize {
-                    let mut t = [0isize; 3];
-                    t[a1] = x;
-                    t[a2] = y;
-                    t[c] = inner;
-                    let v = f.at(t[0], t[1], t[2]);
-                    t[c] = bnd;
-                    let id = f.id(t[0], t[1], t[2]);
-                    f.data[id] = v;
-                }
+    for (c, f) in u.iter_mut().enumerate() {
+        extrapolate_outflow_component(grid, f, c);
+    }
+}
+
+/// [`extrapolate_outflow`] of component `c` (its outflow sides' boundary faces).
+pub fn extrapolate_outflow_component(grid: &Grid, f: &mut Field, c: usize) {
+    for s in 0..2 {
+        if grid.sides[c][s] != Side::Outflow {
+            continue;
+        }
+        let na = grid.n[c] as isize;
+        let (bnd, inner) = if s == 0 { (0, 1) } else { (na, na - 1) };
+        let d = grid.face_dims(c);
+        let (a1, a2) = match c {
+            0 => (1, 2),
+            1 => (0, 2),
+            _ => (0, 1),
+        };
+        for y in 0..d[a2] as isize {
+            for x in 0..d[a1] as isize {
+                let mut t = [0isize; 3];
+                t[a1] = x;
+                t[a2] = y;
+                t[c] = inner;
+                let v = f.at(t[0], t[1], t[2]);
+                t[c] = bnd;
+                let id = f.id(t[0], t[1], t[2]);
+                f.data[id] = v;
             }
         }
     }
-    let _ = G;
 }
 
 /// Checkpoints ([`crate::checkpoint`]): the fields the next step reads (u, φ, p and the stage-1

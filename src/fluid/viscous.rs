@@ -75,31 +75,7 @@ fn homogeneous(grid: &Grid) -> Grid {
 
 /// Ghosts and outflow faces of one component (`extrapolate_outflow` + fill for component c).
 fn fill_component(grid: &Grid, f: &mut Field, c: usize) {
-    for s in 0..2 {
-        if grid.sides[c][s] != Side::Outflow {
-            continue;
-        }
-        let na = grid.n[c] as isize;
-        let (bnd, inner) = if s == 0 { (0, 1) } else { (na, na - 1) };
-        let d = grid.face_dims(c);
-        let (a1, a2) = match c {
-            0 => (1, 2),
-            1 => (0, 2),
-            _ => (0, 1),
-        };
-        for y in 0..d[a2] as isize {
-            for x in 0..d[a1] as isize {
-                let mut t = [0isize; 3];
-                t[a1] = x;
-                t[a2] = y;
-                t[c] = inner;
-                let v = f.at(t[0], t[1], t[2]);
-                t[c] = bnd;
-                let id = f.id(t[0], t[1], t[2]);
-                f.data[id] = v;
-            }
-        }
-    }
+    super::cpu::extrapolate_outflow_component(grid, f, c);
     fill_velocity_component(grid, f, c);
 }
 

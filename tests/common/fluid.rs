@@ -1,6 +1,19 @@
-//! The closed-box Poisson problem of the pressure-solver scaling tests (CPU and GPU).
+//! The closed-box Poisson problem of the pressure-solver scaling tests (CPU and GPU), and the
+//! single-phase fluid of the analytic water tests.
 
+use cdema::fluid::case::{BoxRegion, FluidSpec, Phase};
 use cdema::fluid::mg::Multigrid;
+
+/// Single-phase fluid of density `rho` and kinematic viscosity `nu` filling the grid, no gravity.
+pub fn single_phase(spec: &mut FluidSpec, rho: f64, nu: f64) {
+    let ph = Phase { density: rho, viscosity: nu * rho };
+    spec.water = ph;
+    spec.air = ph;
+    spec.gravity = [0.0; 3];
+    let n = spec.cells;
+    let h = spec.cell_size;
+    spec.water_boxes = vec![BoxRegion { min: [0.0; 3], max: [n[0] as f64 * h, n[1] as f64 * h, n[2] as f64 * h] }];
+}
 
 /// Closed box of n³ cells with a smooth right-hand side; face weights 1 (`ratio` = 1) or 1/ρ_f
 /// with water (ρ = 1000) below a tilted plane and air (ρ = 1000/ratio) above (scaled by 1000).
