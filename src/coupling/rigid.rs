@@ -54,6 +54,24 @@ pub struct BodyMoments {
     pub faces: u32,
 }
 
+impl BodyMoments {
+    /// Add one face of component `c` with weight `wt` (kg), arm cross product r × e_c `rxe` (m)
+    /// and velocity `uc` (m/s) to K and the right-hand side (not to `faces`).
+    #[inline]
+    pub fn add_face(&mut self, c: usize, wt: f64, rxe: [f64; 3], uc: f64) {
+        self.k[c][c] += wt;
+        for j in 0..3 {
+            self.k[c][3 + j] += wt * rxe[j];
+            self.k[3 + j][c] += wt * rxe[j];
+            for l in 0..3 {
+                self.k[3 + j][3 + l] += wt * rxe[j] * rxe[l];
+            }
+            self.rhs[3 + j] += wt * uc * rxe[j];
+        }
+        self.rhs[c] += wt * uc;
+    }
+}
+
 /// Position of face `t` of component `c` (m).
 #[inline]
 fn face_pos(grid: &Grid, c: usize, t: [isize; 3]) -> [f64; 3] {
@@ -185,16 +203,7 @@ pub fn reduce(fl: &CpuFluid, frac: &Fraction, bodies: &[RigidMotion]) -> Vec<Bod
             let Some((m, o)) = bodies.get(b as usize).zip(out.get_mut(b as usize)) else { continue };
             let wt = a * rho_f * h3;
             let rxe = arm(g, x, m.position).cross(e).to_array();
-            o.k[c][c] += wt;
-            for j in 0..3 {
-                o.k[c][3 + j] += wt * rxe[j];
-                o.k[3 + j][c] += wt * rxe[j];
-                for l in 0..3 {
-                    o.k[3 + j][3 + l] += wt * rxe[j] * rxe[l];
-                }
-                o.rhs[3 + j] += wt * uc * rxe[j];
-            }
-            o.rhs[c] += wt * uc;
+            o.add_face(c, wt, rxe, uc);
             o.faces += 1;
         }
     });
@@ -410,16 +419,7 @@ mod tests {
             e[c] = 1.0;
             let rxe = r.cross(e).to_array();
             let uc = (uu + ww.cross(r))[c];
-            m.k[c][c] += wt;
-            for j in 0..3 {
-                m.k[c][3 + j] += wt * rxe[j];
-                m.k[3 + j][c] += wt * rxe[j];
-                for l in 0..3 {
-                    m.k[3 + j][3 + l] += wt * rxe[j] * rxe[l];
-                }
-                m.rhs[3 + j] += wt * uc * rxe[j];
-            }
-            m.rhs[c] += wt * uc;
+            m.add_face(c, wt, rxe, uc);
         }
         let (u, w) = rigid_velocity(&m).unwrap();
         for k in 0..3 {
