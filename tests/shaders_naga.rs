@@ -112,3 +112,50 @@ fn every_entry_point_fits_the_default_storage_buffer_limit() {
     assert!(checked > 0, "no entry points found");
     assert!(over.is_empty(), "over the default {limit} storage buffers per stage:\n{}", over.join("\n"));
 }
+
+/// The split arrays (`cdema::gpu::window`): each kernel file holds the one-window accessor
+/// block exactly as the generator writes it, and the block for several windows validates with
+/// naga. Each entry point binds at most two split arrays and at most `WIDEST_OTHER_STORAGE`
+/// other storage buffers (the assumption of `dem::gpu::split_limit`).
+#[test]
+fn split_array_accessors_validate_for_several_windows() {
+    use cdema::dem::gpu::{buffers::SPLIT_ARRAYS, contact, neighbors, WIDEST_OTHER_STORAGE};
+    use cdema::gpu::window::{self, Split};
+    let splits = |names: &[&str], windows: u32| -> Vec<Split> {
+        names
+            .iter()
+            .map(|n| {
+                let (name, ty, elem) = *SPLIT_ARRAYS.iter().find(|a| a.0 == *n).unwrap();
+                Split { name, ty, elem, windows }
+            })
+            .collect()
+    };
+    // Windows of 32256 B: 672 histories, 504 wall histories each.
+    let win = 42 * window::WINDOW_QUANTUM;
+    for (main, names) in [("dem/contact.wgsl", &contact::SPLITS[..]), ("dem/neighbors.wgsl", &neighbors::SPLITS[..])] {
+        let src = registry::assemble(main).unwrap();
+        assert_eq!(window::specialise(main, &src, &splits(names, 1), win).unwrap(), src, "{main}: stale accessor block");
+        let multi = window::specialise(main, &src, &splits(names, 5), win).unwrap();
+        let (module, info) = shaders::validate(main, &multi).unwrap_or_else(|e| panic!("{e}"));
+        for (i, ep) in module.entry_points.iter().enumerate() {
+            let fi = info.get_entry_point(i);
+            let used: Vec<String> = module
+                .global_variables
+                .iter()
+                .filter(|(h, v)| !fi[*h].is_empty() && matches!(v.space, naga::AddressSpace::Storage { .. }))
+                .map(|(_, v)| v.name.clone().unwrap_or_default())
+                .collect();
+            let split_of = |g: &String| names.iter().find(|n| window::parse_window(g, n).is_some());
+            let arrays: std::collections::BTreeSet<&&str> = used.iter().filter_map(split_of).collect();
+            let windows = used.iter().filter(|g| split_of(g).is_some()).count();
+            assert_eq!(windows, 5 * arrays.len(), "{main}::{}: every window of a used split array", ep.name);
+            assert!(arrays.len() <= 2, "{main}::{}: {} split arrays", ep.name, arrays.len());
+            assert!(
+                used.len() - windows <= WIDEST_OTHER_STORAGE as usize,
+                "{main}::{}: {} other storage buffers",
+                ep.name,
+                used.len() - windows
+            );
+        }
+    }
+}

@@ -38,6 +38,29 @@
 @group(0) @binding(14) var<storage, read> bonds: array<Bond>;
 @group(0) @binding(15) var<storage, read_write> wear: array<Wear>;
 
+/// `hist`, `wall_hist` and `pair_out` may each exceed one storage binding: every access goes
+/// through these accessors (`crate::gpu::window`; one window here, several at run time).
+// split-array accessors: begin (generated, crate::gpu::window)
+fn hist_get(k: u32) -> ContactHist {
+    return hist[k];
+}
+fn hist_set(k: u32, v: ContactHist) {
+    hist[k] = v;
+}
+fn wall_hist_get(k: u32) -> WallHist {
+    return wall_hist[k];
+}
+fn wall_hist_set(k: u32, v: WallHist) {
+    wall_hist[k] = v;
+}
+fn pair_out_get(k: u32) -> PairOut {
+    return pair_out[k];
+}
+fn pair_out_set(k: u32, v: PairOut) {
+    pair_out[k] = v;
+}
+// split-array accessors: end
+
 /// Whether spheres i and j share an intact bond (`Bonded::intact`).
 fn bonded(i: u32, j: u32) -> bool {
     let n = params.n_spheres;
@@ -267,7 +290,7 @@ fn pairs(
         let concrete_j = sj.ids.y == concrete.material;
         if (concrete_i && concrete_j && bonded(i, j)) {
             // Bonded neighbours interact through the bond only.
-            pair_out[slot] = zero;
+            pair_out_set(slot, zero);
             continue;
         }
         // Which sides' abrasion accounts this contact feeds (bit 1: owner, bit 2: partner).
@@ -276,14 +299,14 @@ fn pairs(
         let rj = sj.pos_r.w;
         let cut = ri + rj;
         let d2 = dot(d, d);
-        var h = hist[slot];
+        var h = hist_get(slot);
         if (d2 >= cut * cut && h.xi_d.w <= 0.0) {
-            pair_out[slot] = zero;
+            pair_out_set(slot, zero);
             continue;
         }
         let dist = sqrt(d2);
         if (dist <= 0.0) {
-            pair_out[slot] = zero;
+            pair_out_set(slot, zero);
             continue;
         }
         let nrm = d / dist;
@@ -306,7 +329,7 @@ fn pairs(
         let m_eff = mi * mj / (mi + mj);
         let r_eff = ri * rj / (ri + rj);
         let out = contact_law(scene.pairs[row + sj.ids.y], delta, nrm, vr, vr_old, m_eff, r_eff, &h, dt, prime);
-        hist[slot] = h;
+        hist_set(slot, h);
         var de = out.d_energy;
         if (prime) {
             de = out.elastic;
@@ -314,12 +337,12 @@ fn pairs(
         if (out.touching) {
             let ti = cross(ai, out.force);
             let tj = cross(aj, -out.force);
-            pair_out[slot] = PairOut(vec4<f32>(out.force, de), vec4<f32>(ti, out.elastic), vec4<f32>(tj, 1.0 + flags));
+            pair_out_set(slot, PairOut(vec4<f32>(out.force, de), vec4<f32>(ti, out.elastic), vec4<f32>(tj, 1.0 + flags)));
             if (delta > params.max_overlap_ratio * min(ri, rj)) {
                 overlap = true;
             }
         } else {
-            pair_out[slot] = PairOut(vec4<f32>(0.0, 0.0, 0.0, de), vec4<f32>(0.0), vec4<f32>(0.0, 0.0, 0.0, flags));
+            pair_out_set(slot, PairOut(vec4<f32>(0.0, 0.0, 0.0, de), vec4<f32>(0.0), vec4<f32>(0.0, 0.0, 0.0, flags)));
         }
     }
     if (overlap) {
@@ -360,7 +383,7 @@ fn walls(
         let gap = wall_gap(wall, xi, li, ri, t_wall);
         let delta = gap.x;
         let nrm = gap.yzw;
-        var wh = wall_hist[w * params.n_spheres + i];
+        var wh = wall_hist_get(w * params.n_spheres + i);
         if (delta <= 0.0 && wh.xi_d.w <= 0.0) {
             continue;
         }
@@ -383,7 +406,7 @@ fn walls(
         }
         acc = kahan_add(acc, de);
         wh.energy = vec4<f32>(kahan_add(wh.energy.xy, de), wh.energy.zw);
-        wall_hist[w * params.n_spheres + i] = wh;
+        wall_hist_set(w * params.n_spheres + i, wh);
         if (out.touching) {
             f = f + out.force;
             t = t + cross(ai, out.force);
@@ -427,10 +450,10 @@ fn gather(
         var sign = 1.0;
         var bit = 2u;
         if (k < own) {
-            po = pair_out[slot_index(i, k, n_sph)];
+            po = pair_out_get(slot_index(i, k, n_sph));
         } else {
             let key = inc[n_sph + i * cap + (k - own)];
-            po = pair_out[slot_index(key / cap, key % cap, n_sph)];
+            po = pair_out_get(slot_index(key / cap, key % cap, n_sph));
             sign = -1.0;
             bit = 4u;
         }

@@ -37,6 +37,23 @@
 @group(0) @binding(10) var<storage, read_write> args: array<u32>;
 @group(0) @binding(11) var<storage, read_write> inc: array<u32>;
 
+/// `hist` and `hist_new` may each exceed one storage binding: every access goes through these
+/// accessors (`crate::gpu::window`; one window here, several at run time).
+// split-array accessors: begin (generated, crate::gpu::window)
+fn hist_get(k: u32) -> ContactHist {
+    return hist[k];
+}
+fn hist_set(k: u32, v: ContactHist) {
+    hist[k] = v;
+}
+fn hist_new_get(k: u32) -> ContactHist {
+    return hist_new[k];
+}
+fn hist_new_set(k: u32, v: ContactHist) {
+    hist_new[k] = v;
+}
+// split-array accessors: end
+
 @compute @workgroup_size(WG)
 fn check(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let i = linear_index(gid, nwg);
@@ -114,7 +131,7 @@ fn build(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
                         var found = false;
                         for (var k = 0u; k < old_count; k = k + 1u) {
                             if (nbr[n + slot_index(i, k, n)] == j) {
-                                h = hist[slot_index(i, k, n)];
+                                h = hist_get(slot_index(i, k, n));
                                 found = true;
                                 break;
                             }
@@ -123,7 +140,7 @@ fn build(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
                             h.xi_d.w = max(ri + sj.pos_r.w - sqrt(d2), 0.0);
                         }
                         nbr_new[n + slot_index(i, count, n)] = j;
-                        hist_new[slot_index(i, count, n)] = h;
+                        hist_new_set(slot_index(i, count, n), h);
                     }
                     count = count + 1u;
                 }
@@ -136,7 +153,7 @@ fn build(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups)
     nbr_new[i] = kept;
     for (var k = kept; k < cap; k = k + 1u) {
         nbr_new[n + slot_index(i, k, n)] = NO_PARTNER;
-        hist_new[slot_index(i, k, n)] = ContactHist(vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0));
+        hist_new_set(slot_index(i, k, n), ContactHist(vec4<f32>(0.0), vec4<f32>(0.0), vec4<f32>(0.0)));
     }
 }
 
@@ -151,7 +168,7 @@ fn copy_back(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgro
     nbr[i] = nbr_new[i];
     for (var k = 0u; k < cap; k = k + 1u) {
         nbr[n + slot_index(i, k, n)] = nbr_new[n + slot_index(i, k, n)];
-        hist[slot_index(i, k, n)] = hist_new[slot_index(i, k, n)];
+        hist_set(slot_index(i, k, n), hist_new_get(slot_index(i, k, n)));
     }
     pos_at_build[i] = spheres[i].pos_r;
 }

@@ -98,6 +98,17 @@ impl Entry {
         entry: &str,
         buffer: &dyn Fn(&str) -> Option<&'a wgpu::Buffer>,
     ) -> Result<Entry> {
+        Entry::with_bindings(device, m, entry, &|name| buffer(name).map(|b| b.as_entire_buffer_binding()))
+    }
+
+    /// As [`Entry::new`], with `binding(name)` giving the buffer range bound to the WGSL global
+    /// `name` (the windows of a split array, `crate::gpu::window`).
+    pub fn with_bindings<'a>(
+        device: &wgpu::Device,
+        m: &CompiledModule,
+        entry: &str,
+        binding: &dyn Fn(&str) -> Option<wgpu::BufferBinding<'a>>,
+    ) -> Result<Entry> {
         let stem = m.name.rsplit('/').next().unwrap_or(&m.name).trim_end_matches(".wgsl");
         let label = format!("{stem}.{entry}");
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
@@ -130,10 +141,10 @@ impl Entry {
             });
             let mut res = Vec::new();
             for (b, name, _) in &list {
-                let buf = buffer(name).ok_or_else(|| {
+                let buf = binding(name).ok_or_else(|| {
                     Error::Gpu(format!("{label}: no buffer for the shader's `{name}`"))
                 })?;
-                res.push(wgpu::BindGroupEntry { binding: *b, resource: buf.as_entire_binding() });
+                res.push(wgpu::BindGroupEntry { binding: *b, resource: wgpu::BindingResource::Buffer(buf) });
             }
             groups.push(device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some(&label),

@@ -5,7 +5,20 @@ use super::neighbors::N_INDIRECT;
 use crate::dem::setup::InitialState;
 use crate::dem::types::*;
 use crate::gpu::scan;
-use crate::gpu::util::{self, Entry, STORAGE};
+use crate::error::Result;
+use crate::gpu::util::{self, CompiledModule, Entry, STORAGE};
+use crate::gpu::window::{self, Split};
+
+/// The arrays that may exceed one storage binding and are bound as windows when they do
+/// (`crate::gpu::window`): (WGSL global, element type, element bytes). At 1M spheres with 24
+/// slots the histories and pair outputs are 1.15 GB each and the wall histories of 5 walls
+/// 320 MB; every other array of the 1M bed stays within lavapipe's 128 MiB binding.
+pub const SPLIT_ARRAYS: [(&str, &str, u64); 4] = [
+    ("hist", "ContactHist", std::mem::size_of::<ContactHist>() as u64),
+    ("hist_new", "ContactHist", std::mem::size_of::<ContactHist>() as u64),
+    ("pair_out", "PairOut", std::mem::size_of::<PairOut>() as u64),
+    ("wall_hist", "WallHist", std::mem::size_of::<WallHist>() as u64),
+];
 
 /// Indirect slots (see [`N_INDIRECT`]).
 pub const IND_CELLS: u32 = 0;
@@ -94,6 +107,8 @@ pub struct SimBuffers {
     pub n_passage: u32,
     pub nbr_cap: u32,
     pub n_cells: u32,
+    /// Bytes of one window of a split array on this device (`window::window_bytes`).
+    pub window: u64,
 }
 
 impl SimBuffers {
@@ -199,7 +214,57 @@ impl SimBuffers {
             n_passage: init.scene_uniform.n_passage,
             nbr_cap: p.nbr_cap,
             n_cells: cells,
+            window: window::window_bytes(&device.limits()),
         }
+    }
+
+    /// Windows the split array `name` is bound as (1: one binding; 0: not a split array).
+    pub fn windows(&self, name: &str) -> u32 {
+        match (SPLIT_ARRAYS.iter().any(|a| a.0 == name), self.get(name)) {
+            (true, Some(buf)) => window::windows_for(buf.size(), self.window),
+            _ => 0,
+        }
+    }
+
+    /// The split arrays `names` (of [`SPLIT_ARRAYS`], in the order of a module's accessor
+    /// block) with their window counts.
+    pub fn splits(&self, names: &[&str]) -> Vec<Split> {
+        names
+            .iter()
+            .map(|&n| {
+                let (name, ty, elem) = *SPLIT_ARRAYS.iter().find(|a| a.0 == n).expect("a SPLIT_ARRAYS name");
+                Split { name, ty, elem, windows: self.windows(n) }
+            })
+            .collect()
+    }
+
+    /// The buffer range bound to the WGSL global `name`: a window of a split array
+    /// (`hist`, `hist_w1`, …) or a whole buffer.
+    pub fn binding(&self, name: &str) -> Option<wgpu::BufferBinding<'_>> {
+        for (base, _, _) in SPLIT_ARRAYS {
+            let Some(k) = window::parse_window(name, base) else { continue };
+            let buffer = self.get(base)?;
+            let windows = self.windows(base);
+            if k >= windows {
+                return None;
+            }
+            let (offset, size) = window::window_range(buffer.size(), self.window, windows, k);
+            return Some(wgpu::BufferBinding { buffer, offset, size: std::num::NonZeroU64::new(size) });
+        }
+        self.get(name).map(|b| b.as_entire_buffer_binding())
+    }
+
+    /// Compile the kernel module `main` with the accessor block of its split arrays `splits`
+    /// (in the file's order) for this scene's window counts.
+    pub fn compile(&self, device: &wgpu::Device, main: &str, splits: &[&str]) -> Result<CompiledModule> {
+        let name = format!("shaders/{main}");
+        let src = window::specialise(&name, &crate::shaders::assemble(main)?, &self.splits(splits), self.window)?;
+        util::compile_source(device, &name, &src)
+    }
+
+    /// The entry point `entry` of `m` bound to these buffers (split arrays by window).
+    pub fn entry(&self, device: &wgpu::Device, m: &CompiledModule, entry: &str) -> Result<Entry> {
+        Entry::with_bindings(device, m, entry, &|n| self.binding(n))
     }
 
     /// The buffer bound to the WGSL global `name`.

@@ -18,6 +18,9 @@ impl ContactPass {
     pub const ALL: [ContactPass; 3] = [ContactPass::Pairs, ContactPass::Walls, ContactPass::Gather];
 }
 
+/// The split arrays of `contact.wgsl` in the order of its accessor block.
+pub const SPLITS: [&str; 3] = ["hist", "wall_hist", "pair_out"];
+
 pub struct ContactKernel {
     pub pairs: Entry,
     pub walls: Entry,
@@ -27,12 +30,11 @@ pub struct ContactKernel {
 
 impl ContactKernel {
     pub fn new(device: &wgpu::Device, b: &SimBuffers) -> Result<ContactKernel> {
-        let m = crate::shaders::compile(device, "dem/contact.wgsl")?;
-        let get = |name: &str| b.get(name);
+        let m = b.compile(device, "dem/contact.wgsl", &SPLITS)?;
         Ok(ContactKernel {
-            pairs: Entry::new(device, &m, "pairs", &get)?,
-            walls: Entry::new(device, &m, "walls", &get)?,
-            gather: Entry::new(device, &m, "gather", &get)?,
+            pairs: b.entry(device, &m, "pairs")?,
+            walls: b.entry(device, &m, "walls")?,
+            gather: b.entry(device, &m, "gather")?,
             sphere_groups: b.groups.spheres,
         })
     }

@@ -89,15 +89,36 @@ pub fn extra_buffer_sizes(scene: &Scene) -> Vec<(&'static str, u64)> {
     ]
 }
 
-/// Every buffer of the DEM GPU backend against the adapter's limits: storage buffers against
-/// max_storage_buffer_binding_size and max_buffer_size, the scene uniform against
-/// max_uniform_buffer_binding_size. The error names the first buffer over the limit, what to
-/// change, and every other buffer over it.
+/// Storage bindings of the widest DEM entry points besides its two split arrays
+/// (`contact.pairs`: spheres, nbr, sphere_old, status, bond_inc, bonds; `neighbors.build`:
+/// spheres, status, cell_start, sorted, nbr, nbr_new).
+pub const WIDEST_OTHER_STORAGE: u32 = 6;
+
+/// Largest bytes a split array ([`buffers::SPLIT_ARRAYS`]) may have on an adapter with
+/// `limits`: one buffer, in as many windows as the widest entry point (two split arrays of
+/// equal size beside [`WIDEST_OTHER_STORAGE`] bindings) can bind.
+pub fn split_limit(limits: &wgpu::Limits) -> u64 {
+    let windows = (limits.max_storage_buffers_per_shader_stage.saturating_sub(WIDEST_OTHER_STORAGE) / 2).max(1);
+    (windows as u64 * crate::gpu::window::window_bytes(limits)).min(limits.max_buffer_size)
+}
+
+/// Every buffer of the DEM GPU backend against the adapter's limits: the split arrays
+/// ([`buffers::SPLIT_ARRAYS`], bound as windows) against [`split_limit`], the other storage
+/// buffers against max_storage_buffer_binding_size and max_buffer_size, the scene uniform
+/// against max_uniform_buffer_binding_size. The error names the first buffer over its limit,
+/// what to change, and every other buffer over its limit.
 pub fn check_limits(scene: &Scene, limits: &wgpu::Limits) -> Result<()> {
     let storage_limit = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
+    let limit_of = |name: &str| {
+        if buffers::SPLIT_ARRAYS.iter().any(|a| a.0 == name) {
+            split_limit(limits)
+        } else {
+            storage_limit
+        }
+    };
     let mut sizes = crate::dem::setup::buffer_sizes(scene);
     sizes.extend(extra_buffer_sizes(scene));
-    let over: Vec<(&str, u64)> = sizes.iter().copied().filter(|&(_, need)| need > storage_limit).collect();
+    let over: Vec<(&str, u64)> = sizes.iter().copied().filter(|&(name, need)| need > limit_of(name)).collect();
     if let Some(&(name, need)) = over.first() {
         let mut fix = match name {
             "nbr" | "nbr_new" | "hist" | "hist_new" | "inc" | "pair_out" => {
@@ -114,7 +135,7 @@ pub fn check_limits(scene: &Scene, limits: &wgpu::Limits) -> Result<()> {
             let rest: Vec<String> = over[1..].iter().map(|(n, b)| format!("`{n}` {:.0} MB", *b as f64 / 1e6)).collect();
             fix.push_str(&format!(" (also over the limit: {})", rest.join(", ")));
         }
-        return Err(Error::Limits { what: format!("GPU buffer `{name}`"), need, limit: storage_limit, fix });
+        return Err(Error::Limits { what: format!("GPU buffer `{name}`"), need, limit: limit_of(name), fix });
     }
     let su = std::mem::size_of::<SceneUniform>() as u64;
     if su > limits.max_uniform_buffer_binding_size {

@@ -11,6 +11,9 @@ use crate::gpu::util::Entry;
 /// number of host-written full sizes that `prepare` copies (or zeroes) into the live ones.
 pub const N_INDIRECT: u32 = 4;
 
+/// The split arrays of `neighbors.wgsl` in the order of its accessor block.
+pub const SPLITS: [&str; 2] = ["hist", "hist_new"];
+
 /// The passes of `neighbors.wgsl`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum NeighborsPass {
@@ -32,14 +35,13 @@ pub struct NeighborsKernel {
 
 impl NeighborsKernel {
     pub fn new(device: &wgpu::Device, b: &SimBuffers) -> Result<NeighborsKernel> {
-        let m = crate::shaders::compile(device, "dem/neighbors.wgsl")?;
-        let get = |name: &str| b.get(name);
+        let m = b.compile(device, "dem/neighbors.wgsl", &SPLITS)?;
         Ok(NeighborsKernel {
-            check: Entry::new(device, &m, "check", &get)?,
-            prepare: Entry::new(device, &m, "prepare", &get)?,
-            build: Entry::new(device, &m, "build", &get)?,
-            copy_back: Entry::new(device, &m, "copy_back", &get)?,
-            incoming: Entry::new(device, &m, "incoming", &get)?,
+            check: b.entry(device, &m, "check")?,
+            prepare: b.entry(device, &m, "prepare")?,
+            build: b.entry(device, &m, "build")?,
+            copy_back: b.entry(device, &m, "copy_back")?,
+            incoming: b.entry(device, &m, "incoming")?,
             sphere_groups: b.groups.spheres,
         })
     }
