@@ -18,6 +18,7 @@ fn counts() -> LiveCounts {
         cells: 5000,
         cap: 16,
         pairs: 3000,
+        touching: 2000,
         wall_contacts: 50,
         bonds: 700,
         bond_slots: 1300,

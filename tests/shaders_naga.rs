@@ -125,8 +125,8 @@ fn split_array_accessors_validate_for_several_windows() {
         names
             .iter()
             .map(|n| {
-                let (name, ty, elem) = *SPLIT_ARRAYS.iter().find(|a| a.0 == *n).unwrap();
-                Split { name, ty, elem, windows }
+                let (name, ty, elem, head) = *SPLIT_ARRAYS.iter().find(|a| a.0 == *n).unwrap();
+                Split { name, ty, elem, head, windows }
             })
             .collect()
     };

@@ -44,17 +44,26 @@
 fn hist_get(k: u32) -> ContactHist {
     return hist[k];
 }
+fn hist_head(k: u32) -> vec4<f32> {
+    return hist[k].xi_d;
+}
 fn hist_set(k: u32, v: ContactHist) {
     hist[k] = v;
 }
 fn wall_hist_get(k: u32) -> WallHist {
     return wall_hist[k];
 }
+fn wall_hist_head(k: u32) -> vec4<f32> {
+    return wall_hist[k].xi_d;
+}
 fn wall_hist_set(k: u32, v: WallHist) {
     wall_hist[k] = v;
 }
 fn pair_out_get(k: u32) -> PairOut {
     return pair_out[k];
+}
+fn pair_out_head(k: u32) -> vec4<f32> {
+    return pair_out[k].f_de;
 }
 fn pair_out_set(k: u32, v: PairOut) {
     pair_out[k] = v;
@@ -286,24 +295,29 @@ fn pairs(
     for (var s = 0u; s < count; s = s + 1u) {
         let slot = slot_index(i, s, n_sph);
         let j = nbr[n_sph + slot];
-        let sj = spheres[j];
-        let concrete_j = sj.ids.y == concrete.material;
+        // The reach test needs the partner's centre, radius and material and the history's
+        // delta (its head): ~40 % of a settled bed's listed pairs are out of reach with no
+        // history and load nothing more. The partner's motion and the full history come after.
+        let pj = spheres[j].pos_r;
+        let lj = spheres[j].pos_lo.xyz;
+        let mat_j = spheres[j].ids.y;
+        let concrete_j = mat_j == concrete.material;
         if (concrete_i && concrete_j && bonded(i, j)) {
             // Bonded neighbours interact through the bond only.
             pair_out_set(slot, zero);
             continue;
         }
-        // Which sides' abrasion accounts this contact feeds (bit 1: owner, bit 2: partner).
-        let flags = 2.0 * f32(concrete_i && (!concrete_j || feed)) + 4.0 * f32(concrete_j && (!concrete_i || feed));
-        let d = separation(xi, li, sj.pos_r.xyz, sj.pos_lo.xyz);
-        let rj = sj.pos_r.w;
+        let d = separation(xi, li, pj.xyz, lj);
+        let rj = pj.w;
         let cut = ri + rj;
         let d2 = dot(d, d);
-        var h = hist_get(slot);
-        if (d2 >= cut * cut && h.xi_d.w <= 0.0) {
+        if (d2 >= cut * cut && hist_head(slot).w <= 0.0) {
             pair_out_set(slot, zero);
             continue;
         }
+        // Which sides' abrasion accounts this contact feeds (bit 1: owner, bit 2: partner).
+        let flags = 2.0 * f32(concrete_i && (!concrete_j || feed)) + 4.0 * f32(concrete_j && (!concrete_i || feed));
+        var h = hist_get(slot);
         let dist = sqrt(d2);
         if (dist <= 0.0) {
             pair_out_set(slot, zero);
@@ -313,9 +327,9 @@ fn pairs(
         let delta = cut - dist;
         let ai = (ri - 0.5 * delta) * nrm;
         let aj = -(rj - 0.5 * delta) * nrm;
-        let vj = sj.vel_m.xyz;
-        let wj = sj.omega.xyz;
-        let vr = (vi + cross(wi, ai)) - (vj + cross(wj, aj));
+        let vj = spheres[j].vel_m;
+        let wj = spheres[j].omega.xyz;
+        let vr = (vi + cross(wi, ai)) - (vj.xyz + cross(wj, aj));
         let d_old = h.xi_d.w;
         var vr_old = vec3<f32>(0.0);
         if (d_old > 0.0) {
@@ -325,10 +339,10 @@ fn pairs(
             vr_old = (oi.vel.xyz + cross(oi.omega.xyz, (ri - 0.5 * d_old) * n_old))
                 - (oj.vel.xyz + cross(oj.omega.xyz, -(rj - 0.5 * d_old) * n_old));
         }
-        let mj = sj.vel_m.w;
+        let mj = vj.w;
         let m_eff = mi * mj / (mi + mj);
         let r_eff = ri * rj / (ri + rj);
-        let out = contact_law(scene.pairs[row + sj.ids.y], delta, nrm, vr, vr_old, m_eff, r_eff, &h, dt, prime);
+        let out = contact_law(scene.pairs[row + mat_j], delta, nrm, vr, vr_old, m_eff, r_eff, &h, dt, prime);
         hist_set(slot, h);
         var de = out.d_energy;
         if (prime) {
@@ -383,10 +397,12 @@ fn walls(
         let gap = wall_gap(wall, xi, li, ri, t_wall);
         let delta = gap.x;
         let nrm = gap.yzw;
-        var wh = wall_hist_get(w * params.n_spheres + i);
-        if (delta <= 0.0 && wh.xi_d.w <= 0.0) {
+        let at = w * params.n_spheres + i;
+        // Apart with no history (most (sphere, wall) entries): only the head's delta is read.
+        if (delta <= 0.0 && wall_hist_head(at).w <= 0.0) {
             continue;
         }
+        var wh = wall_hist_get(at);
         var h = ContactHist(wh.xi_d, wh.force, wh.normal);
         let ai = (ri - 0.5 * delta) * nrm;
         let vw = wall.vel.xyz;
@@ -406,7 +422,7 @@ fn walls(
         }
         acc = kahan_add(acc, de);
         wh.energy = vec4<f32>(kahan_add(wh.energy.xy, de), wh.energy.zw);
-        wall_hist_set(w * params.n_spheres + i, wh);
+        wall_hist_set(at, wh);
         if (out.touching) {
             f = f + out.force;
             t = t + cross(ai, out.force);

@@ -43,11 +43,17 @@
 fn hist_get(k: u32) -> ContactHist {
     return hist[k];
 }
+fn hist_head(k: u32) -> vec4<f32> {
+    return hist[k].xi_d;
+}
 fn hist_set(k: u32, v: ContactHist) {
     hist[k] = v;
 }
 fn hist_new_get(k: u32) -> ContactHist {
     return hist_new[k];
+}
+fn hist_new_head(k: u32) -> vec4<f32> {
+    return hist_new[k].xi_d;
 }
 fn hist_new_set(k: u32, v: ContactHist) {
     hist_new[k] = v;

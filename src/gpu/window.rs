@@ -27,14 +27,16 @@ pub const BEGIN: &str = "// split-array accessors: begin (generated, crate::gpu:
 /// Last line of the generated accessor block.
 pub const END: &str = "// split-array accessors: end";
 
-/// One split array of a kernel module: the WGSL global, its element type, element bytes and
-/// the number of windows it is bound as (1: not split). Its access is `read_write`.
+/// One split array of a kernel module: the WGSL global, its element type, element bytes, its
+/// head (the first `vec4<f32>` member: `name_head(i)` loads only it) and the number of windows
+/// it is bound as (1: not split). Its access is `read_write`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Split {
     pub name: &'static str,
     pub ty: &'static str,
     /// Bytes of one element (the Rust struct's size).
     pub elem: u64,
+    pub head: &'static str,
     pub windows: u32,
 }
 
@@ -78,7 +80,9 @@ pub fn parse_window(name: &str, base: &str) -> Option<u32> {
 }
 
 /// The accessor block (between [`BEGIN`] and [`END`], both included) for `splits`, windows of
-/// `window` bytes. Group-1 bindings are numbered in the order of `splits`.
+/// `window` bytes: `name_get(i)`, `name_head(i)` (the head member alone: 16 bytes read where a
+/// kernel needs only that) and `name_set(i, v)`. Group-1 bindings are numbered in the order of
+/// `splits`.
 pub fn accessors(splits: &[Split], window: u64) -> String {
     let mut s = String::new();
     s.push_str(BEGIN);
@@ -86,8 +90,10 @@ pub fn accessors(splits: &[Split], window: u64) -> String {
     let mut binding = 0u32;
     for sp in splits {
         let (n, t) = (sp.name, sp.ty);
+        let hd = sp.head;
         if sp.windows <= 1 {
             s.push_str(&format!("fn {n}_get(k: u32) -> {t} {{\n    return {n}[k];\n}}\n"));
+            s.push_str(&format!("fn {n}_head(k: u32) -> vec4<f32> {{\n    return {n}[k].{hd};\n}}\n"));
             s.push_str(&format!("fn {n}_set(k: u32, v: {t}) {{\n    {n}[k] = v;\n}}\n"));
             continue;
         }
@@ -109,6 +115,10 @@ pub fn accessors(splits: &[Split], window: u64) -> String {
             b
         };
         s.push_str(&format!("fn {n}_get(k: u32) -> {t} {{\n{}}}\n", pick(&|g| format!("return {g}[o];"))));
+        s.push_str(&format!(
+            "fn {n}_head(k: u32) -> vec4<f32> {{\n{}}}\n",
+            pick(&|g| format!("return {g}[o].{hd};"))
+        ));
         s.push_str(&format!(
             "fn {n}_set(k: u32, v: {t}) {{\n{}}}\n",
             pick(&|g| format!("{g}[o] = v;{}", if g == n { "" } else { "\n        return;" }))

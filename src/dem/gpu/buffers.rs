@@ -10,14 +10,15 @@ use crate::gpu::util::{self, CompiledModule, Entry, STORAGE};
 use crate::gpu::window::{self, Split};
 
 /// The arrays that may exceed one storage binding and are bound as windows when they do
-/// (`crate::gpu::window`): (WGSL global, element type, element bytes). At 1M spheres with 24
-/// slots the histories and pair outputs are 1.15 GB each and the wall histories of 5 walls
-/// 320 MB; every other array of the 1M bed stays within lavapipe's 128 MiB binding.
-pub const SPLIT_ARRAYS: [(&str, &str, u64); 4] = [
-    ("hist", "ContactHist", std::mem::size_of::<ContactHist>() as u64),
-    ("hist_new", "ContactHist", std::mem::size_of::<ContactHist>() as u64),
-    ("pair_out", "PairOut", std::mem::size_of::<PairOut>() as u64),
-    ("wall_hist", "WallHist", std::mem::size_of::<WallHist>() as u64),
+/// (`crate::gpu::window`): (WGSL global, element type, element bytes, head member). At 1M
+/// spheres with 24 slots the histories and pair outputs are 1.15 GB each and the wall
+/// histories of 5 walls 320 MB; every other array of the 1M bed stays within lavapipe's
+/// 128 MiB binding.
+pub const SPLIT_ARRAYS: [(&str, &str, u64, &str); 4] = [
+    ("hist", "ContactHist", std::mem::size_of::<ContactHist>() as u64, "xi_d"),
+    ("hist_new", "ContactHist", std::mem::size_of::<ContactHist>() as u64, "xi_d"),
+    ("pair_out", "PairOut", std::mem::size_of::<PairOut>() as u64, "f_de"),
+    ("wall_hist", "WallHist", std::mem::size_of::<WallHist>() as u64, "xi_d"),
 ];
 
 /// Indirect slots (see [`N_INDIRECT`]).
@@ -232,8 +233,8 @@ impl SimBuffers {
         names
             .iter()
             .map(|&n| {
-                let (name, ty, elem) = *SPLIT_ARRAYS.iter().find(|a| a.0 == n).expect("a SPLIT_ARRAYS name");
-                Split { name, ty, elem, windows: self.windows(n) }
+                let (name, ty, elem, head) = *SPLIT_ARRAYS.iter().find(|a| a.0 == n).expect("a SPLIT_ARRAYS name");
+                Split { name, ty, elem, head, windows: self.windows(n) }
             })
             .collect()
     }
@@ -241,7 +242,7 @@ impl SimBuffers {
     /// The buffer range bound to the WGSL global `name`: a window of a split array
     /// (`hist`, `hist_w1`, …) or a whole buffer.
     pub fn binding(&self, name: &str) -> Option<wgpu::BufferBinding<'_>> {
-        for (base, _, _) in SPLIT_ARRAYS {
+        for (base, _, _, _) in SPLIT_ARRAYS {
             let Some(k) = window::parse_window(name, base) else { continue };
             let buffer = self.get(base)?;
             let windows = self.windows(base);

@@ -52,18 +52,24 @@ impl ContactKernel {
         self.entry(which).dispatch(pass, self.sphere_groups);
     }
 
-    /// Elements each pass reads and writes (`super::traffic`): `pairs` reads and rewrites the
-    /// live histories and writes one PairOut per live slot; `walls` reads every (sphere, wall)
-    /// history and writes the touching ones; `gather` reads every live PairOut (own and
-    /// incoming: each once in the footprint). The bond lookups run only in scenes with bonds.
+    /// Elements each pass reads and writes (`super::traffic`): `pairs` reads the head (delta)
+    /// of every live history, the whole history of the touching pairs and rewrites those, and
+    /// writes one PairOut per live slot; `walls` reads the head of every (sphere, wall)
+    /// history, the whole of the touching ones and rewrites those; `gather` reads every live
+    /// PairOut (own and incoming: each once in the footprint). The bond lookups run only in
+    /// scenes with bonds. (Pairs and wall contacts that separate this step are rewritten too:
+    /// not counted, a few per step.)
     pub fn traffic(which: ContactPass, c: &LiveCounts) -> Vec<Access> {
         let (n, p) = (c.spheres, c.pairs);
+        let t = c.touching.min(p);
+        let wc = c.wall_contacts.min(n * c.walls);
         let (bond_inc, bonds) = if c.bonds > 0 { (n + c.bond_slots, c.bonds) } else { (0, 0) };
         match which {
             ContactPass::Pairs => vec![
                 Access::new("spheres", n, 0),
                 Access::new("nbr", n + p, 0),
-                Access::new("hist", p, p),
+                Access::new("hist", t, t),
+                Access::head("hist", p - t),
                 Access::new("pair_out", 0, p),
                 Access::new("sphere_old", n.min(p.saturating_mul(2)), 0),
                 Access::new("status", 1, 1),
@@ -72,7 +78,8 @@ impl ContactKernel {
             ],
             ContactPass::Walls => vec![
                 Access::new("spheres", n, 0),
-                Access::new("wall_hist", n * c.walls, c.wall_contacts),
+                Access::new("wall_hist", wc, wc),
+                Access::head("wall_hist", n * c.walls - wc),
                 Access::new("energy", n, n),
                 Access::new("sphere_ft", 0, n),
                 Access::new("sphere_old", n.min(c.wall_contacts), 0),

@@ -432,6 +432,8 @@ impl GpuBackend {
             cells: b.n_cells as u64,
             cap: b.nbr_cap as u64,
             pairs: sum(&r[0]),
+            // Each touching pair counts on both of its spheres (`gather`'s pair count).
+            touching: energy.iter().map(|e| (e.contacts & 0xffff) as u64).sum::<u64>() / 2,
             wall_contacts: energy.iter().map(|e| (e.contacts >> 16) as u64).sum(),
             bonds: b.n_bonds as u64,
             bond_slots: sum(&r[2]),

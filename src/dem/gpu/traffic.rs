@@ -28,6 +28,9 @@ pub struct LiveCounts {
     pub cap: u64,
     /// Own-list entries of all spheres (each pair once; the incoming lists hold as many).
     pub pairs: u64,
+    /// Listed pairs touching now (the pair pass loads their whole history; the others only its
+    /// head).
+    pub touching: u64,
     /// Sphere–wall contacts touching now.
     pub wall_contacts: u64,
     pub bonds: u64,
@@ -44,16 +47,24 @@ pub struct Access {
     pub binding: &'static str,
     pub read: u64,
     pub write: u64,
+    /// Bytes moved per element: 0 = the whole element ([`element_bytes`]); 16 for a read of a
+    /// split array's head member alone (`name_head`, `crate::gpu::window`).
+    pub part: u64,
 }
 
 impl Access {
     pub fn new(binding: &'static str, read: u64, write: u64) -> Access {
-        Access { binding, read, write }
+        Access { binding, read, write, part: 0 }
+    }
+
+    /// Reads of the 16-byte head member alone of `read` elements.
+    pub fn head(binding: &'static str, read: u64) -> Access {
+        Access { binding, read, write: 0, part: 16 }
     }
 
     /// Bytes read and written.
     pub fn bytes(&self) -> (u64, u64) {
-        let e = element_bytes(self.binding);
+        let e = if self.part > 0 { self.part } else { element_bytes(self.binding) };
         (self.read * e, self.write * e)
     }
 }
