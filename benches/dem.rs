@@ -442,6 +442,8 @@ struct GpuRow {
     /// Steps and rebuilds since the backend started (the timings' span).
     steps_total: u64,
     rebuilds_total: u64,
+    /// The split arrays bound as more than one window (`cdema::gpu::window`): (name, windows).
+    windows: Vec<(&'static str, u32)>,
 }
 
 fn gpu_row(ctx: &cdema::gpu::GpuContext, sc: &Scene, steps: u64) -> Result<GpuRow, String> {
@@ -468,6 +470,11 @@ fn gpu_row(ctx: &cdema::gpu::GpuContext, sc: &Scene, steps: u64) -> Result<GpuRo
         timings: g.timings(),
         steps_total: warm + steps,
         rebuilds_total: snap.rebuilds.saturating_sub(1), // without the priming rebuild
+        windows: cdema::dem::gpu::buffers::SPLIT_ARRAYS
+            .iter()
+            .map(|a| (a.0, g.buffers.windows(a.0)))
+            .filter(|w| w.1 > 1)
+            .collect(),
     })
 }
 
@@ -563,6 +570,10 @@ fn pass_table(name: &str, r: &GpuRow, copy: f64) {
          scaled to all {} steps; a rebuild pass's GB/s over the {} rebuilds, its empty launches in its time)",
         r.steps_total, r.rebuilds_total
     );
+    if !r.windows.is_empty() {
+        let w: Vec<String> = r.windows.iter().map(|(n, k)| format!("`{n}` {k}")).collect();
+        println!("bound as windows of one buffer (over one storage binding): {}", w.join(", "));
+    }
     println!(
         "GPU time {:.2} ms per step (timed chunks) against {:.2} ms per step of wall time in the measured steps",
         1e3 * total / r.steps_total as f64,

@@ -63,6 +63,13 @@
 //! | `cell_sphere`, `sorted` | `u32` cell of each sphere; spheres sorted by cell | N |
 //! | `status` | [`dem::types::Status`] step, rebuild flag, errors, maxima | 1 |
 //!
+//! On the GPU, `hist`, `hist_new`, `pair_out` and `wall_hist` may exceed one storage binding
+//! (lavapipe: 128 MiB; at 1M spheres and 24 slots each history array is 1.15 GB): each stays
+//! one buffer and is bound as windows of it ([`gpu::window`]; `hist`, `hist_w1`, …), the
+//! kernels reach it through generated accessors, and `cdema check` holds it against the
+//! windows the widest entry point can bind ([`dem::gpu::split_limit`]) and the largest buffer.
+//! Every other buffer must fit one binding.
+//!
 //! ## One step (KDK leapfrog; passes in order, each a labelled compute pass on the GPU)
 //! At entry `body_ft` holds the forces of the end of the previous step. Priming at t = 0 (before
 //! step 1, `step` stays 0): a rebuild, then the three `contact.*` passes and
