@@ -134,7 +134,8 @@ fn split_array_accessors_validate_for_several_windows() {
     let win = 42 * window::WINDOW_QUANTUM;
     for (main, names) in [("dem/contact.wgsl", &contact::SPLITS[..]), ("dem/neighbors.wgsl", &neighbors::SPLITS[..])] {
         let src = registry::assemble(main).unwrap();
-        assert_eq!(window::specialise(main, &src, &splits(names, 1), win).unwrap(), src, "{main}: stale accessor block");
+        let one = window::specialise(main, &src, &splits(names, 1), win).unwrap();
+        assert_eq!(one, src, "{main}: stale accessor block");
         let multi = window::specialise(main, &src, &splits(names, 5), win).unwrap();
         let (module, info) = shaders::validate(main, &multi).unwrap_or_else(|e| panic!("{e}"));
         for (i, ep) in module.entry_points.iter().enumerate() {

@@ -115,10 +115,7 @@ pub fn accessors(splits: &[Split], window: u64) -> String {
             b
         };
         s.push_str(&format!("fn {n}_get(k: u32) -> {t} {{\n{}}}\n", pick(&|g| format!("return {g}[o];"))));
-        s.push_str(&format!(
-            "fn {n}_head(k: u32) -> vec4<f32> {{\n{}}}\n",
-            pick(&|g| format!("return {g}[o].{hd};"))
-        ));
+        s.push_str(&format!("fn {n}_head(k: u32) -> vec4<f32> {{\n{}}}\n", pick(&|g| format!("return {g}[o].{hd};"))));
         s.push_str(&format!(
             "fn {n}_set(k: u32, v: {t}) {{\n{}}}\n",
             pick(&|g| format!("{g}[o] = v;{}", if g == n { "" } else { "\n        return;" }))
@@ -165,6 +162,6 @@ mod tests {
     fn lavapipe_window_holds_whole_elements() {
         let limits = wgpu::Limits { max_storage_buffer_binding_size: 128 << 20, ..Default::default() };
         let w = window_bytes(&limits);
-        assert!(w <= 128 << 20 && w % 48 == 0 && w % 64 == 0 && w % 256 == 0);
+        assert!(w <= 128 << 20 && w.is_multiple_of(48) && w.is_multiple_of(64) && w.is_multiple_of(256));
     }
 }
