@@ -13,7 +13,10 @@
 //! | `traffic.rs` | [`traffic::StepTraffic`] | bytes each pass moves (from the kernels' `traffic`) |
 //!
 //! All pipelines are compiled at start-up ([`GpuPipelines::new`]), each inside an error scope
-//! that names its shader; every bind group is built once there.
+//! that names its shader; every bind group is built once there. `neighbors.wgsl` and
+//! `contact.wgsl` reach the arrays that may outgrow one storage binding
+//! ([`buffers::SPLIT_ARRAYS`]) through accessors generated for the scene's window counts
+//! ([`SimBuffers::compile`], `crate::gpu::window`); the other kernels bind whole buffers.
 
 pub mod bin;
 pub mod bonds;
