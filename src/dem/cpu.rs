@@ -24,6 +24,10 @@ use crate::scene::Scene;
 /// workers costs more than the work).
 const PAR_MIN: usize = 2048;
 
+/// Owners per block of the pair pass: a block's pair results (~3.4 listed pairs per sphere in
+/// a settled bed, 48 B each) stay in L1 until the owners' sums have read them.
+const PAIR_BLOCK: usize = 64;
+
 #[inline(always)]
 fn v3(a: [f32; 4]) -> Vec3 {
     Vec3::new(a[0], a[1], a[2])
@@ -157,18 +161,26 @@ pub struct CpuBackend {
     sphere_ft: Vec<ForceTorque>,
     sphere_old: Vec<SphereOld>,
     /// Own neighbour lists (partners with a higher case index), packed: sphere i's partners
-    /// are `nbr[nbr_start[i]..nbr_start[i + 1]]` (at most `nbr_cap`), their histories and
-    /// pair results at the same places of `hist` and `pair_out`. Packed rather than the
-    /// device's N × cap slots: a pass touches only live entries, contiguous (issue 11: the
-    /// gather's read of a partner's slot through the incoming list was the hottest line).
+    /// are `nbr[nbr_start[i]..nbr_start[i + 1]]` (at most `nbr_cap`), their histories at the
+    /// same places (slots) of `hist`. Packed rather than the device's N × cap slots: a pass
+    /// touches only live entries, contiguous (issue 11: the gather's read of a partner's slot
+    /// through the incoming list was the hottest line).
     nbr_start: Vec<u32>,
     nbr: Vec<u32>,
     hist: Vec<ContactHist>,
-    pair_out: Vec<PairOut>,
-    /// Incoming lists, packed like the own lists: for each sphere, the `pair_out` places of
-    /// the pairs that name it as partner, owners in ascending case order.
+    /// Pair results in incoming order, sphere j's at `pair_in[inc_start[j]..inc_start[j + 1]]`
+    /// (written by the pair pass at `inc_pos[slot]`; the owners sum theirs in the pair pass).
+    /// Only evaluated pairs are written, stamped with `pass` in `ti_el[0]` (the owner's torque,
+    /// which the partner does not read): an entry of another stamp is a zero result.
+    pair_in: Vec<PairOut>,
+    /// Number of the current pair pass (1, 2, …; 0 never stamps an entry).
+    pass: u32,
+    /// Incoming lists, packed like the own lists: for each sphere, the slots of the pairs that
+    /// name it as partner, owners in ascending case order; `inc_pos` is the inverse (slot →
+    /// place in `inc`).
     inc_start: Vec<u32>,
     inc: Vec<u32>,
+    inc_pos: Vec<u32>,
     wall_hist: Vec<WallHist>,
     /// Per sphere, bit w set when wall w's history is live (ξ_d[3] > 0 or NaN): the wall pass
     /// reads a sphere's N_walls × 64 B of `wall_hist` only for walls it touches or remembers.
@@ -235,9 +247,11 @@ impl CpuBackend {
             nbr_start: vec![0; n + 1],
             nbr: Vec::new(),
             hist: Vec::new(),
-            pair_out: Vec::new(),
+            pair_in: Vec::new(),
+            pass: 0,
             inc_start: vec![0; n + 1],
             inc: Vec::new(),
+            inc_pos: Vec::new(),
             wall_hist: vec![WallHist::default(); n * nw],
             wall_live: vec![0; n],
             energy: vec![SphereEnergy::default(); n],
@@ -636,8 +650,8 @@ impl CpuBackend {
         }
         self.nbr = nbr;
         self.hist = hist;
-        self.pair_out.clear();
-        self.pair_out.resize(total, PairOut::default());
+        self.pair_in.clear();
+        self.pair_in.resize(total, PairOut::default());
         flag = merge(flag, self.incoming());
         self.rebuilds += 1;
         match flag {
@@ -665,19 +679,24 @@ impl CpuBackend {
         }
         let mut cursor: Vec<u32> = start[..n].to_vec();
         self.inc.resize(self.nbr.len(), 0);
+        self.inc_pos.resize(self.nbr.len(), 0);
         for &i in &self.order.sphere_int {
             let i = i as usize;
             for k in self.nbr_start[i]..self.nbr_start[i + 1] {
                 let j = self.nbr[k as usize] as usize;
                 self.inc[cursor[j] as usize] = k;
+                self.inc_pos[k as usize] = cursor[j];
                 cursor[j] += 1;
             }
         }
         flag
     }
 
-    /// Pair forces over own slots (each pair once) into `pair_out`; wall contacts into the
-    /// sphere's own `sphere_ft` and `energy`.
+    /// Pair forces over own slots (each pair once), block by block of owners: the pairs, the
+    /// owners' wall contacts into their `sphere_ft` and `energy`, then each owner's sum of its
+    /// own pair results on top (while they are in cache), and the results for the partners into
+    /// `pair_in` at their incoming places (issue 11: the gather then reads one contiguous run
+    /// per sphere and only its incoming half).
     fn pair_pass(&mut self, prime: bool) -> Option<Flag> {
         let n = self.spheres.len();
         let p = self.params;
@@ -685,47 +704,66 @@ impl CpuBackend {
         let su = &self.scene_uniform;
         let spheres = &self.spheres;
         let olds = &self.sphere_old;
-        let (start, nbr) = (&self.nbr_start, &self.nbr);
+        let (start, nbr, inc_pos) = (&self.nbr_start, &self.nbr, &self.inc_pos);
         let cp = &self.cp;
         let bonded = Bonded { cp, bonds: &self.bonds, inc: &self.bond_inc, n };
         let ctx = &PairCtx { p: &p, su, bonded, spheres, olds, prime };
         let t_wall = (self.step as f32) * p.dt;
         let case = &self.order.sphere_case;
         let rs = ranges(n, self.threads);
+        self.pass = self.pass.wrapping_add(1);
+        if self.pass == 0 {
+            // 2³² passes: no old stamp may match again.
+            self.pair_in.fill(PairOut::default());
+            self.pass = 1;
+        }
+        let stamp = self.pass;
+        let to = &Scatter::new(&mut self.pair_in);
         let mut hist = Pieces::new(&mut self.hist, 1);
-        let mut out = Pieces::new(&mut self.pair_out, 1);
         let mut wh = Pieces::new(&mut self.wall_hist, nw);
         let mut live = Pieces::new(&mut self.wall_live, 1);
         let mut ft = Pieces::new(&mut self.sphere_ft, 1);
         let mut en = Pieces::new(&mut self.energy, 1);
+        let mut wr = Pieces::new(&mut self.wear, 1);
         let jobs: Vec<_> = rs
             .iter()
             .map(|&(a, b)| {
                 let len = b - a;
                 let pairs = (start[b] - start[a]) as usize;
-                let (hs, po, wh, live) = (hist.take(pairs), out.take(pairs), wh.take(len), live.take(len));
-                let (ft, en) = (ft.take(len), en.take(len));
+                let (hs, wh, live) = (hist.take(pairs), wh.take(len), live.take(len));
+                let (ft, en, wr) = (ft.take(len), en.take(len), wr.take(len));
                 move || {
                     vex(|| {
-                        let mut flag = pair_range(ctx, a, len, start, nbr, case, hs, po);
-                        for li in 0..len {
-                            let i = a + li;
-                            let g = wall_contacts(
-                                &spheres[i],
-                                &olds[i],
-                                i,
-                                &p,
-                                su,
-                                &mut wh[li * nw..(li + 1) * nw],
-                                &mut live[li],
-                                &mut ft[li],
-                                &mut en[li],
-                                t_wall,
-                                prime,
-                            );
-                            if let Some(x) = g {
-                                flag = merge(flag, Some(Flag { kind: x.kind, sphere: case[i] }));
+                        let mut flag = None;
+                        let mut out = BlockOut::default();
+                        for b0 in (a..b).step_by(PAIR_BLOCK) {
+                            let b1 = (b0 + PAIR_BLOCK).min(b);
+                            let slots = start[b0] as usize..start[b1] as usize;
+                            let base = start[a] as usize;
+                            let hb = &mut hs[slots.start - base..slots.end - base];
+                            flag = merge(flag, pair_range(ctx, b0, b1 - b0, start, nbr, case, hb, &mut out));
+                            for i in b0..b1 {
+                                let li = i - a;
+                                let g = wall_contacts(
+                                    &spheres[i],
+                                    &olds[i],
+                                    i,
+                                    &p,
+                                    su,
+                                    &mut wh[li * nw..(li + 1) * nw],
+                                    &mut live[li],
+                                    &mut ft[li],
+                                    &mut en[li],
+                                    t_wall,
+                                    prime,
+                                );
+                                if let Some(x) = g {
+                                    flag = merge(flag, Some(Flag { kind: x.kind, sphere: case[i] }));
+                                }
                             }
+                            let r = b0 - a..b1 - a;
+                            own_sums(&out, &mut ft[r.clone()], &mut en[r.clone()], &mut wr[r], p.one);
+                            out.scatter(inc_pos, stamp, to);
                         }
                         flag
                     })
@@ -735,13 +773,13 @@ impl CpuBackend {
         run_jobs(jobs).into_iter().fold(None, merge)
     }
 
-    /// Each sphere sums its own slots, then its incoming slots (owners ascending), on top of
-    /// its wall contacts.
+    /// Each sphere adds its incoming pair results (owners ascending) to what the pair pass
+    /// summed: its wall contacts, then its own pairs.
     fn gather_pass(&mut self) {
         let n = self.spheres.len();
         let one = self.params.one;
-        let (nbr_start, inc_start, inc) = (&self.nbr_start, &self.inc_start, &self.inc);
-        let pair_out = &self.pair_out;
+        let inc_start = &self.inc_start;
+        let (pair_in, stamp) = (&self.pair_in, self.pass);
         let rs = ranges(n, self.threads);
         let mut ft = Pieces::new(&mut self.sphere_ft, 1);
         let mut en = Pieces::new(&mut self.energy, 1);
@@ -756,29 +794,15 @@ impl CpuBackend {
                         for li in 0..(b - a) {
                             let i = a + li;
                             let e = &mut en[li];
-                            let mut sum = PairSum {
-                                f: v3(ft[li].force),
-                                t: v3(ft[li].torque),
-                                acc: e.acc,
-                                abr: wr[li].abrasion,
-                                elastic: e.elastic,
-                                n_pair: 0,
-                            };
-                            // Own slots (this sphere is the owner), then incoming ones (the
-                            // partner): two plain loops, the order of one chained loop.
-                            for po in &pair_out[nbr_start[i] as usize..nbr_start[i + 1] as usize] {
-                                sum.add::<true>(po, one);
+                            let mut sum = PairSum::resume(&ft[li], e, &wr[li]);
+                            for po in &pair_in[inc_start[i] as usize..inc_start[i + 1] as usize] {
+                                // Entries of another pass are zero results (skipped by `add`).
+                                if po.ti_el[0].to_bits() == stamp {
+                                    sum.add::<false>(po, one);
+                                }
                             }
-                            for &k in &inc[inc_start[i] as usize..inc_start[i + 1] as usize] {
-                                sum.add::<false>(&pair_out[k as usize], one);
-                            }
-                            put3(&mut ft[li].force, sum.f);
-                            put3(&mut ft[li].torque, sum.t);
-                            e.acc = sum.acc;
-                            e.elastic = sum.elastic;
-                            e.contacts |= sum.n_pair;
-                            wr[li].abrasion = sum.abr;
-                            maxc = maxc.max(sum.n_pair + (e.contacts >> 16));
+                            sum.store(&mut ft[li], e, &mut wr[li]);
+                            maxc = maxc.max((e.contacts & 0xffff) + (e.contacts >> 16));
                         }
                         maxc
                     })
@@ -996,6 +1020,24 @@ struct PairSum {
 }
 
 impl PairSum {
+    /// The sums so far: force, torque and accounts as the sphere holds them, no pairs counted.
+    #[inline(always)]
+    fn resume(ft: &ForceTorque, e: &SphereEnergy, w: &Wear) -> PairSum {
+        PairSum { f: v3(ft.force), t: v3(ft.torque), acc: e.acc, abr: w.abrasion, elastic: e.elastic, n_pair: 0 }
+    }
+
+    /// Back into the sphere's sums; the pairs counted add to the low 16 bits of `contacts`
+    /// (wall contacts in the high 16).
+    #[inline(always)]
+    fn store(&self, ft: &mut ForceTorque, e: &mut SphereEnergy, w: &mut Wear) {
+        put3(&mut ft.force, self.f);
+        put3(&mut ft.torque, self.t);
+        e.acc = self.acc;
+        e.elastic = self.elastic;
+        e.contacts = (e.contacts & !0xffff) | ((e.contacts & 0xffff) + self.n_pair);
+        w.abrasion = self.abr;
+    }
+
     /// Add one pair result: as its owner (`OWNER`: +force, the owner's torque, abrasion bit 2)
     /// or its partner (−force, the partner's torque, bit 4). Entries of pairs out of reach
     /// with nothing to book are skipped.
@@ -1018,6 +1060,21 @@ impl PairSum {
             self.elastic += 0.5 * po.ti_el[3];
             self.n_pair += flags & 1;
         }
+    }
+}
+
+/// Each owner of a block adds its own pair results (slot order, from `out`) to its wall
+/// contacts: the first half of the gather, on the owner's side.
+#[inline(always)]
+fn own_sums(out: &BlockOut, ft: &mut [ForceTorque], en: &mut [SphereEnergy], wr: &mut [Wear], one: f32) {
+    let mut from = 0;
+    for (li, &end) in out.end.iter().enumerate() {
+        let mut sum = PairSum::resume(&ft[li], &en[li], &wr[li]);
+        for po in &out.out[from..end as usize] {
+            sum.add::<true>(po, one);
+        }
+        sum.store(&mut ft[li], &mut en[li], &mut wr[li]);
+        from = end as usize;
     }
 }
 
@@ -1202,10 +1259,12 @@ struct PairCtx<'a> {
     prime: bool,
 }
 
-/// The own pairs of spheres `a..a + len` (slots `start[a]..start[a + len]`, at 0 in `hist` and
-/// `out`), each evaluated once. Linear-law pairs go four at a time through
-/// [`lanes::pairs4`] (the bits of [`pair_one`]); Hertz pairs, pairs left over at the end and
-/// bonded concrete neighbours one by one. Returns the overlap flag (lowest case index).
+/// The own pairs of spheres `a..a + len` (slots `start[a]..start[a + len]`, at 0 in `hist`),
+/// each evaluated once, the results of those in reach or remembering a contact into `out`
+/// (cleared first; the others' are zero). Linear-law pairs go four at a time through
+/// [`lanes::pairs4`] (the bits of [`pair_one`]); Hertz pairs and pairs left over at the end one
+/// by one; bonded concrete neighbours have no result. Returns the overlap flag (lowest case
+/// index).
 /// Compiled a second time for AVX (VEX encodings of the same SSE operations, three-operand
 /// forms: the same bits in fewer register copies), taken where the CPU has it.
 #[allow(clippy::too_many_arguments)]
@@ -1217,7 +1276,7 @@ fn pair_range(
     nbr: &[u32],
     case: &[u32],
     hist: &mut [ContactHist],
-    out: &mut [PairOut],
+    out: &mut BlockOut,
 ) -> Option<Flag> {
     #[cfg(target_arch = "x86_64")]
     {
@@ -1246,7 +1305,7 @@ unsafe fn pair_range_avx512(
     nbr: &[u32],
     case: &[u32],
     hist: &mut [ContactHist],
-    out: &mut [PairOut],
+    out: &mut BlockOut,
 ) -> Option<Flag> {
     pair_range_body(c, a, len, start, nbr, case, hist, out)
 }
@@ -1262,7 +1321,7 @@ unsafe fn pair_range_avx(
     nbr: &[u32],
     case: &[u32],
     hist: &mut [ContactHist],
-    out: &mut [PairOut],
+    out: &mut BlockOut,
 ) -> Option<Flag> {
     pair_range_body(c, a, len, start, nbr, case, hist, out)
 }
@@ -1277,59 +1336,145 @@ fn pair_range_body(
     nbr: &[u32],
     case: &[u32],
     hist: &mut [ContactHist],
-    out: &mut [PairOut],
+    out: &mut BlockOut,
 ) -> Option<Flag> {
     let base = start[a] as usize;
+    out.select(c, a, len, start, nbr, hist, base);
     let mut flag = None;
     let over = |i: usize| Some(Flag { kind: ERR_OVERLAP, sphere: case[i] });
-    let mut quad = lanes::Quad { k: [0; 4], i: [0; 4], j: [0; 4], flags: [0.0; 4], pp: [&c.su.pairs[0]; 4] };
+    let mut quad =
+        lanes::Quad { k: [0; 4], o: [0; 4], i: [0; 4], j: [0; 4], flags: [0.0; 4], pp: [&c.su.pairs[0]; 4] };
     let mut n = 0;
-    for i in a..a + len {
-        let si = &c.spheres[i];
-        let row = si.ids[1] as usize * MAX_MATERIALS;
-        for k in start[i] as usize..start[i + 1] as usize {
-            let j = nbr[k] as usize;
-            let sj = &c.spheres[j];
-            let Some(flags) = abrasion_flags(&c.bonded, i, si, j, sj) else {
-                // Bonded neighbours interact through the bond only.
-                out[k - base] = PairOut::default();
-                continue;
-            };
-            // Out of reach with no history (the first test of `pair_one`, ~40 % of a settled
-            // bed's list): a zero result here, the lanes get the pairs that do work.
-            let d2 = separation_a(si, sj).length_squared();
-            let cut = si.pos_r[3] + sj.pos_r[3];
-            if d2 >= cut * cut && hist[k - base].xi_d[3] <= 0.0 {
-                out[k - base] = PairOut::default();
-                continue;
+    for o in 0..out.slot.len() {
+        let (k, i, flags) = (out.slot[o] as usize, out.owner[o] as usize, out.flags[o]);
+        let j = nbr[k] as usize;
+        let pp = &c.su.pairs[c.spheres[i].ids[1] as usize * MAX_MATERIALS + c.spheres[j].ids[1] as usize];
+        if pp.model == MODEL_HERTZ {
+            if pair_one(c, i, j, flags, pp, &mut hist[k - base], &mut out.out[o]) {
+                flag = merge(flag, over(i));
             }
-            let pp = &c.su.pairs[row + sj.ids[1] as usize];
-            if pp.model == MODEL_HERTZ {
-                if pair_one(c, i, j, flags, pp, &mut hist[k - base], &mut out[k - base]) {
+            continue;
+        }
+        (quad.k[n], quad.o[n], quad.i[n], quad.j[n], quad.flags[n], quad.pp[n]) = (k - base, o, i, j, flags, pp);
+        n += 1;
+        if n == 4 {
+            n = 0;
+            let m = lanes::pairs4(&quad, c.spheres, c.olds, hist, &mut out.out, c.p.dt, c.p.max_overlap_ratio, c.prime);
+            for (l, &i) in quad.i.iter().enumerate() {
+                if m & (1 << l) != 0 {
                     flag = merge(flag, over(i));
-                }
-                continue;
-            }
-            (quad.k[n], quad.i[n], quad.j[n], quad.flags[n], quad.pp[n]) = (k - base, i, j, flags, pp);
-            n += 1;
-            if n == 4 {
-                n = 0;
-                let m = lanes::pairs4(&quad, c.spheres, c.olds, hist, out, c.p.dt, c.p.max_overlap_ratio, c.prime);
-                for (l, &i) in quad.i.iter().enumerate() {
-                    if m & (1 << l) != 0 {
-                        flag = merge(flag, over(i));
-                    }
                 }
             }
         }
     }
     for l in 0..n {
-        let (k, i, j) = (quad.k[l], quad.i[l], quad.j[l]);
-        if pair_one(c, i, j, quad.flags[l], quad.pp[l], &mut hist[k], &mut out[k]) {
+        let (k, o, i, j) = (quad.k[l], quad.o[l], quad.i[l], quad.j[l]);
+        if pair_one(c, i, j, quad.flags[l], quad.pp[l], &mut hist[k], &mut out.out[o]) {
             flag = merge(flag, over(i));
         }
     }
     flag
+}
+
+/// The results of one block of owners in slot order, of the slots the pair code evaluates
+/// (in reach or remembering a contact); every other slot's result is zero.
+#[derive(Default)]
+struct BlockOut {
+    /// Results.
+    out: Vec<PairOut>,
+    /// Their slots (places in `nbr`), owners and abrasion flags.
+    slot: Vec<u32>,
+    owner: Vec<u32>,
+    flags: Vec<f32>,
+    /// Per owner of the block, the end of its results in `out`.
+    end: Vec<u32>,
+}
+
+impl BlockOut {
+    /// The slots of owners `a..a + len` that the pair code evaluates (`hist` at `base`): out of
+    /// reach with no history is the first test of `pair_one` (~40 % of a settled bed's list:
+    /// a zero result), bonded neighbours interact through the bond only. Branch-free
+    /// (issue 11: the test went either way at random, a mispredicted branch per pair).
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn select(
+        &mut self,
+        c: &PairCtx<'_>,
+        a: usize,
+        len: usize,
+        start: &[u32],
+        nbr: &[u32],
+        hist: &[ContactHist],
+        base: usize,
+    ) {
+        let slots = (start[a + len] - start[a]) as usize;
+        self.slot.resize(slots, 0);
+        self.owner.resize(slots, 0);
+        self.flags.resize(slots, 0.0);
+        self.end.clear();
+        let mut n = 0;
+        for i in a..a + len {
+            let si = &c.spheres[i];
+            for k in start[i] as usize..start[i + 1] as usize {
+                let j = nbr[k] as usize;
+                let sj = &c.spheres[j];
+                let flags = abrasion_flags(&c.bonded, i, si, j, sj);
+                let d2 = separation_a(si, sj).length_squared();
+                let cut = si.pos_r[3] + sj.pos_r[3];
+                let idle = (d2 >= cut * cut) & (hist[k - base].xi_d[3] <= 0.0);
+                self.slot[n] = k as u32;
+                self.owner[n] = i as u32;
+                self.flags[n] = flags.unwrap_or(0.0);
+                n += (flags.is_some() & !idle) as usize;
+            }
+            self.end.push(n as u32);
+        }
+        self.slot.truncate(n);
+        self.owner.truncate(n);
+        self.flags.truncate(n);
+        self.out.clear();
+        self.out.resize(n, PairOut::default());
+    }
+
+    /// The results, stamped `stamp` (in `ti_el[0]`), each to its slot's place `inc_pos[k]` in
+    /// the incoming order of `to`.
+    #[inline(always)]
+    fn scatter(&self, inc_pos: &[u32], stamp: u32, to: &Scatter) {
+        for (o, &k) in self.out.iter().zip(&self.slot) {
+            let v = PairOut { ti_el: [f32::from_bits(stamp), 0.0, 0.0, o.ti_el[3]], ..*o };
+            // SAFETY: `inc_pos` is a bijection of the slots onto the incoming places
+            // (`CpuBackend::incoming`) and each slot belongs to one block of one job, so every
+            // place is written at most once per pass, by one thread.
+            unsafe { to.put(inc_pos[k as usize] as usize, v) };
+        }
+    }
+}
+
+/// The pair results in incoming order, written from the pair pass's jobs at disjoint places
+/// (each slot has its own place, `inc_pos`).
+struct Scatter {
+    ptr: *mut PairOut,
+    len: usize,
+}
+
+// SAFETY: `Scatter::put` writes disjoint places from each job (see `BlockOut::scatter`); the
+// array outlives the pass that holds the pointer.
+unsafe impl Send for Scatter {}
+unsafe impl Sync for Scatter {}
+
+impl Scatter {
+    fn new(v: &mut [PairOut]) -> Scatter {
+        Scatter { ptr: v.as_mut_ptr(), len: v.len() }
+    }
+
+    /// # Safety
+    /// No other thread reads or writes place `at` during the pass.
+    #[inline(always)]
+    unsafe fn put(&self, at: usize, v: PairOut) {
+        assert!(at < self.len);
+        // SAFETY: in bounds (checked), no other access to this place (caller).
+        unsafe { self.ptr.add(at).write(v) };
+    }
 }
 
 /// Which sides' abrasion accounts a contact of i (owner) and j feeds (bit 1: owner, bit 2:
@@ -1606,7 +1751,7 @@ impl CpuBackend {
         e.pods(&self.nbr_start);
         e.pods(&self.nbr);
         e.pods(&self.hist);
-        e.pods(&self.pair_out);
+        e.pods(&self.pair_in);
         e.pods(&self.inc_start);
         e.pods(&self.inc);
         e.pods(&self.wall_hist);
@@ -1649,9 +1794,26 @@ impl CpuBackend {
         d.pods_into(&mut self.nbr_start, "nbr_start")?;
         self.nbr = d.pods()?;
         self.hist = d.pods()?;
-        self.pair_out = d.pods()?;
+        self.pair_in = d.pods()?;
         d.pods_into(&mut self.inc_start, "inc_start")?;
         self.inc = d.pods()?;
+        if self.inc.len() != self.nbr.len() || self.pair_in.len() != self.nbr.len() {
+            return Err(d.corrupt(format!(
+                "{} incoming entries and {} pair results for {} listed pairs",
+                self.inc.len(),
+                self.pair_in.len(),
+                self.nbr.len()
+            )));
+        }
+        // Stamps of the run that wrote them: none may count here (the next pass writes anew).
+        self.pair_in.fill(PairOut::default());
+        self.inc_pos = vec![u32::MAX; self.inc.len()];
+        for (place, &k) in self.inc.iter().enumerate() {
+            match self.inc_pos.get_mut(k as usize) {
+                Some(p) if *p == u32::MAX => *p = place as u32,
+                _ => return Err(d.corrupt(format!("incoming list names slot {k} twice or out of range"))),
+            }
+        }
         d.pods_into(&mut self.wall_hist, "wall_hist")?;
         d.pods_into(&mut self.wall_live, "wall_live")?;
         d.pods_into(&mut self.energy, "energy")?;
@@ -1814,12 +1976,12 @@ mod lane_tests {
                     }
                 }
             }
-            let q = lanes::Quad { k: [0, 1, 2, 3], i: [0, 2, 4, 6], j: [1, 3, 5, 7], flags, pp };
+            let q = lanes::Quad { k: [0, 1, 2, 3], o: [3, 2, 1, 0], i: [0, 2, 4, 6], j: [1, 3, 5, 7], flags, pp };
             let (mut h4, mut o4) = (hist.clone(), vec![PairOut::default(); 4]);
             let got = lanes::pairs4(&q, &spheres, &olds, &mut h4, &mut o4, p.dt, p.max_overlap_ratio, prime);
             for l in 0..4 {
                 assert_eq!(bits(&h4[l]), bits(&h1[l]), "round {round} lane {l}: history differs");
-                assert_eq!(bits(&o4[l]), bits(&o1[l]), "round {round} lane {l}: result differs");
+                assert_eq!(bits(&o4[3 - l]), bits(&o1[l]), "round {round} lane {l}: result differs");
             }
             assert_eq!(got, want, "round {round}: overlap flags");
             // The same pairs as own lists (sphere 2l owns slot l) through `pair_range`, which
@@ -1831,8 +1993,13 @@ mod lane_tests {
             for l in 0..4 {
                 pair_one(&c, 2 * l, 2 * l + 1, 0.0, pp[l], &mut h0[l], &mut o0[l]);
             }
-            let (mut hr, mut or) = (hist.clone(), vec![PairOut::default(); 4]);
-            let f = pair_range(&c, 0, 8, &start, &nbr, &case, &mut hr, &mut or);
+            let (mut hr, mut bo) = (hist.clone(), BlockOut::default());
+            let f = pair_range(&c, 0, 8, &start, &nbr, &case, &mut hr, &mut bo);
+            assert_eq!(bo.end, [1, 1, 2, 2, 3, 3, 4, 4].map(|e| bo.slot.iter().filter(|&&k| k < e).count() as u32));
+            // Slots the pass left out have a zero result.
+            let or: Vec<PairOut> = (0..4u32)
+                .map(|l| bo.slot.iter().position(|&k| k == l).map_or(PairOut::default(), |x| bo.out[x]))
+                .collect();
             for l in 0..4 {
                 assert_eq!(bits(&hr[l]), bits(&h0[l]), "round {round} slot {l}: pair_range history differs");
                 assert_eq!(bits(&or[l]), bits(&o0[l]), "round {round} slot {l}: pair_range result differs");

@@ -127,10 +127,11 @@ fn params(pp: &[&PairParams; 4]) -> [Vec4; 5] {
     [kn, kt, damp, tdamp, Vec4::new(pp[0].friction, pp[1].friction, pp[2].friction, pp[3].friction)]
 }
 
-/// Four pairs: lane l is owner `i[l]`, partner `j[l]`, history and result slot `k[l]`,
-/// abrasion flags `flags[l]` (as in `cpu::pair_contacts`), law `pp[l]`.
+/// Four pairs: lane l is owner `i[l]`, partner `j[l]`, history slot `k[l]`, result place
+/// `o[l]`, abrasion flags `flags[l]` (as in `cpu::pair_contacts`), law `pp[l]`.
 pub struct Quad<'a> {
     pub k: [usize; 4],
+    pub o: [usize; 4],
     pub i: [usize; 4],
     pub j: [usize; 4],
     pub flags: [f32; 4],
@@ -265,9 +266,9 @@ pub fn pairs4(
     let h_f =
         store(keep_or(force.x, f_old.x), keep_or(force.y, f_old.y), keep_or(force.z, f_old.z), keep_or(zero, h_fw));
     let h_n = store(keep_or(nrm.x, n_old.x), keep_or(nrm.y, n_old.y), keep_or(nrm.z, n_old.z), keep_or(zero, h_nw));
-    for (l, &k) in q.k.iter().enumerate() {
-        hist[k] = ContactHist { xi_d: h_xi[l], force: h_f[l], normal: h_n[l] };
-        out[k] = PairOut { f_de: f_de[l], ti_el: ti_el[l], tj_on: tj_on[l] };
+    for l in 0..4 {
+        hist[q.k[l]] = ContactHist { xi_d: h_xi[l], force: h_f[l], normal: h_n[l] };
+        out[q.o[l]] = PairOut { f_de: f_de[l], ti_el: ti_el[l], tj_on: tj_on[l] };
     }
     let over = touch & delta.cmpgt(Vec4::splat(max_overlap_ratio) * ri.min(rj));
     over.bitmask()
