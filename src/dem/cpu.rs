@@ -7,6 +7,7 @@
 
 use std::time::Instant;
 
+use bytemuck::{Pod, Zeroable};
 use glam::{Quat, Vec3, Vec3A};
 
 use super::clump::{kick_torque, rotate_free};
@@ -170,10 +171,10 @@ pub struct CpuBackend {
     hist: Vec<ContactHist>,
     /// Pair results in incoming order, sphere j's at `pair_in[inc_start[j]..inc_start[j + 1]]`
     /// (written by the pair pass at `inc_pos[slot]`; the owners sum theirs in the pair pass).
-    /// Only evaluated pairs are written, stamped with `pass` in `ti_el[0]` (the owner's torque,
-    /// which the partner does not read): an entry of another stamp is a zero result.
-    pair_in: Vec<PairOut>,
-    /// Number of the current pair pass (1, 2, …; 0 never stamps an entry).
+    /// Only evaluated pairs are written, stamped with `pass`: an entry of another stamp is a
+    /// zero result.
+    pair_in: Vec<PartnerOut>,
+    /// Number of the current pair pass (1, 2, … below 2²⁹; 0 never stamps an entry).
     pass: u32,
     /// Incoming lists, packed like the own lists: for each sphere, the slots of the pairs that
     /// name it as partner, owners in ascending case order; `inc_pos` is the inverse (slot →
@@ -651,7 +652,7 @@ impl CpuBackend {
         self.nbr = nbr;
         self.hist = hist;
         self.pair_in.clear();
-        self.pair_in.resize(total, PairOut::default());
+        self.pair_in.resize(total, PartnerOut::default());
         flag = merge(flag, self.incoming());
         self.rebuilds += 1;
         match flag {
@@ -711,10 +712,10 @@ impl CpuBackend {
         let t_wall = (self.step as f32) * p.dt;
         let case = &self.order.sphere_case;
         let rs = ranges(n, self.threads);
-        self.pass = self.pass.wrapping_add(1);
-        if self.pass == 0 {
-            // 2³² passes: no old stamp may match again.
-            self.pair_in.fill(PairOut::default());
+        self.pass += 1;
+        if self.pass == PASS_END {
+            // No old stamp may match again.
+            self.pair_in.fill(PartnerOut::default());
             self.pass = 1;
         }
         let stamp = self.pass;
@@ -797,8 +798,8 @@ impl CpuBackend {
                             let mut sum = PairSum::resume(&ft[li], e, &wr[li]);
                             for po in &pair_in[inc_start[i] as usize..inc_start[i + 1] as usize] {
                                 // Entries of another pass are zero results (skipped by `add`).
-                                if po.ti_el[0].to_bits() == stamp {
-                                    sum.add::<false>(po, one);
+                                if po.tag >> 3 == stamp {
+                                    sum.add_partner(po, one);
                                 }
                             }
                             sum.store(&mut ft[li], e, &mut wr[li]);
@@ -1020,6 +1021,22 @@ struct PairSum {
 }
 
 impl PairSum {
+    /// [`PairSum::add`] as the partner, from the partner's half of the result.
+    #[inline(always)]
+    fn add_partner(&mut self, po: &PartnerOut, one: f32) {
+        let flags = po.tag & 7;
+        if flags != 0 || po.f_de[3] != 0.0 {
+            self.f -= v3(po.f_de);
+            self.t += Vec3::from_array(po.tj);
+            kahan_add(&mut self.acc, 0.5 * po.f_de[3], one);
+            if flags & 4 != 0 {
+                kahan_add(&mut self.abr, 0.5 * po.f_de[3], one);
+            }
+            self.elastic += 0.5 * po.elastic;
+            self.n_pair += flags & 1;
+        }
+    }
+
     /// The sums so far: force, torque and accounts as the sphere holds them, no pairs counted.
     #[inline(always)]
     fn resume(ft: &ForceTorque, e: &SphereEnergy, w: &Wear) -> PairSum {
@@ -1436,12 +1453,17 @@ impl BlockOut {
         self.out.resize(n, PairOut::default());
     }
 
-    /// The results, stamped `stamp` (in `ti_el[0]`), each to its slot's place `inc_pos[k]` in
-    /// the incoming order of `to`.
+    /// The partners' halves of the results, stamped `stamp`, each to its slot's place
+    /// `inc_pos[k]` in the incoming order of `to`.
     #[inline(always)]
     fn scatter(&self, inc_pos: &[u32], stamp: u32, to: &Scatter) {
         for (o, &k) in self.out.iter().zip(&self.slot) {
-            let v = PairOut { ti_el: [f32::from_bits(stamp), 0.0, 0.0, o.ti_el[3]], ..*o };
+            let v = PartnerOut {
+                f_de: o.f_de,
+                tj: [o.tj_on[0], o.tj_on[1], o.tj_on[2]],
+                elastic: o.ti_el[3],
+                tag: stamp << 3 | o.tj_on[3] as u32,
+            };
             // SAFETY: `inc_pos` is a bijection of the slots onto the incoming places
             // (`CpuBackend::incoming`) and each slot belongs to one block of one job, so every
             // place is written at most once per pass, by one thread.
@@ -1450,10 +1472,30 @@ impl BlockOut {
     }
 }
 
+/// Stamps are below this (the tag's top 29 bits); the pass count starts over at 1 there.
+const PASS_END: u32 = 1 << 29;
+
+/// The partner's half of a pair result (CPU only, 36 bytes: the owner's torque stays with the
+/// owner, the pass stamp and the abrasion flags share a word).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+struct PartnerOut {
+    /// Force on the owner (xyz), N; w = energy the pair lost this step ΔE (both halves), J.
+    f_de: [f32; 4],
+    /// Torque on the partner about its centre, N m.
+    tj: [f32; 3],
+    /// Elastic energy of the contact, J.
+    elastic: f32,
+    /// Pair pass that wrote it << 3 | the flags of `PairOut::tj_on[3]` (bit 0 touching, bits
+    /// 1 and 2 the abrasion accounts fed).
+    tag: u32,
+}
+const _: () = assert!(std::mem::size_of::<PartnerOut>() == 36);
+
 /// The pair results in incoming order, written from the pair pass's jobs at disjoint places
 /// (each slot has its own place, `inc_pos`).
 struct Scatter {
-    ptr: *mut PairOut,
+    ptr: *mut PartnerOut,
     len: usize,
 }
 
@@ -1463,14 +1505,14 @@ unsafe impl Send for Scatter {}
 unsafe impl Sync for Scatter {}
 
 impl Scatter {
-    fn new(v: &mut [PairOut]) -> Scatter {
+    fn new(v: &mut [PartnerOut]) -> Scatter {
         Scatter { ptr: v.as_mut_ptr(), len: v.len() }
     }
 
     /// # Safety
     /// No other thread reads or writes place `at` during the pass.
     #[inline(always)]
-    unsafe fn put(&self, at: usize, v: PairOut) {
+    unsafe fn put(&self, at: usize, v: PartnerOut) {
         assert!(at < self.len);
         // SAFETY: in bounds (checked), no other access to this place (caller).
         unsafe { self.ptr.add(at).write(v) };
@@ -1751,7 +1793,9 @@ impl CpuBackend {
         e.pods(&self.nbr_start);
         e.pods(&self.nbr);
         e.pods(&self.hist);
-        e.pods(&self.pair_in);
+        // The pair results are rewritten before they are read: not state (an empty array in
+        // the place older checkpoints kept them).
+        e.pods::<PairOut>(&[]);
         e.pods(&self.inc_start);
         e.pods(&self.inc);
         e.pods(&self.wall_hist);
@@ -1794,19 +1838,13 @@ impl CpuBackend {
         d.pods_into(&mut self.nbr_start, "nbr_start")?;
         self.nbr = d.pods()?;
         self.hist = d.pods()?;
-        self.pair_in = d.pods()?;
+        let _: Vec<PairOut> = d.pods()?;
         d.pods_into(&mut self.inc_start, "inc_start")?;
         self.inc = d.pods()?;
-        if self.inc.len() != self.nbr.len() || self.pair_in.len() != self.nbr.len() {
-            return Err(d.corrupt(format!(
-                "{} incoming entries and {} pair results for {} listed pairs",
-                self.inc.len(),
-                self.pair_in.len(),
-                self.nbr.len()
-            )));
+        if self.inc.len() != self.nbr.len() {
+            return Err(d.corrupt(format!("{} incoming entries for {} listed pairs", self.inc.len(), self.nbr.len())));
         }
-        // Stamps of the run that wrote them: none may count here (the next pass writes anew).
-        self.pair_in.fill(PairOut::default());
+        self.pair_in = vec![PartnerOut::default(); self.nbr.len()];
         self.inc_pos = vec![u32::MAX; self.inc.len()];
         for (place, &k) in self.inc.iter().enumerate() {
             match self.inc_pos.get_mut(k as usize) {
