@@ -29,10 +29,14 @@
 //! | [`fluid`] | the free-surface water solver: CPU reference step and the same step on the GPU ([`fluid::gpu::GpuFluid`], shaped like the DEM's: buffer set [`fluid::gpu::FluidBuffers`] bound by name, one kernel struct per WGSL file); its passes in order and the buffers each reads and writes are in the [`fluid`], [`fluid::gpu::step`] and [`fluid::gpu::buffers`] module docs; water-only cases run through `cdema run/check/compare` and the same driver as DEM cases (a scene without water runs no fluid pass, a scene with only water no DEM pass) |
 //!
 //! ## State (buffers; the CPU path holds the same arrays in `Vec`s)
-//! The CPU path packs `nbr`, `hist`, `pair_out` and `inc` (sphere i's entries at
-//! `start[i]..start[i + 1]`, no empty slots) and keeps bodies and spheres in cell (Z-order)
-//! order internally ([`dem::order`]); its snapshots and contact states are in this layout and
-//! the case order.
+//! The CPU path packs `nbr`, `hist` and `inc` (sphere i's entries at `start[i]..start[i + 1]`,
+//! no empty slots) and keeps bodies and spheres in cell (Z-order) order internally
+//! ([`dem::order`]); its snapshots and contact states are in this layout and the case order.
+//! It fuses the gather's owner half into `contact.pairs` (per block of owners, after their
+//! wall contacts: the same sums in the same order) and keeps no `pair_out`: the pair pass
+//! writes each evaluated pair's partner half (force, ΔE, partner torque, U, flags; CPU-only
+//! 36 bytes) straight to its place in incoming order, stamped with the pass number, so
+//! `contact.gather` reads one contiguous run per sphere.
 //!
 //! | buffer | type | size |
 //! |---|---|---|

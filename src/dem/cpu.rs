@@ -1359,8 +1359,7 @@ fn pair_range_body(
     out.select(c, a, len, start, nbr, hist, base);
     let mut flag = None;
     let over = |i: usize| Some(Flag { kind: ERR_OVERLAP, sphere: case[i] });
-    let mut quad =
-        lanes::Quad { k: [0; 4], o: [0; 4], i: [0; 4], j: [0; 4], flags: [0.0; 4], pp: [&c.su.pairs[0]; 4] };
+    let mut quad = lanes::Quad { k: [0; 4], o: [0; 4], i: [0; 4], j: [0; 4], flags: [0.0; 4], pp: [&c.su.pairs[0]; 4] };
     let mut n = 0;
     for o in 0..out.slot.len() {
         let (k, i, flags) = (out.slot[o] as usize, out.owner[o] as usize, out.flags[o]);
