@@ -26,8 +26,12 @@ use crate::scene::Scene;
 const PAR_MIN: usize = 2048;
 
 /// Owners per block of the pair pass: a block's pair results (~3.4 listed pairs per sphere in
-/// a settled bed, 48 B each) stay in L1 until the owners' sums have read them.
-const PAIR_BLOCK: usize = 64;
+/// a settled bed, ~2.2 evaluated, 48 B each) and its spheres' wall histories (5 × 64 B each
+/// on the bed) stay in L1 until the owners' sums and the partner scatter have read them.
+/// Callgrind, bed10k 50 steps (48 KiB D1): 16 / 32 / 64 / 256 owners give pair-pass D1 read
+/// misses 3.62 / 3.70 / 4.30 / 8.37e6 and instructions 8.13 / 8.02 / 7.96 / 7.93e8 (each
+/// block's last quad goes through the scalar code).
+const PAIR_BLOCK: usize = 32;
 
 #[inline(always)]
 fn v3(a: [f32; 4]) -> Vec3 {
