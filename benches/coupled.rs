@@ -141,11 +141,11 @@ fn cpu_passes(c: &mut CpuCoupled) -> Times {
     let snap = c.dem.snapshot().expect("snapshot");
     let (dt, n_sub, speed) = c.time_step(&snap);
     let t0 = Instant::now();
-    let (old, rho_old) = c.keep();
+    let old = c.keep();
     c.fraction(&snap);
     t.fraction = ms(t0);
     let t0 = Instant::now();
-    let motions = c.exchange(&snap, &old, &rho_old);
+    let motions = c.exchange(&snap, &old);
     c.impose(&motions);
     t.impose = ms(t0);
     let t0 = Instant::now();

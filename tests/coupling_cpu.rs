@@ -200,6 +200,45 @@ fn periodic_box_momentum_over_1000_steps() {
     assert!(worst < 1e-6, "momentum change {worst:e}");
 }
 
+/// A gravel sphere carried by a stream (cases/validation/coupled_stream.json: periodic box of
+/// water at 1.5 m/s, no walls, no gravity, air of its real density; sphere d/h = 4, 2650 kg/m³,
+/// released at 0.5 m/s). The only force on it is the water's, and while it is slower than the
+/// stream that force points downstream: its speed rises towards the common velocity of the
+/// box's momentum, U_f = (M_w U_w + m U_0)/(M_w + m), and never passes it. Measured after the
+/// fix of the relabelled cells' fill (docs/COUPLING.md): monotone to 3.5e-4 m/s per step,
+/// 1.315 m/s at 0.15 s (0.91 U_f); before it the sphere fell from 0.94 to 0.88 m/s in 20 ms
+/// in the 1.5 m/s stream (a step's fall up to 8.4e-3 m/s), the flaw that drove gravel to twice
+/// the water's speed on a channel floor. Bounds: a fall of at most 2e-3 m/s per step (wake
+/// unsteadiness and the cut cells' relabelling; a quarter of the flawed step's), never above
+/// U_f, and past 0.8 U_f at the end (the drag acts: a sphere without load stays at 0.5 m/s).
+#[test]
+fn sphere_in_a_stream_speeds_up_towards_it_and_never_outruns_it() {
+    let sc = load("validation/coupled_stream.json");
+    let f = sc.fluid.as_ref().unwrap();
+    let box_v: f64 = (0..3).map(|a| f.cells[a] as f64 * f.cell_size).product();
+    let m = sc.bodies[0].mass;
+    let m_w = f.water.density * (box_v - sc.bodies[0].volume);
+    let (u_w, u_0) = (f.initial_velocity[0], sc.bodies[0].velocity[0]);
+    let u_f = (m_w * u_w + m * u_0) / (m_w + m);
+    let mut c = CpuCoupled::new(&sc, 0).unwrap();
+    let (mut last, mut worst_fall, mut top) = (u_0, 0.0f64, u_0);
+    while c.time() < f.time.end - 1e-9 {
+        c.step().unwrap();
+        let (_, v) = body0(&mut c);
+        worst_fall = worst_fall.max(last - v[0]);
+        top = top.max(v[0]);
+        last = v[0];
+    }
+    eprintln!(
+        "stream: U_f = {u_f:.4} m/s, sphere {last:.4} m/s at t = {:.3} s ({} steps), top {top:.4}, largest fall in a step {worst_fall:.2e} m/s",
+        c.time(),
+        c.steps()
+    );
+    assert!(worst_fall < 2e-3, "the sphere slowed by {worst_fall:e} m/s in one step while slower than the stream");
+    assert!(top <= u_f, "the sphere outran the stream: {top} > U_f = {u_f}");
+    assert!(last > 0.8 * u_f, "the sphere reached only {last} m/s of U_f = {u_f}");
+}
+
 /// Reduced ten Cate et al. (2002) E1 (cases/validation/settling_sphere_reduced.json: d/h = 4,
 /// 1 s): the largest settling speed against the measured u_∞ = 0.038 m/s of the table
 /// (src/reference.rs). Measured −5.7 % at t = 1 s (−5.5 % before the momentum-keeping

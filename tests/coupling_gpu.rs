@@ -624,10 +624,10 @@ fn gpu_coupling_chain_settling_sphere_matches_cpu_coupled() {
         let snap = dem.snapshot().unwrap();
         let (dt, n_sub, speed) = host.time_step(&snap);
         gc.buffers.set_dt(&ctx.queue, dt);
-        // 1 on the GPU: keep owner and ρ of the last step, fraction.
+        // 1 on the GPU: keep owner, α_p and ρ_p of the last step, fraction.
         upload(&host.fluid);
         let mut enc = dev.create_command_encoder(&Default::default());
-        gc.record_keep(&mut enc, &rho);
+        gc.record_keep(&mut enc);
         {
             let mut p = enc.begin_compute_pass(&Default::default());
             gc.record_fraction(&mut p);
@@ -827,10 +827,10 @@ fn gpu_mixture_without_particles_is_the_water_step_bit_for_bit() {
 /// contacts between f32 states that differ at 1e-7, which the stiff springs amplify, and
 /// members at d/h ≈ 1.8, whose 6×6 moments are ill-conditioned (the rotation block ~ r² of a
 /// few faces): the f32 solve of `exchange` puts its error into the imposed motion each step.
-/// Measured on lavapipe: impact |Δv| 1.2e-6 of |v|, |Δx| 9.2e-8 d, water volume 8.0e-8; bed
-/// worst body |Δv| 6.0e-4 of max(|v|, 0.1 m/s), |Δx| 3.6e-4 d, water volume 5.5e-8 (39 s for
-/// the bed's 10 steps, 2 contended cores; before the exchange imposed the DEM's motion, 9.1e-6
-/// and 3.6e-6 d). Bounds: the impact 2e-5 of |v|, 1e-5 d, water volume 1e-6 (as the clumps
+/// Measured on lavapipe: impact |Δv| 1.6e-8 of |v|, |Δx| 3.2e-9 d, water volume 8.0e-8; bed
+/// worst body |Δv| 1.1e-5 of max(|v|, 0.1 m/s), |Δx| 8.8e-7 d, water volume 5.5e-8 (56 s for
+/// the bed's 10 steps, 2 contended cores; 6.0e-4 and 3.6e-4 d before the fix of the relabelled
+/// cells' fill, whose anti-drag amplified the f32 differences). Bounds: the impact 2e-5 of |v|, 1e-5 d, water volume 1e-6 (as the clumps
 /// test); the bed 5e-3 of max(|v|, 0.1 m/s) and 5e-3 d (~10× the measured: contacts amplify it
 /// step by step), water volume 1e-6. A broken coupling or contact is O(1) here.
 #[test]
@@ -868,6 +868,29 @@ fn gpu_coupled_hard_cases_match_cpu_coupled() {
         worst.0,
         worst.1
     );
+}
+
+/// The sphere carried by a periodic stream (cases/validation/coupled_stream.json, the CPU's
+/// `sphere_in_a_stream_speeds_up_towards_it_and_never_outruns_it`) on the GPU against the CPU
+/// for its first 30 coupled steps, where the relabelled cells' fill decides whether the sphere
+/// speeds up (the fill of water: 0.5 → ~1.2 m/s) or slows (the old mixture-density booking).
+/// Same sources of difference as the clump impact (f32 fluid step and 6×6 solves). Measured
+/// on lavapipe: |Δv| 1.0e-7 of |v| (1.16 m/s), |Δx| 2.4e-7 d, water volume 1.1e-7 (13 s); bounds
+/// as the clump impact's, 2e-5 of |v| and 1e-5 d, water volume 1e-6.
+#[test]
+fn gpu_sphere_in_a_stream_matches_cpu_coupled() {
+    let Some(ctx) = common::gpu::context() else { return };
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/validation");
+    let sc = cdema::case::load(&root.join("coupled_stream.json")).unwrap();
+    let t0 = std::time::Instant::now();
+    let (b, dvol, _) = coupled_pair(ctx, &sc, 30);
+    let (vs, dv, dx) = b[0];
+    println!(
+        "stream, 30 coupled steps ({:.1} s): |v| = {vs:.4} m/s, GPU vs CPU |Δv| {dv:.2e} of |v|, |Δx| {dx:.2e} d, water volume {dvol:.2e}",
+        t0.elapsed().as_secs_f64()
+    );
+    assert!(vs > 1.0, "the stream does not carry the sphere ({vs} m/s)");
+    assert!(dv < 2e-5 && dx < 1e-5 && dvol < 1e-6, "stream: |Δv| {dv:e}, |Δx| {dx:e} d, volume {dvol:e}");
 }
 
 /// The field momentum Σ ρ_f u h³ of a GpuCoupled's fluid (u and ρ read back, in f64).

@@ -22,11 +22,12 @@
 //!   bodies: zero), so the DEM sub-steps hold it without a host round trip; into `body_x` the
 //!   DEM velocity that load alone gives over the n_sub = Δt/dt sub-steps (the DEM's f32 half
 //!   kicks v ← v + (F/m + g) dt/2, `params.dt`) and ω̃.
-//! * `switch_cells` (per fluid cell; r `owner`, `owner_old`, `rho`, `rho_old`; w `cell_sw`): the
-//!   body a cell's density change is booked to (its owner, the old one where it is empty now)
-//!   and the change ρ − ρ_old (a periodic ghost's equals its cell's).
+//! * `switch_cells` (per fluid cell; r `owner`, `owner_old`, `alpha_p`, `alpha_old`, `rho_p`,
+//!   `rho_p_old`; w `cell_sw`): the body a cell's change is booked to (its owner, the old one
+//!   where it is empty now) and the change of the bodies' excess mass over water
+//!   e = α_p (ρ_p − ρ_w) (the relabelled volume is water: `coupling::rigid::switch_momentum`).
 //! * `switch_momentum` (one workgroup per body; r `cell_sw`, `face_mask`, `u_*`, `body_c`; rw
-//!   `body_x`): the field momentum the change of the fractions made, Σ ½(ρ − ρ_old) u_c h³
+//!   `body_x`): the field momentum the change of the fractions made, Σ ½ Δe u_c h³
 //!   over the two cells of each updated face, each half to the cell's booked body, over the
 //!   faces of the body's box widened by one cell (the old cells lie within it: bodies move
 //!   < h/2 per step).
@@ -54,11 +55,14 @@
 /// The DEM's parameters (its dt for the free kicks).
 @group(0) @binding(12) var<uniform> params: Params;
 @group(0) @binding(13) var<storage, read_write> body_x: array<BodyExchange>;
-/// `owner` and the fluid's `rho` of the last step (copied before this step's `fraction`).
+/// `owner`, `alpha_p` and `rho_p` of the last step (copied before this step's `fraction`).
 @group(0) @binding(14) var<storage, read> owner_old: array<u32>;
-@group(0) @binding(15) var<storage, read> rho_old: array<f32>;
-/// Per fluid cell (compact): the body its density change is booked to (owner, else the old
-/// owner; NO_OWNER) and that change ρ − ρ_old (f32 bits), kg/m³.
+@group(0) @binding(15) var<storage, read> alpha_old: array<f32>;
+@group(0) @binding(17) var<storage, read> rho_p_old: array<f32>;
+/// This step's owner densities (compact), kg/m³.
+@group(0) @binding(18) var<storage, read> rho_p: array<f32>;
+/// Per fluid cell (compact): the body its change is booked to (owner, else the old owner;
+/// NO_OWNER) and the change of α_p (ρ_p − ρ_w) (f32 bits), kg/m³.
 @group(0) @binding(16) var<storage, read_write> cell_sw: array<vec2<u32>>;
 
 const N_SUMS: u32 = 24u;
@@ -198,7 +202,7 @@ fn prepare(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroup
     }
     let live = bd.members.z == BODY_ACTIVE && bd.members.y > 0u && all(hi >= lo);
     bc.box_lo = vec4<i32>(lo, select(0, 1, live));
-    let loaded = bd.members.y > 0u && spheres[bd.members.x].ids.y != coupling.unloaded.x;
+    let loaded = bd.members.y > 0u && spheres[bd.members.x].ids.y != coupling.unloaded;
     bc.box_hi = vec4<i32>(hi, select(0, 1, loaded));
     for (var q = 0u; q < N_SUMS; q = q + 1u) {
         bc.sums[q] = 0.0;
@@ -499,13 +503,20 @@ fn switch_cells(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_work
         return;
     }
     let n = coupling.cells.xyz;
-    let t = vec3<i32>(vec3<u32>(i % n.x, (i / n.x) % n.y, i / (n.x * n.y)));
     var o = owner[i];
     if (o == NO_OWNER) {
         o = owner_old[i];
     }
-    let pi = padded(t, n);
-    cell_sw[i] = vec2<u32>(o, bitcast<u32>(rho[pi] - rho_old[pi]));
+    let rw = coupling.water_density;
+    var e_new = 0.0;
+    if (alpha_p[i] > 0.0) {
+        e_new = alpha_p[i] * (rho_p[i] - rw);
+    }
+    var e_old = 0.0;
+    if (alpha_old[i] > 0.0) {
+        e_old = alpha_old[i] * (rho_p_old[i] - rw);
+    }
+    cell_sw[i] = vec2<u32>(o, bitcast<u32>(e_new - e_old));
 }
 
 var<workgroup> part3: array<f32, 192>; // 3 × WG

@@ -17,8 +17,11 @@ struct CouplingParams {
     search: f32,
     /// Gravity (xyz), m/s²; w = the coupled step Δt, s.
     gravity_dt: vec4<f32>,
-    /// x: the material whose bodies get no hydrodynamic load (0xffffffff: none); y, z, w: 0.
-    unloaded: vec4<u32>,
+    /// The material whose bodies get no hydrodynamic load (0xffffffff: none).
+    unloaded: u32,
+    /// Water density ρ_w, kg/m³.
+    water_density: f32,
+    _pad: vec2<u32>,
 }
 
 /// Per-body coupling state (176 bytes; docs/COUPLING.md §4 and AMENDMENT 1 §3): the motion
@@ -28,7 +31,7 @@ struct BodyCoupling {
     /// the body takes part (active, with spheres, box not empty).
     box_lo: vec4<i32>,
     /// Highest fluid cell of the box (xyz, inclusive); w = 1 when the body receives the
-    /// hydrodynamic load (its material is not `unloaded.x`).
+    /// hydrodynamic load (its material is not `unloaded`).
     box_hi: vec4<i32>,
     /// Centre of mass X at tⁿ (xyz), m.
     centre: vec4<f32>,

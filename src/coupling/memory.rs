@@ -85,8 +85,8 @@ const BODY_COUPLING_BYTES: u64 = 176;
 /// `alpha_p`, `owner`, `rho_p` (4 bytes per water cell each), their padded copies `alpha_pad`,
 /// `rho_pad` and the fluid's particle cells (`FluidBuffers::alpha_p`, `rho_p`; 4 bytes per
 /// padded cell each), `body_c` (one `BodyCoupling` per body), `body_x` (one 48-byte
-/// `BodyExchange` per body), `owner_old` (4 bytes per water cell), `rho_old` (4 per padded
-/// cell), `cell_sw` (8 per water cell) and `face_mask` (4 bytes per face of each component).
+/// `BodyExchange` per body), `owner_old`, `alpha_old`, `rho_p_old` (4 bytes per water cell
+/// each), `cell_sw` (8 per water cell) and `face_mask` (4 bytes per face of each component).
 /// Empty for a scene that is not coupled.
 pub fn gpu_buffer_sizes(scene: &Scene) -> Vec<(&'static str, u64)> {
     let Some(f) = &scene.fluid else { return Vec::new() };
@@ -113,7 +113,8 @@ pub fn gpu_buffer_sizes(scene: &Scene) -> Vec<(&'static str, u64)> {
         ("body_c", BODY_COUPLING_BYTES * scene.bodies.len().max(1) as u64),
         ("body_x", 48 * scene.bodies.len().max(1) as u64),
         ("owner_old", 4 * cells),
-        ("rho_old", 4 * padded),
+        ("alpha_old", 4 * cells),
+        ("rho_p_old", 4 * cells),
         ("cell_sw", 8 * cells),
         ("face_mask", 4 * faces),
     ]

@@ -154,9 +154,9 @@ impl CpuCoupled {
     pub fn step(&mut self) -> Result<&CoupledStats> {
         let snap = self.dem.snapshot()?;
         let (dt, n_sub, speed) = self.time_step(&snap);
-        let (old, rho_old) = self.keep();
+        let old = self.keep();
         self.fraction(&snap);
-        let motions = self.exchange(&snap, &old, &rho_old);
+        let motions = self.exchange(&snap, &old);
         let fst = self.fluid_step(&motions, dt, speed)?;
         let moments = self.reduce(&motions);
         let mut hydro = rigid::hydro_force(&snap.bodies, &moments, dt, self.scene.gravity);
@@ -214,22 +214,17 @@ impl CpuCoupled {
     /// Step 2a, the motions `impose` writes (docs/COUPLING.md, momentum): per body the rigid
     /// motion with the momenta the field holds on the body's faces at the NEW fractions (`frac`,
     /// weights of the new mixture densities), less the momentum the change of the fractions
-    /// from `old` (densities `rho_old`) made ([`rigid::switch_momentum`]), plus the velocity
+    /// from `old` made (the bodies' excess mass over water relabelled) ([`rigid::switch_momentum`]), plus the velocity
     /// change the DEM's contacts gave in the last sub-steps (the DEM velocity less
     /// [`rigid::free_velocity`]; ω: the DEM's less the field's ω̃). `impose` then changes the
     /// field momentum by the contacts' share only. Before the first step, and for a body
     /// without faces now, the DEM's motion.
-    pub fn exchange(
-        &mut self,
-        snap: &Snapshot,
-        old: &Fraction,
-        rho_old: &crate::fluid::grid::Field,
-    ) -> Vec<RigidMotion> {
+    pub fn exchange(&mut self, snap: &Snapshot, old: &Fraction) -> Vec<RigidMotion> {
         let mut motions: Vec<RigidMotion> = snap.bodies.iter().map(RigidMotion::of).collect();
         let Some(free) = self.free.take() else { return motions };
         self.fluid.refresh_properties();
         let mut moments = self.reduce(&motions);
-        let switched = rigid::switch_momentum(&self.fluid, rho_old, &self.frac, old, motions.len());
+        let switched = rigid::switch_momentum(&self.fluid, &self.frac, old, motions.len());
         for (b, ((m, mo), (body, &(v_free, w_field)))) in
             motions.iter_mut().zip(moments.iter_mut()).zip(snap.bodies.iter().zip(&free)).enumerate()
         {
@@ -249,10 +244,9 @@ impl CpuCoupled {
         motions
     }
 
-    /// Before step 1: the last step's fractions and the fluid's cell densities (its last
-    /// properties), for [`CpuCoupled::exchange`].
-    pub fn keep(&mut self) -> (Fraction, crate::fluid::grid::Field) {
-        (std::mem::take(&mut self.frac), self.fluid.rho.clone())
+    /// Before step 1: the last step's fractions, for [`CpuCoupled::exchange`].
+    pub fn keep(&mut self) -> Fraction {
+        std::mem::take(&mut self.frac)
     }
 
     /// After step 4: per body the DEM velocity the load `hydro` alone gives over `n_sub` steps

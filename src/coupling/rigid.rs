@@ -277,27 +277,29 @@ pub fn hydro_force(bodies: &[Body], moments: &[BodyMoments], dt: f64, gravity: [
 }
 
 /// The field momentum the change of the fractions makes, per body (kg m/s; index = body):
-/// Σ over updated faces of (ρ_f − ρ_f^old) u_c h³, each face's change ½Δρ_L + ½Δρ_R booked half
-/// to the owner of cell L and half to that of R (the new owner, or the old one where the cell
-/// is empty now). `rho_old` holds the cell densities the last fluid step used, `fl.rho` those
-/// of the new fractions `new` (after [`CpuFluid::refresh_properties`]), `old` the fractions of
-/// the last step. The only cells whose density changes are those whose α_p or owner changed, so
-/// every change is booked: Σ_b result = Σ ρ_f u h³ − Σ ρ_f^old u h³ (docs/COUPLING.md, momentum).
-pub fn switch_momentum(
-    fl: &CpuFluid,
-    rho_old: &crate::fluid::grid::Field,
-    new: &Fraction,
-    old: &Fraction,
-    bodies: usize,
-) -> Vec<[f64; 3]> {
+/// Σ over updated faces of Δe_f u_c h³ with e = α_p (ρ_p − ρ_w) per cell, the body's mass in
+/// excess of the water it displaces, Δe its change from the fractions `old` to `new`; each
+/// face's change ½Δe_L + ½Δe_R is booked half to the owner of cell L and half to that of R
+/// (the new owner, or the old one where the cell is empty now). The relabelled volume is
+/// taken as water: a body entering a cell displaces water, one leaving it is followed by
+/// water. The cells' own fluid (φ) is not used: the φ ≈ 0 the bodies carry lags their α_p by
+/// a fraction of a cell, so the mixture densities would book air in a body's wake and water
+/// hidden ahead of it, a momentum that pushed gravel to 2× the water's speed
+/// (docs/COUPLING.md, "the fill of a relabelled cell").
+pub fn switch_momentum(fl: &CpuFluid, new: &Fraction, old: &Fraction, bodies: usize) -> Vec<[f64; 3]> {
     let g = &fl.grid;
     let h3 = g.h.powi(3);
+    let rho_w = fl.spec.water.density;
     let mut out = vec![[0.0; 3]; bodies];
-    let owner = |t: [isize; 3]| {
-        let i = cell(g, t)?;
+    let owner = |i: usize| {
         let b = if new.owner[i] != NO_OWNER { new.owner[i] } else { old.owner.get(i).copied().unwrap_or(NO_OWNER) };
         (b != NO_OWNER).then_some(b as usize)
     };
+    let excess = |f: &Fraction, i: usize| match (f.alpha.get(i), f.rho_p.get(i)) {
+        (Some(&a), Some(&r)) if a > 0.0 => a * (r - rho_w),
+        _ => 0.0,
+    };
+    let change = |t: [isize; 3]| cell(g, t).map(|i| (i, excess(new, i) - excess(old, i)));
     for c in 0..3 {
         let d = g.face_dims(c);
         for k in 0..d[2] as isize {
@@ -307,19 +309,17 @@ pub fn switch_momentum(
                     if !g.face_updated(c, t) {
                         continue;
                     }
-                    let rr = fl.rho.id(i, j, k);
-                    let rl = rr - fl.rho.stride(c);
-                    let (dl, dr) = (fl.rho.data[rl] - rho_old.data[rl], fl.rho.data[rr] - rho_old.data[rr]);
-                    if dl == 0.0 && dr == 0.0 {
+                    let mut tl = t;
+                    tl[c] -= 1;
+                    let (l, r) = (change(tl), change(t));
+                    if l.map_or(true, |x| x.1 == 0.0) && r.map_or(true, |x| x.1 == 0.0) {
                         continue;
                     }
                     let uc = fl.u[c].at(i, j, k) * h3;
-                    let mut tl = t;
-                    tl[c] -= 1;
-                    for (dq, tc) in [(dl, tl), (dr, t)] {
-                        if dq != 0.0 {
-                            if let Some(o) = owner(tc).and_then(|b| out.get_mut(b)) {
-                                o[c] += 0.5 * dq * uc;
+                    for (ci, de) in [l, r].into_iter().flatten() {
+                        if de != 0.0 {
+                            if let Some(o) = owner(ci).and_then(|b| out.get_mut(b)) {
+                                o[c] += 0.5 * de * uc;
                             }
                         }
                     }

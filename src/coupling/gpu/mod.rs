@@ -57,9 +57,13 @@ pub struct CouplingParams {
     pub search: f32,
     /// Gravity (xyz), m/s²; w = the coupled step Δt, s.
     pub gravity_dt: [f32; 4],
-    /// x: the material whose bodies get no hydrodynamic load (`rigid::unloaded_material`;
-    /// u32::MAX: none); y, z, w: 0.
-    pub unloaded: [u32; 4],
+    /// The material whose bodies get no hydrodynamic load (`rigid::unloaded_material`;
+    /// u32::MAX: none).
+    pub unloaded: u32,
+    /// Water density ρ_w, kg/m³ (`fluid.water.density`): `switch_cells` books the bodies'
+    /// excess mass α_p (ρ_p − ρ_w).
+    pub water_density: f32,
+    pub _pad: [u32; 2],
 }
 const _: () = assert!(std::mem::size_of::<CouplingParams>() == 96);
 
@@ -81,7 +85,9 @@ impl CouplingParams {
             n_spheres: scene.spheres.len() as u32,
             search: (scene.max_radius() + scene.neighbor.skin) as f32,
             gravity_dt: [scene.gravity[0] as f32, scene.gravity[1] as f32, scene.gravity[2] as f32, 0.0],
-            unloaded: [super::rigid::unloaded_material(scene).map_or(u32::MAX, |m| m as u32), 0, 0, 0],
+            unloaded: super::rigid::unloaded_material(scene).map_or(u32::MAX, |m| m as u32),
+            water_density: scene.fluid.as_ref().map_or(1000.0, |f| f.water.density) as f32,
+            _pad: [0; 2],
         }
     }
 }
@@ -166,10 +172,11 @@ pub struct CouplingBuffers {
     pub body_c: wgpu::Buffer,
     /// [`BodyExchange`] per body (zero: no step yet).
     pub body_x: wgpu::Buffer,
-    /// `owner` of the last step and the fluid's padded `rho` of its last properties, copied
-    /// before this step's `fraction` ([`GpuCoupling::record_keep`]).
+    /// `owner`, `alpha_p` and `rho_p` of the last step, copied before this step's `fraction`
+    /// ([`GpuCoupling::record_keep`]).
     pub owner_old: wgpu::Buffer,
-    pub rho_old: wgpu::Buffer,
+    pub alpha_old: wgpu::Buffer,
+    pub rho_p_old: wgpu::Buffer,
     /// u32 pair per fluid cell: the body its density change is booked to, the change (f32 bits).
     pub cell_sw: wgpu::Buffer,
     /// u32 0/1 per face of each component (compact, x fastest, components in order): the
@@ -197,7 +204,8 @@ impl CouplingBuffers {
             body_c: util::buffer(device, "body_c", nb * std::mem::size_of::<BodyCoupling>() as u64, STORAGE),
             body_x: util::buffer(device, "body_x", nb * std::mem::size_of::<BodyExchange>() as u64, STORAGE),
             owner_old: util::buffer(device, "owner_old", cells * 4, STORAGE),
-            rho_old: util::buffer(device, "rho_old", params.padded_cells() * 4, STORAGE),
+            alpha_old: util::buffer(device, "alpha_old", cells * 4, STORAGE),
+            rho_p_old: util::buffer(device, "rho_p_old", cells * 4, STORAGE),
             cell_sw: util::buffer(device, "cell_sw", cells * 8, STORAGE),
             face_mask: util::buffer_init(
                 device,
@@ -227,7 +235,8 @@ impl CouplingBuffers {
             "body_c" => &self.body_c,
             "body_x" => &self.body_x,
             "owner_old" => &self.owner_old,
-            "rho_old" => &self.rho_old,
+            "alpha_old" => &self.alpha_old,
+            "rho_p_old" => &self.rho_p_old,
             "cell_sw" => &self.cell_sw,
             "face_mask" => &self.face_mask,
             _ => return None,
@@ -262,12 +271,12 @@ impl GpuCoupling {
         Ok(GpuCoupling { buffers, fraction, rigid })
     }
 
-    /// Before step 1: keep this step's old `owner` and the fluid's `rho` (its last
-    /// properties, buffer `fluid_rho`) for `switch_momentum`.
-    pub fn record_keep(&self, enc: &mut wgpu::CommandEncoder, fluid_rho: &wgpu::Buffer) {
+    /// Before step 1: keep this step's old `owner`, `alpha_p` and `rho_p` for `switch_cells`.
+    pub fn record_keep(&self, enc: &mut wgpu::CommandEncoder) {
         let b = &self.buffers;
         enc.copy_buffer_to_buffer(&b.owner, 0, &b.owner_old, 0, b.owner.size());
-        enc.copy_buffer_to_buffer(fluid_rho, 0, &b.rho_old, 0, b.rho_old.size());
+        enc.copy_buffer_to_buffer(&b.alpha_p, 0, &b.alpha_old, 0, b.alpha_p.size());
+        enc.copy_buffer_to_buffer(&b.rho_p, 0, &b.rho_p_old, 0, b.rho_p.size());
     }
 
     /// Step 1: `fraction` from the DEM state at tⁿ and its padded copy (`alpha_pad`, `rho_pad`

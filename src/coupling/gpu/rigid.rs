@@ -60,7 +60,7 @@ pub struct RigidKernel {
 
 impl RigidKernel {
     /// Binds the DEM's `params`, `bodies`, `spheres`, `body_ext`, the coupling's `coupling`,
-    /// `body_c`, `body_x`, `alpha_p`, `owner`, `owner_old`, `rho_old`, `cell_sw`, `face_mask` and the
+    /// `body_c`, `body_x`, `alpha_p`, `owner`, `owner_old`, `alpha_old`, `rho_p_old`, `rho_p`, `cell_sw`, `face_mask` and the
     /// fluid's `u_x`, `u_y`, `u_z`, `rho`.
     pub fn new(
         device: &wgpu::Device,

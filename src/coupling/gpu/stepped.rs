@@ -168,7 +168,7 @@ impl GpuCoupled {
     /// `prepare`, `reduce`, `switch_momentum`, `exchange`, `impose` (a second).
     pub fn record_before_fluid(&self) {
         self.record_after(
-            |c, enc| c.coupling.record_keep(enc, &c.fluid.buffers.rho),
+            |c, enc| c.coupling.record_keep(enc),
             |c, pass| c.coupling.record_fraction(pass),
         );
         self.record(|c, pass| {
@@ -188,7 +188,7 @@ impl GpuCoupled {
 }
 
 /// Checkpoints ([`crate::checkpoint`]): the water, the DEM, the coupling's storage buffers (with the
-/// exchange's `body_x`, `owner_old`, `rho_old`, `cell_sw`)
+/// exchange's `body_x`, `owner_old`, `alpha_old`, `rho_p_old`, `cell_sw`)
 /// whole and the step count (its uniform gets Δt before every step).
 impl GpuCoupled {
     pub fn save_state(&self, e: &mut crate::checkpoint::Enc) -> Result<()> {
@@ -208,7 +208,7 @@ impl GpuCoupled {
     }
     fn coupling_buffers(&self) -> Vec<(&'static str, &wgpu::Buffer)> {
         let b = &self.coupling.buffers;
-        ["alpha_p", "owner", "rho_p", "alpha_pad", "rho_pad", "body_c", "body_x", "owner_old", "rho_old", "cell_sw", "face_mask"]
+        ["alpha_p", "owner", "rho_p", "alpha_pad", "rho_pad", "body_c", "body_x", "owner_old", "alpha_old", "rho_p_old", "cell_sw", "face_mask"]
             .into_iter()
             .map(|n| (n, b.get(n).expect("a CouplingBuffers name")))
             .collect()
