@@ -312,7 +312,7 @@ pub fn switch_momentum(fl: &CpuFluid, new: &Fraction, old: &Fraction, bodies: us
                     let mut tl = t;
                     tl[c] -= 1;
                     let (l, r) = (change(tl), change(t));
-                    if l.map_or(true, |x| x.1 == 0.0) && r.map_or(true, |x| x.1 == 0.0) {
+                    if l.is_none_or(|x| x.1 == 0.0) && r.is_none_or(|x| x.1 == 0.0) {
                         continue;
                     }
                     let uc = fl.u[c].at(i, j, k) * h3;
