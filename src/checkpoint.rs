@@ -39,8 +39,10 @@ use bytemuck::Pod;
 
 use crate::error::{Error, Result};
 
-/// Version of the payload layout; a checkpoint of another version is refused.
-pub const FORMAT_VERSION: u32 = 1;
+/// Version of the payload layout; a checkpoint of another version is refused. 2: the GPU
+/// coupled step keeps `alpha_old` and `rho_p_old` where version 1 kept `rho_old` (the fill of
+/// a relabelled cell, docs/COUPLING.md), and the CPU DEM's pair results are an empty array.
+pub const FORMAT_VERSION: u32 = 2;
 /// First bytes of every checkpoint file.
 pub const MAGIC: &[u8; 8] = b"CDEMACKP";
 /// Folder of the checkpoints inside a run's output directory.
