@@ -299,7 +299,9 @@ pub fn switch_momentum(fl: &CpuFluid, new: &Fraction, old: &Fraction, bodies: us
         (Some(&a), Some(&r)) if a > 0.0 => a * (r - rho_w),
         _ => 0.0,
     };
-    let change = |t: [isize; 3]| cell(g, t).map(|i| (i, excess(new, i) - excess(old, i)));
+    // Δe per cell, once (the GPU's `switch_cells`); the faces read it for both their cells.
+    let de: Vec<f64> = (0..new.alpha.len()).map(|i| excess(new, i) - excess(old, i)).collect();
+    let change = |t: [isize; 3]| cell(g, t).map(|i| (i, de[i]));
     for c in 0..3 {
         let d = g.face_dims(c);
         for k in 0..d[2] as isize {

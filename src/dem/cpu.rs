@@ -741,10 +741,10 @@ impl CpuBackend {
                     vex(|| {
                         let mut flag = None;
                         let mut out = BlockOut::default();
+                        let base = start[a] as usize;
                         for b0 in (a..b).step_by(PAIR_BLOCK) {
                             let b1 = (b0 + PAIR_BLOCK).min(b);
                             let slots = start[b0] as usize..start[b1] as usize;
-                            let base = start[a] as usize;
                             let hb = &mut hs[slots.start - base..slots.end - base];
                             flag = merge(flag, pair_range(ctx, b0, b1 - b0, start, nbr, case, hb, &mut out));
                             for i in b0..b1 {
@@ -801,7 +801,7 @@ impl CpuBackend {
                             let e = &mut en[li];
                             let mut sum = PairSum::resume(&ft[li], e, &wr[li]);
                             for po in &pair_in[inc_start[i] as usize..inc_start[i + 1] as usize] {
-                                // Entries of another pass are zero results (skipped by `add`).
+                                // Entries of another pass are zero results: not evaluated this pass.
                                 if po.tag >> 3 == stamp {
                                     sum.add_partner(po, one);
                                 }
