@@ -42,7 +42,10 @@ use crate::error::{Error, Result};
 /// Version of the payload layout; a checkpoint of another version is refused. 2: the GPU
 /// coupled step keeps `alpha_old` and `rho_p_old` where version 1 kept `rho_old` (the fill of
 /// a relabelled cell, docs/COUPLING.md), and the CPU DEM's pair results are an empty array.
-pub const FORMAT_VERSION: u32 = 2;
+/// 3: the fluid's water in and out through the grid's sides since t = 0 (`CpuFluid::
+/// boundary_flux`, also the GPU's host mirror) follows its speed bound; before, a resumed open
+/// run counted them from zero again.
+pub const FORMAT_VERSION: u32 = 3;
 /// First bytes of every checkpoint file.
 pub const MAGIC: &[u8; 8] = b"CDEMACKP";
 /// Folder of the checkpoints inside a run's output directory.

@@ -16,29 +16,7 @@ use cdema::coupling::CpuCoupled;
 use cdema::dem::types::{kahan_value, BODY_ACTIVE};
 use cdema::scene::Scene;
 
-/// channel_short's JSON trimmed: reach 0.2 m, width 0.04 m (bed 20 × 4 × 2 spheres), x₀ at
-/// 0.1 m, gravel removed at 0.198 m, feed at 4e-4 m³/s from an 8 cm region in the stream; run to `end` s.
-fn trimmed_json(end: f64) -> serde_json::Value {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/channel_short.json");
-    let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
-    let (l, w) = (0.2, 0.04);
-    v["name"] = "channel_trimmed".into();
-    v["domain"]["max"] = serde_json::json!([l, w, 0.08]);
-    v["concrete"]["regions"][0]["max"] = serde_json::json!([l, w, 0.02]);
-    v["walls"][3]["point"] = serde_json::json!([0.0, w, 0.0]);
-    v["feeds"][0]["region"] = serde_json::json!({ "min": [0.01, 0.005, 0.021], "max": [0.09, w - 0.005, 0.059] });
-    v["feeds"][0]["rate"] = 4e-4.into();
-    v["feeds"][0]["end"] = end.into();
-    v["passages"][0]["point"] = serde_json::json!([0.1, 0.0, 0.0]);
-    v["outflows"][0]["point"] = serde_json::json!([l - 0.002, 0.0, 0.0]);
-    v["time"]["end"] = end.into();
-    let f = &mut v["fluid"];
-    f["cells"] = serde_json::json!([40, 8, 16]);
-    f["water_boxes"][0]["max"] = serde_json::json!([l, w, 0.06]);
-    f["time"]["end"] = end.into();
-    f["output"] = serde_json::json!({ "every": end / 2.0, "vti": false, "surface": false });
-    v
-}
+use common::scenes::trimmed_channel_json as trimmed_json;
 
 fn trimmed(end: f64) -> Scene {
     cdema::case::parse_str(&trimmed_json(end).to_string(), Path::new("channel_trimmed.json")).unwrap()
@@ -210,9 +188,13 @@ fn trimmed_channel_cli_writes_fig7_files() {
 /// CPU's f64 one by ~1e-7 of its fields (tests/coupling_gpu.rs), the DEM by f32 rounding
 /// through its contacts; bounds: grain positions 1e-5 of the smallest grain diameter and
 /// velocities 1e-4 of the fastest grain's speed (≈ 20× what the clump test measures, the feed
-/// adds impacts), water volume 1e-6 (10 f32 ulps of the sum). Measured on lavapipe (36 steps,
-/// 2 grains in): |Δx| 1.9e-8 d, |Δv| 1.6e-7 of 1.12 m/s, water volume 1.4e-7, every step the
-/// same (Δt, n_sub). No grain has touched the bed by then (ΣΔE = 0 on both): the abrasion
+/// adds impacts), water volume 1e-6 (10 f32 ulps of the sum); the water in and out through the
+/// sides within 1e-5 of the CPU's (f32 fluxes of fields 1e-7 apart, summed per step in f32 and
+/// over the steps in f64) and the GPU's own balance in − out − stored within 1e-5 of the inflow
+/// (the f32 volume sum's rounding, ~1e-7 of the stored volume). Measured on lavapipe
+/// (2026-12-17: 37 steps, 2 grains in): |Δx| 7.3e-7 d, |Δv| 1.8e-5 of 0.72 m/s, water volume
+/// 1.7e-8, water in 2.3e-8 and out 6.7e-7 apart, GPU balance residual 3.1e-7 of the inflow,
+/// every step the same (Δt, n_sub). No grain has touched the bed by then (ΣΔE = 0 on both): the abrasion
 /// itself is checked on the CPU (above).
 ///
 ///
@@ -228,6 +210,7 @@ fn trimmed_channel_gpu_matches_cpu() {
     let gravel = sc.materials.iter().position(|m| m.name == "gravel").unwrap();
     let mut cpu = CpuCoupled::new(&sc, 1).unwrap();
     let mut gpu = cdema::coupling::gpu::GpuCoupled::new(ctx, &sc).unwrap();
+    let v0 = gpu.water_volume();
     // To t = 0.035 s: the first grains enter at 0.02 s.
     let mut step = 0;
     while cpu.time() < 0.035 {
@@ -262,6 +245,19 @@ fn trimmed_channel_gpu_matches_cpu() {
         dx / d_min,
         dv / vmax.max(1e-9)
     );
+    // water in and out through the sides: the GPU's count against the CPU's, and its own balance
+    let (bc, bg) = (cpu.fluid.boundary_flux, gpu.fluid.host.boundary_flux);
+    let rel = |g: f64, c: f64| (g - c).abs() / c;
+    let (d_in, d_out) = (rel(bg.inward, bc.inward), rel(bg.outward, bc.outward));
+    let residual = (bg.inward - bg.outward - (gpu.water_volume() - v0)).abs() / bg.inward;
+    println!(
+        "water in GPU {:.6e} CPU {:.6e} m³ ({d_in:.2e}), out GPU {:.6e} CPU {:.6e} m³ ({d_out:.2e}); \
+         GPU balance residual {residual:.2e} of the inflow",
+        bg.inward, bc.inward, bg.outward, bc.outward
+    );
+    assert!(bc.inward > 0.0 && bc.outward > 0.0, "water must cross both open sides: {bc:?}");
+    assert!(d_in < 1e-5 && d_out < 1e-5, "GPU boundary fluxes {bg:?} against the CPU's {bc:?}");
+    assert!(residual < 1e-5, "GPU water balance off by {residual:e} of the inflow");
     assert!(grains > 0, "no grain entered: the comparison would be empty");
     assert!(dx < 1e-5 * d_min, "grain positions differ by {dx:e} m");
     assert!(dv < 1e-4 * vmax, "grain velocities differ by {dv:e} m/s");

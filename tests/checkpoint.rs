@@ -94,6 +94,15 @@ fn coupled_case(every: f64) -> Value {
     j
 }
 
+/// The trimmed channel (open grid: inflow and outflow sides, a bonded bed, a gravel feed),
+/// with its water in and out in coupled_series.csv: what the VOF moved through the sides
+/// since t = 0 must carry over a resume.
+fn open_coupled_case(every: f64) -> Value {
+    let mut j = common::scenes::trimmed_channel_json(0.1);
+    j["output"] = json!({ "checkpoint_every": every });
+    j
+}
+
 /// `case` written as `dir/case.json` and loaded.
 fn scene(dir: &Path, case: &Value) -> Scene {
     let path = dir.join("case.json");
@@ -244,6 +253,11 @@ fn coupled_cpu_resume_is_bit_exact() {
 }
 
 #[test]
+fn open_coupled_cpu_resume_is_bit_exact() {
+    stop_and_resume("open_coupled_cpu", &open_coupled_case(0.002), 4, None, false);
+}
+
+#[test]
 fn dem_gpu_resume_is_bit_exact() {
     let Some(ctx) = common::gpu::context() else { return };
     stop_and_resume("dem_gpu", &dem_case(1e-3), 200, Some(&ctx), false);
@@ -259,6 +273,12 @@ fn water_gpu_resume_is_bit_exact() {
 fn coupled_gpu_resume_is_bit_exact() {
     let Some(ctx) = common::gpu::context() else { return };
     stop_and_resume("coupled_gpu", &coupled_case(0.001), 4, Some(&ctx), false);
+}
+
+#[test]
+fn open_coupled_gpu_resume_is_bit_exact() {
+    let Some(ctx) = common::gpu::context() else { return };
+    stop_and_resume("open_coupled_gpu", &open_coupled_case(0.002), 4, Some(&ctx), false);
 }
 
 /// A checkpoint of another case (here: the same case with another restitution) is refused

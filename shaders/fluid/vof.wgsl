@@ -5,6 +5,10 @@
 //! * `flux` (faces of the axis; r `phi`, `uf`, w `flux`): THINC volume fraction through each face.
 //! * `update` (cells; r `flux`, `uf`, `phic`, `solid`, rw `phi`): φ −= F₊ − F₋, += φ_c (C₊ − C₋),
 //!   clamped to [0, 1]; blocked cells keep φ.
+//! * `boundary` (one workgroup; r `flux`, `solid`, w `bflux[2a]`, `bflux[2a + 1]`): the water
+//!   the sweep moves in and out through the axis' two sides (in cell volumes), the twin of
+//!   `fluid::vof::count_boundary`; thread l sums faces l, l + WG, … in order, then a tree (a
+//!   fixed order: the same bits every run, no float atomics). Recorded for non-periodic axes.
 //! Invariant: `phi` ghosts are filled (`fill.wgsl`) before `flux`.
 
 /// Twin of `fluid::gpu::VofParams`.
@@ -36,6 +40,10 @@ struct Step {
 @group(0) @binding(4) var<storage, read> uf: array<f32>;
 @group(0) @binding(5) var<storage, read_write> flux: array<f32>;
 @group(0) @binding(6) var<storage, read> solid: array<f32>;
+@group(0) @binding(7) var<storage, read_write> bflux: array<f32, 8>;
+
+var<workgroup> b_in: array<f32, WG_FLUID>;
+var<workgroup> b_out: array<f32, WG_FLUID>;
 
 fn cid(t: vec3<u32>) -> u32 {
     let g = G_FLUID;
@@ -124,4 +132,52 @@ fn update(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups
     let i = cid(t);
     let v = phi[i] - (fpl - fm) + phic[i] * (cp - cm);
     phi[i] = clamp(v, 0.0, 1.0);
+}
+
+@compute @workgroup_size(WG_FLUID)
+fn boundary(@builtin(local_invocation_index) li: u32) {
+    let a = vp.n.w;
+    let ea = (a + 1u) % 3u;
+    let eb = (a + 2u) % 3u;
+    let na = vp.n[ea];
+    let per = na * vp.n[eb];
+    var s_in = 0.0;
+    var s_out = 0.0;
+    for (var q = li; q < 2u * per; q = q + WG_FLUID) {
+        let r = q % per;
+        var t = vec3<u32>(0u);
+        t[ea] = r % na;
+        t[eb] = r / na;
+        var cell = t;
+        // side 0 lets in what is positive, side n[a] lets out what is positive
+        let far = q >= per;
+        if far {
+            t[a] = vp.n[a];
+            cell[a] = vp.n[a] - 1u;
+        }
+        if solid[(cell.z * vp.n.y + cell.y) * vp.n.x + cell.x] >= 0.5 {
+            continue;
+        }
+        let f = flux[(t.z * vp.fd.y + t.y) * vp.fd.x + t.x];
+        let into = select(f, -f, far);
+        if into > 0.0 {
+            s_in = s_in + into;
+        } else {
+            s_out = s_out - into;
+        }
+    }
+    b_in[li] = s_in;
+    b_out[li] = s_out;
+    workgroupBarrier();
+    for (var k = WG_FLUID / 2u; k > 0u; k = k / 2u) {
+        if li < k {
+            b_in[li] = b_in[li] + b_in[li + k];
+            b_out[li] = b_out[li] + b_out[li + k];
+        }
+        workgroupBarrier();
+    }
+    if li == 0u {
+        bflux[2u * a] = b_in[0];
+        bflux[2u * a + 1u] = b_out[0];
+    }
 }

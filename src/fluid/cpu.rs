@@ -44,7 +44,8 @@ pub struct CpuFluid {
     /// Water fraction per cell (ghosts filled).
     pub phi: Field,
     /// Water volume the VOF moved in and out through the grid's sides since t = 0, m³
-    /// ([`vof::BoundaryFlux`]; the CPU path counts it, the GPU step does not).
+    /// ([`vof::BoundaryFlux`]; the GPU step adds its own count, read back after each step, to
+    /// its host mirror's).
     pub boundary_flux: vof::BoundaryFlux,
     /// Pressure per cell (compact, x fastest), Pa; gauge as the solver leaves it (mean-free in a
     /// closed box, 0 on outflow faces otherwise).
@@ -1080,6 +1081,8 @@ impl CpuFluid {
         e.f64s(&self.p);
         e.f64s(&self.p1);
         e.opt_f64(self.speed_bound);
+        e.f64(self.boundary_flux.inward);
+        e.f64(self.boundary_flux.outward);
         e.bool(self.particles.is_some());
         if let Some(pc) = &self.particles {
             e.f64s(&pc.alpha);
@@ -1102,6 +1105,7 @@ impl CpuFluid {
         d.pods_into(&mut self.p, "p")?;
         d.pods_into(&mut self.p1, "p1")?;
         self.speed_bound = d.opt_f64()?;
+        self.boundary_flux = vof::BoundaryFlux { inward: d.f64()?, outward: d.f64()? };
         self.particles = if d.bool()? { Some(ParticleCells { alpha: d.f64s()?, rho_p: d.f64s()? }) } else { None };
         Ok(())
     }

@@ -191,9 +191,9 @@ pub struct CouplingSummary {
     /// Largest body speed |U| seen at an output stop, m/s.
     pub max_body_speed_m_s: f64,
     /// Water through the grid's sides against the water stored (open grids: inflow and
-    /// outflow sides); CPU path only (the GPU step does not count its boundary fluxes).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub water_balance: Option<WaterBalance>,
+    /// outflow sides; a closed grid has inflow and outflow 0 and the residual is the change of
+    /// the stored volume), both backends.
+    pub water_balance: WaterBalance,
 }
 
 /// Water volume balance of an open grid since t = 0, m³: what the VOF moved in and out through

@@ -7,8 +7,8 @@
 //!   the hydrodynamic work; `balance_error_j` = E_total(t) − E_total(0) − external_work_j),
 //!   `fluid_series.csv` (the water's: the step's Δt, solves, volume, speeds, divergence, CFL)
 //!   and `coupled_series.csv` (t, step, Δt, n_sub, water volume, hydrodynamic work, largest
-//!   body speed, water in and out through the grid's sides since t = 0 — CPU path, NaN on the
-//!   GPU; each body's centre and velocity when the case has at most
+//!   body speed, water in and out through the grid's sides since t = 0; each body's centre
+//!   and velocity when the case has at most
 //!   [`BODY_COLUMNS_MAX`] bodies): one row of each at every coupled step (series.csv and
 //!   coupled_series.csv also at t = 0).
 //! * Frames at t = 0, at the first step at or past each multiple of `fluid.output.every` s
@@ -100,12 +100,12 @@ impl CoupledSim {
             CoupledSim::Gpu(g) => (g.fluid.volume, g.fluid.max_speed, g.fluid.max_divergence),
         }
     }
-    /// Water moved in and out through the grid's sides since t = 0 (CPU only; `None` on the
-    /// GPU, whose VOF does not count it).
-    pub fn boundary_flux(&self) -> Option<BoundaryFlux> {
+    /// Water moved in and out through the grid's sides since t = 0 (the GPU's is summed from
+    /// its per-step f32 counts in f64 on the host).
+    pub fn boundary_flux(&self) -> BoundaryFlux {
         match self {
-            CoupledSim::Cpu(c) => Some(c.fluid.boundary_flux),
-            CoupledSim::Gpu(_) => None,
+            CoupledSim::Cpu(c) => c.fluid.boundary_flux,
+            CoupledSim::Gpu(g) => g.fluid.host.boundary_flux,
         }
     }
     /// DEM state.
@@ -399,8 +399,8 @@ pub struct CouplingRecord {
     speed: f64,
     max_speed: f64,
     body_state: Vec<[f64; 6]>,
-    /// Water through the grid's sides since t = 0 at the stop (CPU path only).
-    flux: Option<BoundaryFlux>,
+    /// Water through the grid's sides since t = 0 at the stop.
+    flux: BoundaryFlux,
 }
 
 impl CouplingRecord {
@@ -427,7 +427,7 @@ impl CouplingRecord {
             speed: 0.0,
             max_speed: 0.0,
             body_state: Vec::new(),
-            flux: None,
+            flux: BoundaryFlux::default(),
         }
     }
     /// `coupled_series.csv` in `dir`, its header written (`append`: a resumed run's, opened
@@ -468,8 +468,8 @@ impl CouplingRecord {
         self.last = (st.dt, st.n_sub);
     }
     /// The state at a stop: DEM snapshot, clock, hydrodynamic work since t = 0 (J), water
-    /// volume (m³), water through the grid's sides since t = 0 (CPU path only).
-    pub fn observe(&mut self, snap: &Snapshot, clock: Clock, work: f64, volume: f64, flux: Option<BoundaryFlux>) {
+    /// volume (m³), water through the grid's sides since t = 0.
+    pub fn observe(&mut self, snap: &Snapshot, clock: Clock, work: f64, volume: f64, flux: BoundaryFlux) {
         self.flux = flux;
         self.clock = clock;
         self.work = work;
@@ -495,7 +495,7 @@ impl CouplingRecord {
     pub fn series_row(&mut self) -> Result<()> {
         let Some((path, w)) = &mut self.series else { return Ok(()) };
         let (dt, n_sub) = if self.clock.step == 0 { (0.0, 0) } else { self.last };
-        let (w_in, w_out) = self.flux.map_or((f64::NAN, f64::NAN), |f| (f.inward, f.outward));
+        let (w_in, w_out) = (self.flux.inward, self.flux.outward);
         let mut row = format!(
             "{:e},{},{:e},{},{:e},{:e},{:e},{:e},{:e}",
             self.clock.time,
@@ -574,7 +574,7 @@ impl CouplingRecord {
             subsamples,
             cells_per_diameter_min: self.cells_per_diameter_min,
             max_body_speed_m_s: self.max_speed,
-            water_balance: self.flux.map(|f| WaterBalance::new(f.inward, f.outward, self.volume_start, self.volume)),
+            water_balance: WaterBalance::new(self.flux.inward, self.flux.outward, self.volume_start, self.volume),
         }
     }
 }

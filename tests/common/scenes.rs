@@ -1,6 +1,8 @@
 //! Scenes shared by several test files.
 
 use cdema::dem::types::*;
+use std::path::Path;
+
 use cdema::scene::{Material, Scene, WallShape};
 
 /// Deterministic pseudo-random numbers in [0, 1) (SplitMix64).
@@ -97,4 +99,31 @@ pub fn random_quat(seed: &mut u64) -> [f64; 4] {
             return q.map(|x| x / n);
         }
     }
+}
+
+/// `cases/channel_short.json` trimmed (tests/channel.rs, tests/checkpoint.rs): reach 0.2 m,
+/// width 0.04 m (bed 20 × 4 × 2 spheres), 40 × 8 × 16 water cells, x₀ at 0.1 m, gravel removed
+/// at 0.198 m, feed at 4e-4 m³/s from an 8 cm region in the stream; run to `end` s.
+pub fn trimmed_channel_json(end: f64) -> serde_json::Value {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/channel_short.json");
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
+    let (l, w) = (0.2, 0.04);
+    v["name"] = "channel_trimmed".into();
+    v["domain"]["max"] = serde_json::json!([l, w, 0.08]);
+    v["concrete"]["regions"][0]["max"] = serde_json::json!([l, w, 0.02]);
+    v["walls"][3]["point"] = serde_json::json!([0.0, w, 0.0]);
+    v["feeds"][0]["region"] =
+        serde_json::json!({ "min": [0.01, 0.005, 0.021], "max": [0.09, w - 0.005, 0.059] });
+    v["feeds"][0]["rate"] = 4e-4.into();
+    v["feeds"][0]["end"] = end.into();
+    v["passages"][0]["point"] = serde_json::json!([0.1, 0.0, 0.0]);
+    v["outflows"][0]["point"] = serde_json::json!([l - 0.002, 0.0, 0.0]);
+    v["time"]["end"] = end.into();
+    let f = &mut v["fluid"];
+    f["cells"] = serde_json::json!([40, 8, 16]);
+    f["water_boxes"][0]["max"] = serde_json::json!([l, w, 0.06]);
+    f["time"]["end"] = end.into();
+    f["output"] = serde_json::json!({ "every": end / 2.0, "vti": false, "surface": false });
+    v
 }

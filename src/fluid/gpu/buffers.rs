@@ -13,6 +13,7 @@
 //! | `solid` | solid fraction α_s: the one copy every kernel binds | compact cells |
 //! | `mask0..2` | u32 1 on updated faces (from the initial `solid`) | compact faces |
 //! | `phic`, `flux` | VOF indicator and face fluxes of one sweep | padded cells; compact faces |
+//! | `bflux` | the step's water in, out through the sides of each axis, cell volumes | 8 f32 (x in, x out, y…, z…, 2 unused) |
 //! | `w0..2` | fine face weights 1/ρ_f (copied into the multigrid level 0) | compact faces |
 //! | `div` | projection right-hand side (copied into `mg_b`) | compact cells |
 //! | `guess1`, `guess2` | pressure of stage 1 / 2, the next step's initial guesses | compact cells |
@@ -36,6 +37,9 @@ use crate::gpu::GpuContext;
 
 /// Usage of every parameter block: bound as a uniform, rewritten by the queue.
 const UNIFORM: wgpu::BufferUsages = wgpu::BufferUsages::UNIFORM.union(wgpu::BufferUsages::COPY_DST);
+
+/// Bytes read back after every step: `smax`, `stats_out`, `bflux`.
+pub const STAGING_BYTES: u64 = 64;
 
 /// Named parameter blocks, created from `Pod` values.
 #[derive(Default)]
@@ -252,6 +256,7 @@ pub struct FluidBuffers {
     pub mask: [wgpu::Buffer; 3],
     pub phic: wgpu::Buffer,
     pub flux: wgpu::Buffer,
+    pub bflux: wgpu::Buffer,
     pub w: [wgpu::Buffer; 3],
     pub div: wgpu::Buffer,
     pub guess1: wgpu::Buffer,
@@ -259,7 +264,7 @@ pub struct FluidBuffers {
     pub smax: wgpu::Buffer,
     pub stats_part: wgpu::Buffer,
     pub stats_out: wgpu::Buffer,
-    /// MAP_READ: `smax` (16 bytes), then `stats_out` (16 bytes).
+    /// MAP_READ: `smax` (16 bytes), `stats_out` (16 bytes), then `bflux` (32 bytes).
     pub staging: wgpu::Buffer,
     uniforms: Uniforms,
     pub solver: SolverBuffers,
@@ -362,6 +367,7 @@ impl FluidBuffers {
             }),
             phic: cell_buf("phic"),
             flux: buffer(device, "fluid.flux", maxf * 4, STORAGE),
+            bflux: buffer(device, "fluid.bflux", 32, STORAGE),
             w: [0, 1, 2].map(|c| buffer(device, &format!("fluid.w{c}"), fcount[c].max(1) * 4, STORAGE)),
             div: compact("div"),
             guess1: compact("guess1"),
@@ -372,7 +378,7 @@ impl FluidBuffers {
             staging: buffer(
                 device,
                 "fluid.stats readback",
-                32,
+                STAGING_BYTES,
                 wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             ),
             uniforms: un,
@@ -415,6 +421,7 @@ impl FluidBuffers {
             "solid" => &self.solid,
             "phic" => &self.phic,
             "flux" => &self.flux,
+            "bflux" => &self.bflux,
             "div" => &self.div,
             "guess1" => &self.guess1,
             "guess2" => &self.guess2,
@@ -489,8 +496,8 @@ impl FluidBuffers {
             }
         }
         let cells = [
-            "phi", "rho", "mu", "alpha_p", "rho_p", "solid", "phic", "flux", "div", "guess1", "guess2", "smax",
-            "stats_part", "stats_out",
+            "phi", "rho", "mu", "alpha_p", "rho_p", "solid", "phic", "flux", "bflux", "div", "guess1", "guess2",
+            "smax", "stats_part", "stats_out",
         ];
         for name in cells {
             out.push((name.to_string(), self.get(name).expect("a FluidBuffers name")));

@@ -4,7 +4,7 @@
 //! [`super::buffers`].
 //!
 //! One step, as recorded (three submits plus the PCG batches; the host reads back only the
-//! 64-byte CG scalars between batches and 32 bytes of statistics at the end; each solve's
+//! 64-byte CG scalars between batches and 64 bytes of statistics at the end; each solve's
 //! first batch is recorded with its start, one batch shorter than the stage's last solve, so
 //! a typical solve costs two or three round trips):
 //! 1. host: Δt from the max speeds read back at the end of the previous step
@@ -20,8 +20,9 @@
 //!    `pred`); copy `pcg_sol` → `guess1`, `pred` → `u`; pass `rhs2`: extrapolation, ghost
 //!    fill, `divergence` (τ = Δt/2); copy `div` → `mg_b`, `guess2` → `pcg_sol`; MG-PCG.
 //! 4. pass `correct2`: `correct` (τ = Δt/2), ghost fill, max speed (r `u` → `smax`),
-//!    statistics (r `u`, `phi`, `solid` → `stats_out`); copy `pcg_sol` → `guess2`, `smax` and
-//!    `stats_out` → staging; read 32 bytes.
+//!    statistics (r `u`, `phi`, `solid` → `stats_out`); copy `pcg_sol` → `guess2`, `smax`,
+//!    `stats_out` and `bflux` (the VOF's water in and out through the sides) → staging; read
+//!    64 bytes; the host adds `bflux` to `host.boundary_flux` in f64.
 //!
 //! A coupled step ([`GpuFluid::step_coupled`], set built by [`GpuFluid::new_coupled`], called
 //! by `coupling::gpu::GpuCoupled` after the impose): first [`GpuFluid::project_velocity`]
@@ -283,6 +284,7 @@ impl GpuFluid {
         enc.copy_buffer_to_buffer(&b.solver.sol, 0, &b.guess2, 0, b.cells * 4);
         enc.copy_buffer_to_buffer(&b.smax, 0, &b.staging, 0, 16);
         enc.copy_buffer_to_buffer(&b.stats_out, 0, &b.staging, 16, 16);
+        enc.copy_buffer_to_buffer(&b.bflux, 0, &b.staging, 32, 32);
     }
 
     /// ρ, μ from φ and the particle cells (`properties_mixture`; a coupled set): the coupled
@@ -425,9 +427,14 @@ impl GpuFluid {
         let mut enc = encoder("fluid.step.finish");
         self.record_finish(&mut enc);
         ctx.queue.submit([enc.finish()]);
-        let bytes = util::map_read(dev, &b.staging, 32)?;
+        let bytes = util::map_read(dev, &b.staging, super::buffers::STAGING_BYTES)?;
         self.max_speed = SpeedKernel::decode(&bytes[..16]);
         let (vol, div) = k.stats.decode(&bytes[16..32]);
+        if let Some(v) = &k.vof {
+            let bf = v.decode_boundary(&bytes[32..64]);
+            self.host.boundary_flux.inward += bf.inward;
+            self.host.boundary_flux.outward += bf.outward;
+        }
         self.last_iterations = [0, 1].map(|k| st.solves[k].iterations);
         self.volume = vol;
         self.max_divergence = div;

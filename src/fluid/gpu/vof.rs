@@ -4,8 +4,10 @@
 //!
 //! Passes and buffers (names of [`FluidBuffers`]): `indicator` (r `phi` → w `phic`, the
 //! divergence-correction indicator); per sweep axis a: `flux_faces` (r `phi`, `u{a}`,
-//! `solid`, uniforms `vof{a}`, `step` → w `flux`), `update` (r `flux`, `phic` → rw `phi`),
-//! then φ's ghost fill ([`super::FillKernel`]). Δt comes from the `step` uniform
+//! `solid`, uniforms `vof{a}`, `step` → w `flux`), for a non-periodic axis `boundary` (one
+//! workgroup; r `flux`, `solid` → w `bflux[2a..2a + 2]`: the water in and out through the
+//! axis' sides, in cell volumes), `update` (r `flux`, `phic` → rw `phi`), then φ's ghost
+//! fill ([`super::FillKernel`]). Δt comes from the `step` uniform
 //! ([`FluidBuffers::set_dt`]).
 
 use std::mem::size_of;
@@ -63,6 +65,7 @@ pub struct VofKernel {
     pub indicator: Entry,
     pub flux: [Entry; 3],
     pub update: [Entry; 3],
+    pub boundary: [Entry; 3],
     grid: Grid,
     padded: u64,
     max_dim: u32,
@@ -73,12 +76,14 @@ impl VofKernel {
         let m = crate::shaders::compile(device, "fluid/vof.wgsl")?;
         let mut fluxes = Vec::new();
         let mut updates = Vec::new();
+        let mut boundaries = Vec::new();
         let mut indicator = None;
         for a in 0..3 {
             let map = [("vp", format!("vof{a}")), ("st", "step".to_string()), ("uf", format!("u{a}"))];
             let look = b.bind(&map);
             fluxes.push(Entry::new(device, &m, "flux_faces", &look)?);
             updates.push(Entry::new(device, &m, "update", &look)?);
+            boundaries.push(Entry::new(device, &m, "boundary", &look)?);
             if a == 0 {
                 indicator = Some(Entry::new(device, &m, "indicator", &look)?);
             }
@@ -87,6 +92,7 @@ impl VofKernel {
             indicator: util::entry_once(indicator, "fluid vof.indicator")?,
             flux: util::entry_array(fluxes, "fluid vof.flux_faces")?,
             update: util::entry_array(updates, "fluid vof.update")?,
+            boundary: util::entry_array(boundaries, "fluid vof.boundary")?,
             grid: b.grid.clone(),
             padded: b.padded_cells,
             max_dim: b.max_dim,
@@ -94,7 +100,8 @@ impl VofKernel {
     }
 
     /// Record the ghost fill of φ, the indicator and the three split sweeps (each followed by
-    /// the ghost fill) in the order of step number `step`.
+    /// the ghost fill) in the order of step number `step`; `bflux` then holds the step's
+    /// water in and out through each non-periodic axis' sides ([`Self::decode_boundary`]).
     pub fn dispatch(&self, pass: &mut wgpu::ComputePass<'_>, fill: &FillKernel, step: u64) {
         let g = &self.grid;
         let gr = |n: u64| groups(n, self.max_dim);
@@ -105,8 +112,24 @@ impl VofKernel {
                 continue;
             }
             self.flux[d].dispatch(pass, gr(faces(g.n, d) as u64));
+            if !g.periodic(d) {
+                self.boundary[d].dispatch(pass, [1, 1, 1]);
+            }
             self.update[d].dispatch(pass, gr(g.cells() as u64));
             fill.dispatch_phi(pass);
         }
+    }
+
+    /// The step's water in and out through the grid's sides, m³, from the 32 bytes of
+    /// `bflux` (per axis in, out, in cell volumes; periodic axes stay 0), summed in f64.
+    pub fn decode_boundary(&self, bytes: &[u8]) -> crate::fluid::vof::BoundaryFlux {
+        let v: Vec<f32> = bytemuck::pod_collect_to_vec(&bytes[..32]);
+        let h3 = self.grid.h.powi(3);
+        let mut bf = crate::fluid::vof::BoundaryFlux::default();
+        for a in 0..3 {
+            bf.inward += v[2 * a] as f64 * h3;
+            bf.outward += v[2 * a + 1] as f64 * h3;
+        }
+        bf
     }
 }
