@@ -21,7 +21,10 @@
 //! restriction its transpose, so the V-cycle is a symmetric operator. Smoother: red-black
 //! Gauss-Seidel, pre red→black, post black→red (`nu` sweeps each); coarsest level:
 //! `coarse_sweeps` symmetric sweeps. Every loop runs in a fixed order: the result is
-//! deterministic.
+//! deterministic. The two half sweeps of a pair run in one pass over the planes
+//! ([`Level::gs_pair`], the second colour one plane behind), and the prolongation separably
+//! (x, then y per coarse plane, then z): both with the arithmetic of the plain loops, so the
+//! same bits with less memory traffic.
 //!
 //! Threads ([`Multigrid::set_threads`]): smoothing, residual, A x, restriction and
 //! prolongation split their output into z-slabs; a colour's half sweep reads only cells of the
@@ -259,6 +262,7 @@ impl Level {
     /// its planes and reads the other colour, which no slab changes in this half sweep, in its
     /// planes and the two around it; within a plane it goes in the serial order. So the
     /// result is the serial one.
+    #[cfg(test)]
     fn gs_color(&mut self, color: usize) {
         let n = self.n;
         // an odd periodic z extent couples plane n−1 to plane 0 of the same colour: keep the
@@ -296,6 +300,71 @@ impl Level {
         let jobs: Vec<_> = par::ranges(n[2], threads).into_iter().map(|(k0, k1)| move || sweep(k0, k1)).collect();
         par::run_jobs(jobs);
         self.x = x;
+    }
+
+    /// `gs_color(first)` then `gs_color(second)` in one pass over the planes (issue 11: each
+    /// plane's x, b, diag and weights come from memory once for both half sweeps, not twice):
+    /// within a slab, `second` follows one plane behind `first` (plane k of `second` after
+    /// plane k + 1 of `first`), so every cell reads what the two half sweeps in turn give it;
+    /// the slab's first and last planes of `second`, which read the neighbouring slabs'
+    /// `first` planes, follow in a second pass. The same bits as the two half sweeps.
+    fn gs_pair(&mut self, first: usize, second: usize) {
+        let n = self.n;
+        if self.periodic[2] && n[2] > 1 && n[2] % 2 == 1 {
+            self.gs_color_serial(first);
+            self.gs_color_serial(second);
+            return;
+        }
+        let threads = par::threads_for(self.cells(), self.threads);
+        let mut x = std::mem::take(&mut self.x);
+        let shared = SweepX { ptr: x.as_mut_ptr(), len: x.len() };
+        let (this, shared) = (&*self, &shared);
+        // SAFETY (in both passes): see SweepX and the doc above: a slab writes `first` in its
+        // planes and `second` in its inner planes, then (second pass) `second` in its first and
+        // last plane; what it reads there no other slab writes in that pass.
+        let plane = |color: usize, k: usize| unsafe { this.gs_plane(shared, color, k) };
+        let slabs = par::ranges(n[2], threads);
+        let sweep = |k0: usize, k1: usize| {
+            for k in k0..k1 {
+                plane(first, k);
+                if k >= k0 + 2 {
+                    plane(second, k - 1);
+                }
+            }
+        };
+        let edges = |k0: usize, k1: usize| {
+            plane(second, k0);
+            if k1 - 1 > k0 {
+                plane(second, k1 - 1);
+            }
+        };
+        let (sweep, edges) = (&sweep, &edges);
+        par::run_jobs(slabs.iter().map(|&(k0, k1)| move || sweep(k0, k1)).collect());
+        par::run_jobs(slabs.iter().map(|&(k0, k1)| move || edges(k0, k1)).collect());
+        self.x = x;
+    }
+
+    /// The Gauss–Seidel update of the cells of `color` in plane k, in index order.
+    ///
+    /// # Safety
+    /// No other thread writes plane k's cells of `color` or their neighbours of the other
+    /// colour during the call.
+    #[inline(always)]
+    unsafe fn gs_plane(&self, shared: &SweepX, color: usize, k: usize) {
+        let n = self.n;
+        let get = |q: usize| unsafe { shared.get(q) };
+        for j in 0..n[1] {
+            let mut i = (color + j + k) % 2;
+            while i < n[0] {
+                let c = fidx(n, i, j, k);
+                let d = self.diag[c];
+                if d > 0.0 {
+                    let v = (self.b[c] + self.offsum_with(get, i, j, k)) / d;
+                    unsafe { shared.set(c, v) };
+                }
+                i += 2;
+            }
+        }
     }
 
     /// [`Level::gs_color`] in one pass in index order (a cell may read one updated this sweep).
@@ -484,6 +553,64 @@ fn prolong_1d(i: usize, nf: usize, nc: usize, coarsened: bool, periodic: bool) -
     }
 }
 
+/// Coarse plane `zc` of `c` interpolated onto the fine (x, y) plane of extents `fnn`:
+/// out[j nx + i] = w_yi X(yi) + w_yj X(yj), X(yc) = w_xi e(xi, yc) + w_xj e(xj, yc).
+fn prolong_plane(c: &Level, tabs: &[Vec<(usize, usize, f64, f64)>; 3], fnn: [usize; 3], zc: usize, out: &mut [f64]) {
+    let nx = fnn[0];
+    let e = |x: usize, y: usize| c.x[fidx(c.n, x, y, zc)];
+    // X per coarse row and fine i, row by row as the y-interpolation needs them
+    let mut rows: Vec<f64> = vec![0.0; c.n[1] * nx];
+    for yc in 0..c.n[1] {
+        let row = &mut rows[yc * nx..(yc + 1) * nx];
+        for (i, v) in row.iter_mut().enumerate() {
+            let (xi, xj, wxi, wxj) = tabs[0][i];
+            *v = wxi * e(xi, yc) + wxj * e(xj, yc);
+        }
+    }
+    for j in 0..fnn[1] {
+        let (yi, yj, wyi, wyj) = tabs[1][j];
+        let (ri, rj) = (&rows[yi * nx..(yi + 1) * nx], &rows[yj * nx..(yj + 1) * nx]);
+        for ((o, &a), &b) in out[j * nx..(j + 1) * nx].iter_mut().zip(ri).zip(rj) {
+            *o = wyi * a + wyj * b;
+        }
+    }
+}
+
+/// The (x, y)-interpolated coarse planes one slab of [`Multigrid::prolong_add`] needs: the
+/// fine planes 2m − 1 … 2m + 2 read coarse plane m, so three kept planes make each one once.
+struct ProlongPlanes {
+    keys: [Option<usize>; 3],
+    data: [Vec<f64>; 3],
+    next: usize,
+}
+
+impl ProlongPlanes {
+    fn new(nxy: usize) -> ProlongPlanes {
+        ProlongPlanes { keys: [None; 3], data: [vec![0.0; nxy], vec![0.0; nxy], vec![0.0; nxy]], next: 0 }
+    }
+
+    /// Planes `zi` and `zj` (made by `make(zc, out)` when not kept; `zi` is not evicted for `zj`).
+    fn pair(&mut self, zi: usize, zj: usize, mut make: impl FnMut(usize, &mut [f64])) -> (&[f64], &[f64]) {
+        let a = self.slot(zi, None, &mut make);
+        let b = self.slot(zj, Some(a), &mut make);
+        (&self.data[a], &self.data[b])
+    }
+
+    fn slot(&mut self, z: usize, keep: Option<usize>, make: &mut impl FnMut(usize, &mut [f64])) -> usize {
+        if let Some(s) = self.keys.iter().position(|&k| k == Some(z)) {
+            return s;
+        }
+        let mut s = self.next;
+        if Some(s) == keep {
+            s = (s + 1) % 3;
+        }
+        self.next = (s + 1) % 3;
+        make(z, &mut self.data[s]);
+        self.keys[s] = Some(z);
+        s
+    }
+}
+
 /// Fine cells and weights feeding coarse index `ci` (the transpose of [`prolong_1d`]).
 fn restrict_1d(ci: usize, nf: usize, coarsened: bool, periodic: bool) -> Vec<(usize, f64)> {
     if !coarsened {
@@ -632,6 +759,12 @@ impl Multigrid {
         });
     }
 
+    /// x_fine += P x_coarse (trilinear, [`prolong_1d`] per axis), separably: per fine z-plane
+    /// the x-interpolations of the coarse rows, then their y-interpolations (each coarse plane's
+    /// once per slab, [`ProlongPlanes`]), then z. Every value is the nested expression
+    /// w_zi (w_yi X(yi, zi) + w_yj X(yj, zi)) + w_zj (w_yi X(yi, zj) + w_yj X(yj, zj)) with
+    /// X = w_xi e(xi) + w_xj e(xj), evaluated in that order: the bits of the direct 8-point form
+    /// (issue 11: the direct form re-read 8 coarse values and 14 weights per fine cell).
     fn prolong_add(&mut self, l: usize) {
         let (fine, coarse) = self.levels.split_at_mut(l + 1);
         let f = &mut fine[l];
@@ -641,22 +774,14 @@ impl Multigrid {
         let fnn = f.n;
         let nxy = fnn[0] * fnn[1];
         let threads = f.threads;
+        let tabs = &tabs;
         par::for_units(&mut f.x, nxy, threads, |k0, xs| {
+            let mut planes = ProlongPlanes::new(nxy);
             for (kk, plane) in xs.chunks_mut(nxy).enumerate() {
                 let (zi, zj, wzi, wzj) = tabs[2][k0 + kk];
-                for j in 0..fnn[1] {
-                    let (yi, yj, wyi, wyj) = tabs[1][j];
-                    for i in 0..fnn[0] {
-                        let (xi, xj, wxi, wxj) = tabs[0][i];
-                        let e = |x: usize, y: usize, z: usize| c.x[fidx(c.n, x, y, z)];
-                        let v = wzi
-                            * (wyi * (wxi * e(xi, yi, zi) + wxj * e(xj, yi, zi))
-                                + wyj * (wxi * e(xi, yj, zi) + wxj * e(xj, yj, zi)))
-                            + wzj
-                                * (wyi * (wxi * e(xi, yi, zj) + wxj * e(xj, yi, zj))
-                                    + wyj * (wxi * e(xi, yj, zj) + wxj * e(xj, yj, zj)));
-                        plane[j * fnn[0] + i] += v;
-                    }
+                let (bi, bj) = planes.pair(zi, zj, |zc, out| prolong_plane(c, tabs, fnn, zc, out));
+                for ((x, &vi), &vj) in plane.iter_mut().zip(bi).zip(bj) {
+                    *x += wzi * vi + wzj * vj;
                 }
             }
         });
@@ -668,18 +793,15 @@ impl Multigrid {
         par::for_units(&mut lv.x, 1, lv.threads, |_, xs| xs.iter_mut().for_each(|v| *v = 0.0));
         if l == last {
             for _ in 0..self.coarse_sweeps {
-                lv.gs_color(0);
-                lv.gs_color(1);
+                lv.gs_pair(0, 1);
             }
             for _ in 0..self.coarse_sweeps {
-                lv.gs_color(1);
-                lv.gs_color(0);
+                lv.gs_pair(1, 0);
             }
             return;
         }
         for _ in 0..self.nu {
-            lv.gs_color(0);
-            lv.gs_color(1);
+            lv.gs_pair(0, 1);
         }
         lv.residual();
         self.restrict(l);
@@ -687,8 +809,7 @@ impl Multigrid {
         self.prolong_add(l);
         let lv = &mut self.levels[l];
         for _ in 0..self.nu {
-            lv.gs_color(1);
-            lv.gs_color(0);
+            lv.gs_pair(1, 0);
         }
     }
 
@@ -911,6 +1032,62 @@ pub fn dot(a: &[f64], b: &[f64]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `gs_pair` (both half sweeps in one pass, the slabs' edge planes after) against the two
+    /// half sweeps it replaces, bit for bit, on random SPD levels: even and odd extents, open
+    /// and periodic axes (an odd periodic z takes the serial path), 1–3 threads.
+    #[test]
+    fn fused_red_black_pair_gives_the_bits_of_two_half_sweeps() {
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut rnd = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let cases: [([usize; 3], [bool; 3]); 4] = [
+            ([40, 8, 17], [false; 3]),
+            ([16, 18, 16], [false, false, true]),
+            ([17, 15, 20], [true, true, false]),
+            ([16, 16, 19], [false, false, true]),
+        ];
+        for (n, periodic) in cases {
+            let mut mg = Multigrid::new(n, periodic, [[false; 2]; 3], 2);
+            let w = [0, 1, 2].map(|a| {
+                let d = face_dims(n, a);
+                let mut v = vec![0.0; cells(d)];
+                for k in 0..d[2] {
+                    for j in 0..d[1] {
+                        for i in 0..d[0] {
+                            let t = [i, j, k];
+                            let boundary = t[a] == 0 || t[a] == n[a];
+                            if !boundary || periodic[a] {
+                                v[fidx(d, i, j, k)] = 0.5 + rnd();
+                            }
+                        }
+                    }
+                }
+                v
+            });
+            mg.set_weights(w);
+            let lv = &mut mg.levels[0];
+            lv.b = (0..lv.cells()).map(|_| rnd() - 0.5).collect();
+            lv.x = (0..lv.cells()).map(|_| rnd() - 0.5).collect();
+            for threads in 1..=3 {
+                for (first, second) in [(0, 1), (1, 0)] {
+                    let mut a = lv.clone();
+                    let mut b = lv.clone();
+                    a.threads = threads;
+                    b.threads = threads;
+                    a.gs_color(first);
+                    a.gs_color(second);
+                    b.gs_pair(first, second);
+                    let same = a.x.iter().zip(&b.x).all(|(p, q)| p.to_bits() == q.to_bits());
+                    assert!(same, "{n:?} periodic {periodic:?}, {threads} threads, colours {first}{second}");
+                }
+            }
+        }
+    }
 
     #[test]
     fn restriction_is_transpose_of_prolongation() {
