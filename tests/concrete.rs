@@ -175,6 +175,45 @@ fn bonded_block_under_gravity_holds_without_drift() {
     assert!(drift < 1e-8, "the block drifted {drift:e} m");
 }
 
+/// A bonded block of 576 spheres under three gravel grains, 3000 steps on 1, 2 and 3 threads:
+/// the same bytes in the bodies, the energy and the wear accounts (the bond, pair and gather
+/// passes split a scene this size among the threads; each piece does the serial arithmetic).
+#[test]
+fn bonded_block_under_impacts_gives_the_same_bits_for_any_thread_count() {
+    let r = 0.005;
+    let e_mod = 1e8;
+    let (mut sc, mc) = block(12, 12, 4, r, e_mod);
+    let mg = sc.add_material(
+        Material { name: "gravel".into(), density: 2650.0, youngs_modulus: 0.0, poisson: 0.0 },
+        law(1e5, 0.5, 0.5),
+    );
+    sc.set_pair(mg, mc, law(1e5, 0.3, 0.5));
+    for (k, x) in [0.03, 0.06, 0.09].into_iter().enumerate() {
+        sc.add_sphere([x, 0.02 + 0.03 * k as f64, 0.05], 0.004, mg, [0.5, -0.2, -2.0], [0.0; 3]);
+    }
+    sc.beta = 4800.0;
+    let kn = e_mod * 2.0 * r;
+    let mass = 2400.0 * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+    sc.time.dt = std::f64::consts::PI * (0.5 * mass / kn).sqrt() / 20.0;
+    sc.neighbor.skin = 0.1 * r;
+    assert!(sc.spheres.len() >= 512, "large enough for the passes to split ({})", sc.spheres.len());
+    let bytes = |threads: usize| {
+        let mut b = CpuBackend::new(&sc, threads).unwrap();
+        b.advance(3000).unwrap();
+        let s = b.snapshot().unwrap();
+        let abraded: f64 = s.wear.iter().map(|w| kahan_value(w.abrasion)).sum();
+        let mut v = bytemuck::cast_slice::<Body, u8>(&s.bodies).to_vec();
+        v.extend_from_slice(bytemuck::cast_slice::<SphereEnergy, u8>(&s.energy));
+        v.extend_from_slice(bytemuck::cast_slice::<Wear, u8>(&s.wear));
+        (v, abraded)
+    };
+    let (one, abraded) = bytes(1);
+    assert!(abraded > 0.0, "the grains must hit the block (abrasion energy {abraded:e} J)");
+    for threads in [2, 3] {
+        assert!(bytes(threads).0 == one, "{threads} threads differ from 1");
+    }
+}
+
 #[test]
 fn gravel_hitting_a_block_gives_the_concrete_half_the_dissipated_energy() {
     let r = 0.005;

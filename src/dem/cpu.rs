@@ -24,8 +24,10 @@ use crate::pool::run_jobs_hot as run_jobs;
 use crate::scene::Scene;
 
 /// Below this many items a pass runs on the calling thread (handing pieces to the pool's
-/// workers costs more than the work).
-const PAR_MIN: usize = 2048;
+/// workers costs more than the work). 512 since the passes hand over hot: channel_short's bed
+/// (1200 spheres, ~3000 bonds, 140 DEM steps per coupled step) ran serial at 2048; its DEM
+/// sub-steps on 2 threads took 1.39–1.51 s at 2048 and 0.92–0.96 s at 512 (30 coupled steps).
+const PAR_MIN: usize = 512;
 
 /// Owners per block of the pair pass: a block's pair results (~3.4 listed pairs per sphere in
 /// a settled bed, ~2.2 evaluated, 48 B each) and its spheres' wall histories (5 × 64 B each
