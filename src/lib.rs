@@ -172,12 +172,12 @@
 //! | pass | reads | writes |
 //! |---|---|---|
 //! | `time_step` | fluid `u`, DEM `bodies` | Δt = n_sub dt_DEM |
-//! | `fraction` | DEM `spheres`, `bodies`, `wear` | `alpha`, `owner`, `rho_p` (per water cell) |
+//! | `fraction` | DEM `spheres`, `bodies`, `wear` | `alpha`, `owner`, `rho_p` (per water cell); the list of faces with body weights (`rigid::BodyFaces`) |
 //! | `exchange` | last step's `alpha`, `owner` and fluid `rho`; `refresh_properties` → `rho`; `u`, DEM `bodies`, the last step's free velocities | per-body motions holding the field's momentum (docs/COUPLING.md, momentum) |
-//! | `impose` | `alpha`, `owner`, the motions | fluid `u` (body faces, ghosts) |
+//! | `impose` | the body-face list, the motions | fluid `u` (body faces, ghosts) |
 //! | `project_velocity` | `phi`, `alpha`, `rho_p`, `u` | `rho`, `mu`, MG weights, `p1`, `u` |
 //! | fluid step (VOF, properties, RK2 + projections) | `u`, `phi`, `alpha`, `rho_p` | `phi`, `rho`, `mu`, `u`, `p`, `p1`, the water in/out through the sides (`boundary_flux`; GPU `bflux`) |
-//! | `reduce` + `hydro_force` + `remember` | `u`, `rho`, `alpha`, `owner`, DEM `bodies` | per-body (F_h, T_h); the DEM velocity they alone give (f32 kicks) and ω̃ for the next `exchange` |
+//! | `reduce` + `hydro_force` + `remember` | `u`, `rho`, the body-face list, DEM `bodies` | per-body (F_h, T_h); the DEM velocity they alone give (f32 kicks) and ω̃ for the next `exchange` |
 //! | `dem_substeps` | (F_h, T_h) | DEM `ext` (held load), then the DEM step above n_sub times, `ext_work` |
 //!
 //! On the GPU ([`coupling::gpu::GpuCoupled::step`]) the same passes in the same order: the host

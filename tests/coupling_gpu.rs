@@ -454,8 +454,9 @@ fn rigid_projection_case(ctx: &cdema::gpu::GpuContext, periodic: bool) {
     let snap = dem.snapshot().unwrap();
     let frac = cpu_fraction(&mut dem, &fl.grid, 4);
     let motions: Vec<RigidMotion> = snap.bodies.iter().map(RigidMotion::of).collect();
-    rigid::impose(&mut fl, &frac, &motions);
-    let moments = rigid::reduce(&fl, &frac, &motions);
+    let faces = rigid::BodyFaces::new(&fl, &frac, 1);
+    rigid::impose(&mut fl, &faces, &motions);
+    let moments = rigid::reduce(&fl, &faces, &motions);
     let ext = rigid::hydro_force(&snap.bodies, &moments, dt, sc.gravity);
     // impose: every face the fluid step updates (ghosts are the fluid fill's job).
     let mut du = 0f64;

@@ -14,7 +14,8 @@
 //! does not depend on how the bins were filled. Periodic axes wrap (the sub-point is compared
 //! with the nearest image of the sphere); on other axes cells outside the grid are dropped.
 //! Reads: sphere centres and radii (the water radius: (1 − γ_f) r for concrete), the bodies'
-//! densities. Writes: [`Fraction`]. No float atomics; serial over cells in index order.
+//! densities. Writes: [`Fraction`]. No float atomics; each cell from its own candidates
+//! (serial, or in z-slabs on the CPU pool: [`fraction_threads`], the same values).
 
 use crate::fluid::grid::Grid;
 
@@ -119,75 +120,105 @@ pub fn bins(grid: &Grid, spheres: &[SolidSphere], delta: f64) -> Vec<Vec<u32>> {
 /// α_p, owner and ρ_p per cell of `grid` from `spheres` (bodies' densities `body_density`,
 /// kg/m³), `subsamples` sub-points per cell edge (≥ 1).
 pub fn fraction(grid: &Grid, spheres: &[SolidSphere], body_density: &[f64], subsamples: u32) -> Fraction {
+    fraction_threads(grid, spheres, body_density, subsamples, 1)
+}
+
+/// [`fraction`] with the cells in z-slabs on `threads` threads of the CPU pool: each cell's
+/// values come from its own candidates alone, so the result is the serial one.
+pub fn fraction_threads(
+    grid: &Grid,
+    spheres: &[SolidSphere],
+    body_density: &[f64],
+    subsamples: u32,
+    threads: usize,
+) -> Fraction {
     let s = subsamples.max(1) as usize;
-    let h = grid.h;
-    let delta = h / s as f64;
     let nc = grid.cells();
     let mut f = Fraction { alpha: vec![0.0; nc], owner: vec![NO_OWNER; nc], rho_p: vec![0.0; nc] };
     if spheres.is_empty() {
         return f;
     }
+    let delta = grid.h / s as f64;
     let cand = bins(grid, spheres, delta);
-    let len = [0, 1, 2].map(|a| grid.n[a] as f64 * h);
-    let per = [0, 1, 2].map(|a| grid.periodic(a));
-    // (body, summed value) of the current cell, bodies in first-seen order.
-    let mut sums: Vec<(u32, f64)> = Vec::new();
-    for k in 0..grid.n[2] {
-        for j in 0..grid.n[1] {
-            for i in 0..grid.n[0] {
-                let ci = grid.cell_index(i, j, k);
-                let list = &cand[ci];
-                if list.is_empty() {
-                    continue;
-                }
-                sums.clear();
-                let lo = [grid.origin[0] + i as f64 * h, grid.origin[1] + j as f64 * h, grid.origin[2] + k as f64 * h];
-                let mut total = 0.0;
-                for sz in 0..s {
-                    for sy in 0..s {
-                        for sx in 0..s {
-                            let y = [
-                                lo[0] + (sx as f64 + 0.5) * delta,
-                                lo[1] + (sy as f64 + 0.5) * delta,
-                                lo[2] + (sz as f64 + 0.5) * delta,
-                            ];
-                            let mut best = 0.0;
-                            let mut body = NO_OWNER;
-                            for &si in list {
-                                let sp = &spheres[si as usize];
-                                let d2: f64 = (0..3).map(|a| image(y[a] - sp.centre[a], per[a], len[a]).powi(2)).sum();
-                                let v = ramp(d2, sp.radius, delta);
-                                if v > best {
-                                    best = v;
-                                    body = sp.body;
-                                }
-                            }
-                            if body != NO_OWNER {
-                                total += best;
-                                match sums.iter_mut().find(|e| e.0 == body) {
-                                    Some(e) => e.1 += best,
-                                    None => sums.push((body, best)),
-                                }
-                            }
-                        }
-                    }
-                }
-                if total <= 0.0 {
-                    continue;
-                }
-                let mut own = sums[0];
-                for &e in &sums[1..] {
-                    if e.1 > own.1 || (e.1 == own.1 && e.0 < own.0) {
-                        own = e;
-                    }
-                }
-                f.alpha[ci] = (total / (s * s * s) as f64).min(1.0);
-                f.owner[ci] = own.0;
-                f.rho_p[ci] = body_density.get(own.0 as usize).copied().unwrap_or(0.0);
+    let nxy = grid.n[0] * grid.n[1];
+    let mut cells: Vec<Option<(f64, u32)>> = vec![None; nc];
+    crate::fluid::par::for_units(&mut cells, nxy, threads, |c0, out| {
+        // (body, summed value) of the current cell, bodies in first-seen order.
+        let mut sums: Vec<(u32, f64)> = Vec::new();
+        for (q, o) in out.iter_mut().enumerate() {
+            let ci = c0 * nxy + q;
+            if !cand[ci].is_empty() {
+                let (i, j, k) = (ci % grid.n[0], (ci / grid.n[0]) % grid.n[1], ci / nxy);
+                *o = cell_fraction(grid, spheres, &cand[ci], [i, j, k], s, &mut sums);
             }
+        }
+    });
+    for (ci, c) in cells.into_iter().enumerate() {
+        if let Some((alpha, own)) = c {
+            f.alpha[ci] = alpha;
+            f.owner[ci] = own;
+            f.rho_p[ci] = body_density.get(own as usize).copied().unwrap_or(0.0);
         }
     }
     f
+}
+
+/// (α_p, owner) of cell `c` from its candidate spheres `list` (ascending), `s` sub-points per
+/// edge; `None` where no sub-point is covered. `sums` is scratch.
+fn cell_fraction(
+    grid: &Grid,
+    spheres: &[SolidSphere],
+    list: &[u32],
+    c: [usize; 3],
+    s: usize,
+    sums: &mut Vec<(u32, f64)>,
+) -> Option<(f64, u32)> {
+    let h = grid.h;
+    let delta = h / s as f64;
+    let len = [0, 1, 2].map(|a| grid.n[a] as f64 * h);
+    let per = [0, 1, 2].map(|a| grid.periodic(a));
+    sums.clear();
+    let lo = [0, 1, 2].map(|a| grid.origin[a] + c[a] as f64 * h);
+    let mut total = 0.0;
+    for sz in 0..s {
+        for sy in 0..s {
+            for sx in 0..s {
+                let y = [
+                    lo[0] + (sx as f64 + 0.5) * delta,
+                    lo[1] + (sy as f64 + 0.5) * delta,
+                    lo[2] + (sz as f64 + 0.5) * delta,
+                ];
+                let mut best = 0.0;
+                let mut body = NO_OWNER;
+                for &si in list {
+                    let sp = &spheres[si as usize];
+                    let d2: f64 = (0..3).map(|a| image(y[a] - sp.centre[a], per[a], len[a]).powi(2)).sum();
+                    let v = ramp(d2, sp.radius, delta);
+                    if v > best {
+                        best = v;
+                        body = sp.body;
+                    }
+                }
+                if body != NO_OWNER {
+                    total += best;
+                    match sums.iter_mut().find(|e| e.0 == body) {
+                        Some(e) => e.1 += best,
+                        None => sums.push((body, best)),
+                    }
+                }
+            }
+        }
+    }
+    if total <= 0.0 {
+        return None;
+    }
+    let mut own = sums[0];
+    for &e in &sums[1..] {
+        if e.1 > own.1 || (e.1 == own.1 && e.0 < own.0) {
+            own = e;
+        }
+    }
+    Some(((total / (s * s * s) as f64).min(1.0), own.0))
 }
 
 #[cfg(test)]
@@ -242,6 +273,30 @@ mod tests {
         eprintln!("union of two spheres: volume error {err:+.3e}");
         assert!(err.abs() < 5e-3, "union volume error {err:e}");
         assert!(f.alpha.iter().all(|&a| (0.0..=1.0).contains(&a)));
+    }
+
+    /// The cells in z-slabs on 2 and 3 threads give the serial fields, bit for bit (a grid
+    /// above the pool's split size, spheres of two bodies across the slab boundaries).
+    #[test]
+    fn fraction_threads_give_the_serial_bits() {
+        let h = 0.06;
+        let g = grid(20, h);
+        assert!(g.cells() >= crate::fluid::par::PAR_MIN, "large enough to split");
+        let sp: Vec<SolidSphere> = (0..9)
+            .map(|k| SolidSphere {
+                centre: [0.2 + 0.09 * k as f64, 0.3 + 0.07 * k as f64, 0.15 + 0.11 * k as f64],
+                radius: 0.08 + 0.01 * (k % 3) as f64,
+                body: (k % 2) as u32,
+            })
+            .collect();
+        let serial = fraction(&g, &sp, &[1000.0, 2650.0], 4);
+        assert!(serial.any());
+        let bits = |f: &Fraction| f.alpha.iter().chain(&f.rho_p).map(|x| x.to_bits()).collect::<Vec<_>>();
+        for threads in [2, 3] {
+            let f = fraction_threads(&g, &sp, &[1000.0, 2650.0], 4, threads);
+            assert_eq!(bits(&f), bits(&serial), "{threads} threads");
+            assert_eq!(f.owner, serial.owner, "{threads} threads");
+        }
     }
 
     /// The candidate lists come out sorted and the result is the same bits whatever order the

@@ -12,13 +12,14 @@
 //! 0. `time_step` (r fluid `u`, DEM `bodies`): the fluid's stable Δt for the face speeds and
 //!    the body speeds |U_c| + |ω| r_max, n_sub = max(1, ⌊Δt_f / dt_DEM⌋) (≤ the DEM steps left
 //!    to the end time), Δt = n_sub dt_DEM.
-//! 1. `fraction` (r DEM `spheres`, `bodies`, `wear` → w `alpha`, `owner`, `rho_p`) at tⁿ;
+//! 1. `fraction` (r DEM `spheres`, `bodies`, `wear` → w `alpha`, `owner`, `rho_p`, and the list
+//!    of faces with body weights, [`rigid::BodyFaces`], in scan order) at tⁿ;
 //!    the fluid's particle cells (padded α_p, ρ_p) from it.
 //! 2. `exchange` (r the last step's `alpha`, `owner` and fluid `rho`, the new ones after
 //!    [`crate::fluid::cpu::CpuFluid::refresh_properties`], `u`, DEM `bodies`, the last step's
 //!    free velocities → per-body motions; docs/COUPLING.md, momentum): the rigid motion holding
 //!    the field's momentum at the new fractions, less what the change of the fractions made,
-//!    plus the DEM's contact change. `impose` of those motions (r `alpha`, `owner` → rw fluid
+//!    plus the DEM's contact change. `impose` of those motions (r the face list → rw fluid
 //!    `u`, ghosts), then `project_velocity` (properties and weights from φⁿ, α_p; MG-PCG into
 //!    `p1`; rw `u`): the imposed field made solenoidal
 //!    ([`crate::fluid::cpu::CpuFluid::project_velocity`]).
@@ -26,7 +27,7 @@
 //!    their φ ≈ 0 with them; [`crate::fluid::cpu::CpuFluid::advect_vof`]), then
 //!    [`crate::fluid::cpu::CpuFluid::step_flow`] (properties with α_p, ρ_p, weights, RK2
 //!    predictor with the advective term × ρ_fl,f/ρ_f + projections) → u*.
-//! 4. `reduce` (r `u`, `rho`, `alpha`, `owner` → per-body moments) and `hydro_force`
+//! 4. `reduce` (r `u`, `rho`, the face list → per-body moments) and `hydro_force`
 //!    (→ per-body (F_h, T_h)); `remember`: the DEM velocity that load alone gives in the DEM's
 //!    f32 kicks ([`rigid::free_velocity`]) and ω̃, for the next `exchange`.
 //! 5. `dem_substeps`: `set_external(F_h, T_h)` and n_sub DEM steps (contacts, bonds, walls).
@@ -73,6 +74,8 @@ pub struct CpuCoupled {
     scene: Scene,
     spec: CouplingSpec,
     frac: Fraction,
+    /// The faces with body weights of `frac` (what `impose` and `reduce` visit).
+    faces: rigid::BodyFaces,
     /// Body densities M / V, kg/m³.
     density: Vec<f64>,
     /// Per body after the last step: the DEM velocity its hydrodynamic load alone gives
@@ -104,6 +107,7 @@ impl CpuCoupled {
             scene: scene.clone(),
             spec,
             frac: Fraction::default(),
+            faces: rigid::BodyFaces::default(),
             density,
             free: None,
             steps: 0,
@@ -185,7 +189,14 @@ impl CpuCoupled {
     /// Step 1: α_p, owner, ρ_p from the DEM state; the fluid's particle cells.
     pub fn fraction(&mut self, snap: &Snapshot) {
         let spheres = self.water_spheres(snap);
-        self.frac = fraction::fraction(&self.fluid.grid, &spheres, &self.density, self.spec.subsamples);
+        self.frac = fraction::fraction_threads(
+            &self.fluid.grid,
+            &spheres,
+            &self.density,
+            self.spec.subsamples,
+            self.fluid.threads(),
+        );
+        self.faces = rigid::BodyFaces::new(&self.fluid, &self.frac, self.fluid.threads());
         let cells = ParticleCells::from_compact(&self.fluid.grid, &self.frac.alpha, &self.frac.rho_p);
         self.fluid.set_particles(Some(cells));
     }
@@ -268,7 +279,7 @@ impl CpuCoupled {
 
     /// Step 2: the bodies' rigid motion into the faces they cover.
     pub fn impose(&mut self, motions: &[RigidMotion]) {
-        rigid::impose(&mut self.fluid, &self.frac, motions);
+        rigid::impose(&mut self.fluid, &self.faces, motions);
     }
 
     /// Steps 2–3: `impose` the motions, project the imposed field, move φ with it, then the
@@ -282,7 +293,7 @@ impl CpuCoupled {
 
     /// Step 4a: the field's momenta per body after the fluid step.
     pub fn reduce(&self, motions: &[RigidMotion]) -> Vec<BodyMoments> {
-        rigid::reduce(&self.fluid, &self.frac, motions)
+        rigid::reduce(&self.fluid, &self.faces, motions)
     }
 
     /// Step 5: the load held over `n_sub` DEM steps.
@@ -362,6 +373,7 @@ impl CpuCoupled {
         self.dem.load_state(d)?;
         d.tag("coupled.cpu.exchange")?;
         self.frac = Fraction { alpha: d.f64s()?, owner: d.pods()?, rho_p: d.f64s()? };
+        self.faces = rigid::BodyFaces::new(&self.fluid, &self.frac, self.fluid.threads());
         self.free = if d.bool()? {
             let v: Vec<[f32; 3]> = d.pods()?;
             let w: Vec<[f64; 3]> = d.pods()?;

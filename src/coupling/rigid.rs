@@ -9,7 +9,8 @@
 //! Face weights: a face of component c between cells L = t − e_c and R = t gets for body b
 //! a_b = ½ α_p(L)[owner(L) = b] + ½ α_p(R)[owner(R) = b]; only faces the fluid step updates
 //! ([`Grid::face_updated`]) take part (walls and blocked faces keep their boundary values).
-//! Loops run over faces in index order per component, serially: the sums are deterministic.
+//! Loops run over faces in index order per component, serially (the faces with weights listed
+//! once per step, [`BodyFaces`], in that order): the sums are deterministic.
 
 use glam::{DQuat, DVec3};
 
@@ -128,38 +129,67 @@ fn rigid_at(grid: &Grid, m: &RigidMotion, x: [f64; 3], c: usize) -> f64 {
     v.to_array()[c]
 }
 
-/// Visit every updated face with a body weight: `f(component, triple, padded id, weights)`.
-fn for_body_faces(fl: &CpuFluid, frac: &Fraction, mut f: impl FnMut(usize, [isize; 3], usize, [(u32, f64); 2])) {
-    let g = &fl.grid;
-    for c in 0..3 {
-        let d = g.face_dims(c);
-        for k in 0..d[2] as isize {
-            for j in 0..d[1] as isize {
-                for i in 0..d[0] as isize {
-                    let t = [i, j, k];
-                    let w = face_weights(g, frac, c, t);
-                    if w[0].1 <= 0.0 && w[1].1 <= 0.0 {
-                        continue;
+/// An updated face with body weights: component, triple, padded id in `u[c]`, and the
+/// (body, a_b) pairs of [`face_weights`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BodyFace {
+    pub c: usize,
+    pub t: [isize; 3],
+    pub id: usize,
+    pub w: [(u32, f64); 2],
+}
+
+/// The updated faces with a body weight for one set of fractions, in the serial scan's order
+/// (component, then z, y, x): what `impose` and both `reduce`s of a coupled step visit, found
+/// once per step ([`BodyFaces::new`]) instead of by a scan of every face in each.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct BodyFaces(pub Vec<BodyFace>);
+
+impl BodyFaces {
+    /// Scan every face of `fl`'s grid against `frac`, in z-slabs on `threads` threads of the
+    /// CPU pool (each slab's list in scan order, the slabs' lists joined in slab order: the
+    /// serial list for any thread count).
+    pub fn new(fl: &CpuFluid, frac: &Fraction, threads: usize) -> BodyFaces {
+        let g = &fl.grid;
+        let mut out = Vec::new();
+        for c in 0..3 {
+            let d = g.face_dims(c);
+            let slab = |k0: usize, k1: usize| {
+                let mut v = Vec::new();
+                for k in k0 as isize..k1 as isize {
+                    for j in 0..d[1] as isize {
+                        for i in 0..d[0] as isize {
+                            let t = [i, j, k];
+                            let w = face_weights(g, frac, c, t);
+                            if (w[0].1 > 0.0 || w[1].1 > 0.0) && g.face_updated(c, t) {
+                                v.push(BodyFace { c, t, id: fl.u[c].id(i, j, k), w });
+                            }
+                        }
                     }
-                    if !g.face_updated(c, t) {
-                        continue;
-                    }
-                    f(c, t, fl.u[c].id(i, j, k), w);
                 }
+                v
+            };
+            let slab = &slab;
+            let t = crate::fluid::par::threads_for(d[0] * d[1] * d[2], threads);
+            let jobs: Vec<_> =
+                crate::fluid::par::ranges(d[2], t).into_iter().map(|(k0, k1)| move || slab(k0, k1)).collect();
+            for part in crate::fluid::par::run_jobs(jobs) {
+                out.extend(part);
             }
         }
+        BodyFaces(out)
     }
 }
 
 /// `impose`: on every updated face with body weights,
 /// u ← (1 − a_L − a_R) u + a_L (U_L + ω_L × r_L)_c + a_R (U_R + ω_R × r_R)_c; ghosts refilled.
 /// `bodies` indexed by body (the owners in `frac`).
-pub fn impose(fl: &mut CpuFluid, frac: &Fraction, bodies: &[RigidMotion]) {
-    let mut writes: Vec<(usize, usize, f64)> = Vec::new();
+pub fn impose(fl: &mut CpuFluid, faces: &BodyFaces, bodies: &[RigidMotion]) {
+    let mut writes: Vec<(usize, usize, f64)> = Vec::with_capacity(faces.0.len());
     {
         let g = &fl.grid;
         let u = &fl.u;
-        for_body_faces(fl, frac, |c, t, id, w| {
+        for &BodyFace { c, t, id, w } in &faces.0 {
             let x = face_pos(g, c, t);
             let mut v = u[c].data[id];
             let mut keep = 1.0;
@@ -175,7 +205,7 @@ pub fn impose(fl: &mut CpuFluid, frac: &Fraction, bodies: &[RigidMotion]) {
             }
             v = keep.max(0.0) * v + add;
             writes.push((c, id, v));
-        });
+        }
     }
     for (c, id, v) in writes {
         fl.u[c].data[id] = v;
@@ -185,11 +215,11 @@ pub fn impose(fl: &mut CpuFluid, frac: &Fraction, bodies: &[RigidMotion]) {
 
 /// `reduce`: the field moments of every body (index = body) over its updated faces, with the
 /// face mixture density ρ_f = (ρ_L + ρ_R)/2 of the last fluid step's properties.
-pub fn reduce(fl: &CpuFluid, frac: &Fraction, bodies: &[RigidMotion]) -> Vec<BodyMoments> {
+pub fn reduce(fl: &CpuFluid, faces: &BodyFaces, bodies: &[RigidMotion]) -> Vec<BodyMoments> {
     let g = &fl.grid;
     let h3 = g.h.powi(3);
     let mut out = vec![BodyMoments::default(); bodies.len()];
-    for_body_faces(fl, frac, |c, t, id, w| {
+    for &BodyFace { c, t, id, w } in &faces.0 {
         let x = face_pos(g, c, t);
         let uc = fl.u[c].data[id];
         let rc = fl.rho.id(t[0], t[1], t[2]);
@@ -206,7 +236,7 @@ pub fn reduce(fl: &CpuFluid, frac: &Fraction, bodies: &[RigidMotion]) -> Vec<Bod
             o.add_face(c, wt, rxe, uc);
             o.faces += 1;
         }
-    });
+    }
     out
 }
 
@@ -287,10 +317,11 @@ pub fn hydro_force(bodies: &[Body], moments: &[BodyMoments], dt: f64, gravity: [
 /// hidden ahead of it, a momentum that pushed gravel to 2× the water's speed
 /// (docs/COUPLING.md, "the fill of a relabelled cell").
 pub fn switch_momentum(fl: &CpuFluid, new: &Fraction, old: &Fraction, bodies: usize) -> Vec<[f64; 3]> {
+    use crate::fluid::par;
     let g = &fl.grid;
     let h3 = g.h.powi(3);
     let rho_w = fl.spec.water.density;
-    let mut out = vec![[0.0; 3]; bodies];
+    let threads = fl.threads();
     let owner = |i: usize| {
         let b = if new.owner[i] != NO_OWNER { new.owner[i] } else { old.owner.get(i).copied().unwrap_or(NO_OWNER) };
         (b != NO_OWNER).then_some(b as usize)
@@ -300,11 +331,20 @@ pub fn switch_momentum(fl: &CpuFluid, new: &Fraction, old: &Fraction, bodies: us
         _ => 0.0,
     };
     // Δe per cell, once (the GPU's `switch_cells`); the faces read it for both their cells.
-    let de: Vec<f64> = (0..new.alpha.len()).map(|i| excess(new, i) - excess(old, i)).collect();
+    let mut de = vec![0.0; new.alpha.len()];
+    par::for_units(&mut de, 1, threads, |a, v| {
+        for (q, x) in v.iter_mut().enumerate() {
+            *x = excess(new, a + q) - excess(old, a + q);
+        }
+    });
+    let de = &de;
     let change = |t: [isize; 3]| cell(g, t).map(|i| (i, de[i]));
-    for c in 0..3 {
+    // Each face's bookings (body, component, ½ Δe u_c h³) in scan order, found in z-slabs,
+    // then added in that order: the serial sums for any thread count.
+    let slab = |c: usize, k0: usize, k1: usize| {
         let d = g.face_dims(c);
-        for k in 0..d[2] as isize {
+        let mut v: Vec<(usize, f64)> = Vec::new();
+        for k in k0 as isize..k1 as isize {
             for j in 0..d[1] as isize {
                 for i in 0..d[0] as isize {
                     let t = [i, j, k];
@@ -320,11 +360,26 @@ pub fn switch_momentum(fl: &CpuFluid, new: &Fraction, old: &Fraction, bodies: us
                     let uc = fl.u[c].at(i, j, k) * h3;
                     for (ci, de) in [l, r].into_iter().flatten() {
                         if de != 0.0 {
-                            if let Some(o) = owner(ci).and_then(|b| out.get_mut(b)) {
-                                o[c] += 0.5 * de * uc;
+                            if let Some(b) = owner(ci) {
+                                v.push((b, 0.5 * de * uc));
                             }
                         }
                     }
+                }
+            }
+        }
+        v
+    };
+    let slab = &slab;
+    let mut out = vec![[0.0; 3]; bodies];
+    for c in 0..3 {
+        let d = g.face_dims(c);
+        let t = par::threads_for(d[0] * d[1] * d[2], threads);
+        let jobs: Vec<_> = par::ranges(d[2], t).into_iter().map(|(k0, k1)| move || slab(c, k0, k1)).collect();
+        for part in par::run_jobs(jobs) {
+            for (b, x) in part {
+                if let Some(o) = out.get_mut(b) {
+                    o[c] += x;
                 }
             }
         }
