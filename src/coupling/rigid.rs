@@ -154,12 +154,21 @@ impl BodyFaces {
         let mut out = Vec::new();
         for c in 0..3 {
             let d = g.face_dims(c);
+            let stride = [1, g.n[0], g.n[0] * g.n[1]][c];
             let slab = |k0: usize, k1: usize| {
                 let mut v = Vec::new();
                 for k in k0 as isize..k1 as isize {
                     for j in 0..d[1] as isize {
                         for i in 0..d[0] as isize {
                             let t = [i, j, k];
+                            // an inner face between two cells no body owns has no weight (the
+                            // common case, tested on the compact index without face_weights)
+                            if t[c] >= 1 && t[c] < g.n[c] as isize {
+                                let r = g.cell_index(i as usize, j as usize, k as usize);
+                                if frac.owner[r] == NO_OWNER && frac.owner[r - stride] == NO_OWNER {
+                                    continue;
+                                }
+                            }
                             let w = face_weights(g, frac, c, t);
                             if (w[0].1 > 0.0 || w[1].1 > 0.0) && g.face_updated(c, t) {
                                 v.push(BodyFace { c, t, id: fl.u[c].id(i, j, k), w });
@@ -343,11 +352,20 @@ pub fn switch_momentum(fl: &CpuFluid, new: &Fraction, old: &Fraction, bodies: us
     // then added in that order: the serial sums for any thread count.
     let slab = |c: usize, k0: usize, k1: usize| {
         let d = g.face_dims(c);
+        let stride = [1, g.n[0], g.n[0] * g.n[1]][c];
         let mut v: Vec<(usize, f64)> = Vec::new();
         for k in k0 as isize..k1 as isize {
             for j in 0..d[1] as isize {
                 for i in 0..d[0] as isize {
                     let t = [i, j, k];
+                    // an inner face between two cells of no change books nothing (the common
+                    // case, tested on the compact index first)
+                    if t[c] >= 1 && t[c] < g.n[c] as isize {
+                        let r = g.cell_index(i as usize, j as usize, k as usize);
+                        if de[r] == 0.0 && de[r - stride] == 0.0 {
+                            continue;
+                        }
+                    }
                     if !g.face_updated(c, t) {
                         continue;
                     }
