@@ -175,27 +175,39 @@ fn bonded_block_under_gravity_holds_without_drift() {
     assert!(drift < 1e-8, "the block drifted {drift:e} m");
 }
 
-/// A bonded block of 576 spheres under three gravel grains, 3000 steps on 1, 2 and 3 threads:
-/// the same bytes in the bodies, the energy and the wear accounts (the bond, pair and gather
-/// passes split a scene this size among the threads; each piece does the serial arithmetic).
-#[test]
-fn bonded_block_under_impacts_gives_the_same_bits_for_any_thread_count() {
+/// A bonded `nx × ny × nz` block of softened concrete (r = 5 mm, E = 1e8 Pa, so k_n = 1e6 N/m
+/// and the step stays practical) with 4 mm gravel spheres at `grains` (position, velocity),
+/// β = 4800, dt 1/20 of the bond's half-period, skin r/10. Returns the scene, the gravel
+/// material and the grains' body indices.
+fn gravel_on_block(nx: usize, ny: usize, nz: usize, grains: &[([f64; 3], [f64; 3])]) -> (Scene, usize, Vec<usize>) {
     let r = 0.005;
     let e_mod = 1e8;
-    let (mut sc, mc) = block(12, 12, 4, r, e_mod);
+    let (mut sc, mc) = block(nx, ny, nz, r, e_mod);
     let mg = sc.add_material(
         Material { name: "gravel".into(), density: 2650.0, youngs_modulus: 0.0, poisson: 0.0 },
         law(1e5, 0.5, 0.5),
     );
     sc.set_pair(mg, mc, law(1e5, 0.3, 0.5));
-    for (k, x) in [0.03, 0.06, 0.09].into_iter().enumerate() {
-        sc.add_sphere([x, 0.02 + 0.03 * k as f64, 0.05], 0.004, mg, [0.5, -0.2, -2.0], [0.0; 3]);
-    }
+    let ids = grains.iter().map(|&(x, v)| sc.add_sphere(x, 0.004, mg, v, [0.0; 3])).collect();
     sc.beta = 4800.0;
     let kn = e_mod * 2.0 * r;
     let mass = 2400.0 * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
     sc.time.dt = std::f64::consts::PI * (0.5 * mass / kn).sqrt() / 20.0;
     sc.neighbor.skin = 0.1 * r;
+    (sc, mg, ids)
+}
+
+/// A bonded block of 576 spheres under three gravel grains, 3000 steps on 1, 2 and 3 threads:
+/// the same bytes in the bodies, the energy and the wear accounts (the bond, pair and gather
+/// passes split a scene this size among the threads; each piece does the serial arithmetic).
+#[test]
+fn bonded_block_under_impacts_gives_the_same_bits_for_any_thread_count() {
+    let grains: Vec<_> = [0.03, 0.06, 0.09]
+        .into_iter()
+        .enumerate()
+        .map(|(k, x)| ([x, 0.02 + 0.03 * k as f64, 0.05], [0.5, -0.2, -2.0]))
+        .collect();
+    let (sc, _, _) = gravel_on_block(12, 12, 4, &grains);
     assert!(sc.spheres.len() >= 512, "large enough for the passes to split ({})", sc.spheres.len());
     let bytes = |threads: usize| {
         let mut b = CpuBackend::new(&sc, threads).unwrap();
@@ -216,20 +228,8 @@ fn bonded_block_under_impacts_gives_the_same_bits_for_any_thread_count() {
 
 #[test]
 fn gravel_hitting_a_block_gives_the_concrete_half_the_dissipated_energy() {
-    let r = 0.005;
-    let e_mod = 1e8; // softened concrete (k_n = 1e6 N/m) so the step stays practical
-    let (mut sc, mc) = block(5, 5, 2, r, e_mod);
-    let mg = sc.add_material(
-        Material { name: "gravel".into(), density: 2650.0, youngs_modulus: 0.0, poisson: 0.0 },
-        law(1e5, 0.5, 0.5),
-    );
-    sc.set_pair(mg, mc, law(1e5, 0.3, 0.5));
-    let gravel = sc.add_sphere([0.025, 0.025, 0.03], 0.004, mg, [0.3, 0.1, -2.0], [0.0; 3]);
-    sc.beta = 4800.0;
-    let kn = e_mod * 2.0 * r;
-    let mass = 2400.0 * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
-    sc.time.dt = std::f64::consts::PI * (0.5 * mass / kn).sqrt() / 20.0;
-    sc.neighbor.skin = 0.1 * r;
+    let (sc, _, grains) = gravel_on_block(5, 5, 2, &[([0.025, 0.025, 0.03], [0.3, 0.1, -2.0])]);
+    let gravel = grains[0];
     let mut b = CpuBackend::new(&sc, 2).unwrap();
     let s0 = b.snapshot().unwrap();
     let e0 = totals(&sc, &s0);
@@ -253,6 +253,7 @@ fn gravel_hitting_a_block_gives_the_concrete_half_the_dissipated_energy() {
     assert!(err < 1e-3, "energy balance off by {err:e}");
     // γ_f identity: Σ γ_f V = β C_w Σ ΔE_nm before clamping (nothing clamps here).
     let cp = b.concrete_params();
+    let r: f64 = 0.005; // the block's spheres (gravel_on_block)
     let v = 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
     let gsum: f64 = s.wear.iter().map(|w| fracture_ratio(&cp, w) as f64 * v).sum();
     let want = 4800.0 * 1.11e-7 * conc;
@@ -264,20 +265,7 @@ fn gravel_hitting_a_block_gives_the_concrete_half_the_dissipated_energy() {
 /// state, the concrete's abrasion accounts, broken bonds), and GPU runs are bit-identical.
 #[test]
 fn impact_on_concrete_gpu_matches_cpu_and_is_deterministic() {
-    let r = 0.005;
-    let e_mod = 1e8;
-    let (mut sc, mc) = block(5, 5, 2, r, e_mod);
-    let mg = sc.add_material(
-        Material { name: "gravel".into(), density: 2650.0, youngs_modulus: 0.0, poisson: 0.0 },
-        law(1e5, 0.5, 0.5),
-    );
-    sc.set_pair(mg, mc, law(1e5, 0.3, 0.5));
-    sc.add_sphere([0.025, 0.025, 0.03], 0.004, mg, [0.3, 0.1, -2.0], [0.0; 3]);
-    sc.beta = 4800.0;
-    let kn = e_mod * 2.0 * r;
-    let mass = 2400.0 * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
-    sc.time.dt = std::f64::consts::PI * (0.5 * mass / kn).sqrt() / 20.0;
-    sc.neighbor.skin = 0.1 * r;
+    let (sc, _, _) = gravel_on_block(5, 5, 2, &[([0.025, 0.025, 0.03], [0.3, 0.1, -2.0])]);
     let steps = 6000;
     let mut cpu = CpuBackend::new(&sc, 2).unwrap();
     cpu.advance(steps).unwrap();

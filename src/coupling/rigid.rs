@@ -153,41 +153,55 @@ impl BodyFaces {
         let g = &fl.grid;
         let mut out = Vec::new();
         for c in 0..3 {
-            let d = g.face_dims(c);
-            let stride = [1, g.n[0], g.n[0] * g.n[1]][c];
-            let slab = |k0: usize, k1: usize| {
-                let mut v = Vec::new();
-                for k in k0 as isize..k1 as isize {
-                    for j in 0..d[1] as isize {
-                        for i in 0..d[0] as isize {
-                            let t = [i, j, k];
-                            // an inner face between two cells no body owns has no weight (the
-                            // common case, tested on the compact index without face_weights)
-                            if t[c] >= 1 && t[c] < g.n[c] as isize {
-                                let r = g.cell_index(i as usize, j as usize, k as usize);
-                                if frac.owner[r] == NO_OWNER && frac.owner[r - stride] == NO_OWNER {
-                                    continue;
-                                }
-                            }
-                            let w = face_weights(g, frac, c, t);
-                            if (w[0].1 > 0.0 || w[1].1 > 0.0) && g.face_updated(c, t) {
-                                v.push(BodyFace { c, t, id: fl.u[c].id(i, j, k), w });
-                            }
-                        }
-                    }
+            // an inner face between two cells no body owns has no weight (the common case)
+            let skip = |l: usize, r: usize| frac.owner[l] == NO_OWNER && frac.owner[r] == NO_OWNER;
+            out.extend(scan_faces(g, c, threads, skip, |t, v: &mut Vec<BodyFace>| {
+                let w = face_weights(g, frac, c, t);
+                if (w[0].1 > 0.0 || w[1].1 > 0.0) && g.face_updated(c, t) {
+                    v.push(BodyFace { c, t, id: fl.u[c].id(t[0], t[1], t[2]), w });
                 }
-                v
-            };
-            let slab = &slab;
-            let t = crate::fluid::par::threads_for(d[0] * d[1] * d[2], threads);
-            let jobs: Vec<_> =
-                crate::fluid::par::ranges(d[2], t).into_iter().map(|(k0, k1)| move || slab(k0, k1)).collect();
-            for part in crate::fluid::par::run_jobs(jobs) {
-                out.extend(part);
-            }
+            }));
         }
         BodyFaces(out)
     }
+}
+
+/// The faces of component `c` of `g` in scan order (z, y, x), in z-slabs on `threads` threads
+/// of the CPU pool: `visit(t, list)` for each face but the inner ones whose two cells (compact
+/// indices, low then high) `skip` rejects, the slabs' lists joined in slab order (the serial
+/// list for any thread count).
+fn scan_faces<T: Send>(
+    g: &Grid,
+    c: usize,
+    threads: usize,
+    skip: impl Fn(usize, usize) -> bool + Sync,
+    visit: impl Fn([isize; 3], &mut Vec<T>) + Sync,
+) -> Vec<T> {
+    use crate::fluid::par;
+    let d = g.face_dims(c);
+    let stride = [1, g.n[0], g.n[0] * g.n[1]][c];
+    let slab = |k0: usize, k1: usize| {
+        let mut v = Vec::new();
+        for k in k0 as isize..k1 as isize {
+            for j in 0..d[1] as isize {
+                for i in 0..d[0] as isize {
+                    let t = [i, j, k];
+                    if t[c] >= 1 && t[c] < g.n[c] as isize {
+                        let r = g.cell_index(i as usize, j as usize, k as usize);
+                        if skip(r - stride, r) {
+                            continue;
+                        }
+                    }
+                    visit(t, &mut v);
+                }
+            }
+        }
+        v
+    };
+    let slab = &slab;
+    let t = par::threads_for(d[0] * d[1] * d[2], threads);
+    let jobs: Vec<_> = par::ranges(d[2], t).into_iter().map(|(k0, k1)| move || slab(k0, k1)).collect();
+    par::run_jobs(jobs).into_iter().flatten().collect()
 }
 
 /// `impose`: on every updated face with body weights,
@@ -348,57 +362,34 @@ pub fn switch_momentum(fl: &CpuFluid, new: &Fraction, old: &Fraction, bodies: us
     });
     let de = &de;
     let change = |t: [isize; 3]| cell(g, t).map(|i| (i, de[i]));
-    // Each face's bookings (body, component, ½ Δe u_c h³) in scan order, found in z-slabs,
-    // then added in that order: the serial sums for any thread count.
-    let slab = |c: usize, k0: usize, k1: usize| {
-        let d = g.face_dims(c);
-        let stride = [1, g.n[0], g.n[0] * g.n[1]][c];
-        let mut v: Vec<(usize, f64)> = Vec::new();
-        for k in k0 as isize..k1 as isize {
-            for j in 0..d[1] as isize {
-                for i in 0..d[0] as isize {
-                    let t = [i, j, k];
-                    // an inner face between two cells of no change books nothing (the common
-                    // case, tested on the compact index first)
-                    if t[c] >= 1 && t[c] < g.n[c] as isize {
-                        let r = g.cell_index(i as usize, j as usize, k as usize);
-                        if de[r] == 0.0 && de[r - stride] == 0.0 {
-                            continue;
-                        }
-                    }
-                    if !g.face_updated(c, t) {
-                        continue;
-                    }
-                    let mut tl = t;
-                    tl[c] -= 1;
-                    let (l, r) = (change(tl), change(t));
-                    if l.is_none_or(|x| x.1 == 0.0) && r.is_none_or(|x| x.1 == 0.0) {
-                        continue;
-                    }
-                    let uc = fl.u[c].at(i, j, k) * h3;
-                    for (ci, de) in [l, r].into_iter().flatten() {
-                        if de != 0.0 {
-                            if let Some(b) = owner(ci) {
-                                v.push((b, 0.5 * de * uc));
-                            }
-                        }
+    // Each face's bookings (body, ½ Δe u_c h³) in scan order, found in z-slabs, then added in
+    // that order: the serial sums for any thread count. An inner face between two cells of no
+    // change books nothing (the common case).
+    let mut out = vec![[0.0; 3]; bodies];
+    for c in 0..3 {
+        let skip = |l: usize, r: usize| de[l] == 0.0 && de[r] == 0.0;
+        let booked = scan_faces(g, c, threads, skip, |t, v: &mut Vec<(usize, f64)>| {
+            if !g.face_updated(c, t) {
+                return;
+            }
+            let mut tl = t;
+            tl[c] -= 1;
+            let (l, r) = (change(tl), change(t));
+            if l.is_none_or(|x| x.1 == 0.0) && r.is_none_or(|x| x.1 == 0.0) {
+                return;
+            }
+            let uc = fl.u[c].at(t[0], t[1], t[2]) * h3;
+            for (ci, de) in [l, r].into_iter().flatten() {
+                if de != 0.0 {
+                    if let Some(b) = owner(ci) {
+                        v.push((b, 0.5 * de * uc));
                     }
                 }
             }
-        }
-        v
-    };
-    let slab = &slab;
-    let mut out = vec![[0.0; 3]; bodies];
-    for c in 0..3 {
-        let d = g.face_dims(c);
-        let t = par::threads_for(d[0] * d[1] * d[2], threads);
-        let jobs: Vec<_> = par::ranges(d[2], t).into_iter().map(|(k0, k1)| move || slab(c, k0, k1)).collect();
-        for part in par::run_jobs(jobs) {
-            for (b, x) in part {
-                if let Some(o) = out.get_mut(b) {
-                    o[c] += x;
-                }
+        });
+        for (b, x) in booked {
+            if let Some(o) = out.get_mut(b) {
+                o[c] += x;
             }
         }
     }

@@ -264,41 +264,33 @@ impl Level {
     /// result is the serial one.
     #[cfg(test)]
     fn gs_color(&mut self, color: usize) {
-        let n = self.n;
-        // an odd periodic z extent couples plane n−1 to plane 0 of the same colour: keep the
-        // serial order (one slab)
-        let zwrap = self.periodic[2] && n[2] > 1;
-        if zwrap && n[2] % 2 == 1 {
+        if self.odd_periodic_z() {
             self.gs_color_serial(color);
             return;
         }
+        self.on_shared_x(|this, shared, slabs| {
+            // SAFETY: see SweepX: a slab writes `color` in its planes and reads the other
+            // colour, which no slab writes in this half sweep.
+            let sweep = |k0: usize, k1: usize| (k0..k1).for_each(|k| unsafe { this.gs_plane(shared, color, k) });
+            let sweep = &sweep;
+            par::run_jobs(slabs.iter().map(|&(k0, k1)| move || sweep(k0, k1)).collect());
+        });
+    }
+
+    /// An odd periodic z extent couples plane n−1 to plane 0 of the same colour: the sweeps
+    /// keep the serial order (one slab).
+    fn odd_periodic_z(&self) -> bool {
+        self.periodic[2] && self.n[2] > 1 && self.n[2] % 2 == 1
+    }
+
+    /// `f(level, x shared by the slabs, the z-slabs of the level's threads)` with `x` taken out
+    /// of the level for the call ([`SweepX`]).
+    fn on_shared_x(&mut self, f: impl FnOnce(&Level, &SweepX, &[(usize, usize)])) {
         let threads = par::threads_for(self.cells(), self.threads);
+        let slabs = par::ranges(self.n[2], threads);
         let mut x = std::mem::take(&mut self.x);
         let shared = SweepX { ptr: x.as_mut_ptr(), len: x.len() };
-        let this = &*self;
-        let shared = &shared;
-        let sweep = |k0: usize, k1: usize| {
-            // SAFETY (reads and writes below): see SweepX; c and the neighbours are cells of
-            // the level (the indices offsum uses on a slice).
-            let get = |q: usize| unsafe { shared.get(q) };
-            for k in k0..k1 {
-                for j in 0..n[1] {
-                    let mut i = (color + j + k) % 2;
-                    while i < n[0] {
-                        let c = fidx(n, i, j, k);
-                        let d = this.diag[c];
-                        if d > 0.0 {
-                            let v = (this.b[c] + this.offsum_with(get, i, j, k)) / d;
-                            unsafe { shared.set(c, v) };
-                        }
-                        i += 2;
-                    }
-                }
-            }
-        };
-        let sweep = &sweep;
-        let jobs: Vec<_> = par::ranges(n[2], threads).into_iter().map(|(k0, k1)| move || sweep(k0, k1)).collect();
-        par::run_jobs(jobs);
+        f(self, &shared, &slabs);
         self.x = x;
     }
 
@@ -309,39 +301,34 @@ impl Level {
     /// the slab's first and last planes of `second`, which read the neighbouring slabs'
     /// `first` planes, follow in a second pass. The same bits as the two half sweeps.
     fn gs_pair(&mut self, first: usize, second: usize) {
-        let n = self.n;
-        if self.periodic[2] && n[2] > 1 && n[2] % 2 == 1 {
+        if self.odd_periodic_z() {
             self.gs_color_serial(first);
             self.gs_color_serial(second);
             return;
         }
-        let threads = par::threads_for(self.cells(), self.threads);
-        let mut x = std::mem::take(&mut self.x);
-        let shared = SweepX { ptr: x.as_mut_ptr(), len: x.len() };
-        let (this, shared) = (&*self, &shared);
-        // SAFETY (in both passes): see SweepX and the doc above: a slab writes `first` in its
-        // planes and `second` in its inner planes, then (second pass) `second` in its first and
-        // last plane; what it reads there no other slab writes in that pass.
-        let plane = |color: usize, k: usize| unsafe { this.gs_plane(shared, color, k) };
-        let slabs = par::ranges(n[2], threads);
-        let sweep = |k0: usize, k1: usize| {
-            for k in k0..k1 {
-                plane(first, k);
-                if k >= k0 + 2 {
-                    plane(second, k - 1);
+        self.on_shared_x(|this, shared, slabs| {
+            // SAFETY (in both passes): see SweepX and the doc above: a slab writes `first` in its
+            // planes and `second` in its inner planes, then (second pass) `second` in its first
+            // and last plane; what it reads there no other slab writes in that pass.
+            let plane = |color: usize, k: usize| unsafe { this.gs_plane(shared, color, k) };
+            let sweep = |k0: usize, k1: usize| {
+                for k in k0..k1 {
+                    plane(first, k);
+                    if k >= k0 + 2 {
+                        plane(second, k - 1);
+                    }
                 }
-            }
-        };
-        let edges = |k0: usize, k1: usize| {
-            plane(second, k0);
-            if k1 - 1 > k0 {
-                plane(second, k1 - 1);
-            }
-        };
-        let (sweep, edges) = (&sweep, &edges);
-        par::run_jobs(slabs.iter().map(|&(k0, k1)| move || sweep(k0, k1)).collect());
-        par::run_jobs(slabs.iter().map(|&(k0, k1)| move || edges(k0, k1)).collect());
-        self.x = x;
+            };
+            let edges = |k0: usize, k1: usize| {
+                plane(second, k0);
+                if k1 - 1 > k0 {
+                    plane(second, k1 - 1);
+                }
+            };
+            let (sweep, edges) = (&sweep, &edges);
+            par::run_jobs(slabs.iter().map(|&(k0, k1)| move || sweep(k0, k1)).collect());
+            par::run_jobs(slabs.iter().map(|&(k0, k1)| move || edges(k0, k1)).collect());
+        });
     }
 
     /// The Gauss–Seidel update of the cells of `color` in plane k, in index order.
@@ -369,20 +356,11 @@ impl Level {
 
     /// [`Level::gs_color`] in one pass in index order (a cell may read one updated this sweep).
     fn gs_color_serial(&mut self, color: usize) {
-        let n = self.n;
         let mut x = std::mem::take(&mut self.x);
-        for k in 0..n[2] {
-            for j in 0..n[1] {
-                let mut i = (color + j + k) % 2;
-                while i < n[0] {
-                    let c = fidx(n, i, j, k);
-                    let d = self.diag[c];
-                    if d > 0.0 {
-                        x[c] = (self.b[c] + self.offsum(&x, i, j, k)) / d;
-                    }
-                    i += 2;
-                }
-            }
+        let shared = SweepX { ptr: x.as_mut_ptr(), len: x.len() };
+        for k in 0..self.n[2] {
+            // SAFETY: one thread, the planes in order.
+            unsafe { self.gs_plane(&shared, color, k) };
         }
         self.x = x;
     }
