@@ -206,7 +206,7 @@ fn scan_faces<T: Send>(
 
 /// `impose`: on every updated face with body weights,
 /// u ← (1 − a_L − a_R) u + a_L (U_L + ω_L × r_L)_c + a_R (U_R + ω_R × r_R)_c; ghosts refilled.
-/// `bodies` indexed by body (the owners in `frac`).
+/// `bodies` indexed by body (the owners in `faces`).
 pub fn impose(fl: &mut CpuFluid, faces: &BodyFaces, bodies: &[RigidMotion]) {
     let mut writes: Vec<(usize, usize, f64)> = Vec::with_capacity(faces.0.len());
     {
