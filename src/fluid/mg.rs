@@ -22,7 +22,7 @@
 //! Gauss-Seidel, pre red→black, post black→red (`nu` sweeps each); coarsest level:
 //! `coarse_sweeps` symmetric sweeps. Every loop runs in a fixed order: the result is
 //! deterministic. The two half sweeps of a pair run in one pass over the planes
-//! ([`Level::gs_pair`], the second colour one plane behind), and the prolongation separably
+//! (`Level::gs_pair`, the second colour one plane behind), and the prolongation separably
 //! (x, then y per coarse plane, then z): both with the arithmetic of the plain loops, so the
 //! same bits with less memory traffic.
 //!
@@ -257,7 +257,8 @@ impl Level {
         par::add_in_order(parts)
     }
 
-    /// One Gauss-Seidel half sweep over the cells of `color` ((i+j+k) mod 2), in z-slabs on
+    /// The reference `gs_pair` is tested against (tests only): one Gauss-Seidel half sweep
+    /// over the cells of `color` ((i+j+k) mod 2), in z-slabs on
     /// the level's threads, all on the one `x` ([`SweepX`]): a slab writes cells of `color` in
     /// its planes and reads the other colour, which no slab changes in this half sweep, in its
     /// planes and the two around it; within a plane it goes in the serial order. So the
@@ -354,7 +355,8 @@ impl Level {
         }
     }
 
-    /// [`Level::gs_color`] in one pass in index order (a cell may read one updated this sweep).
+    /// One half sweep of `color` in one pass in index order (a cell may read one updated this
+    /// sweep): the sweeps of an odd periodic z extent.
     fn gs_color_serial(&mut self, color: usize) {
         let mut x = std::mem::take(&mut self.x);
         let shared = SweepX { ptr: x.as_mut_ptr(), len: x.len() };
@@ -475,7 +477,7 @@ pub fn level_extents(n: [usize; 3], periodic: [bool; 3]) -> Vec<[usize; 3]> {
     }
 }
 
-/// A level's `x` shared by the z-slabs of one red-black half sweep ([`Level::gs_color`]).
+/// A level's `x` shared by the z-slabs of the red-black sweeps ([`Level::gs_pair`]).
 /// Each slab writes only cells of the sweep's colour in its own planes and reads only cells of
 /// the other colour outside them (the 7-point neighbours of a cell; an odd periodic z extent,
 /// whose wrap pairs cells of one colour, takes the serial sweep instead), so no cell is read and
@@ -532,12 +534,19 @@ fn prolong_1d(i: usize, nf: usize, nc: usize, coarsened: bool, periodic: bool) -
 }
 
 /// Coarse plane `zc` of `c` interpolated onto the fine (x, y) plane of extents `fnn`:
-/// out[j nx + i] = w_yi X(yi) + w_yj X(yj), X(yc) = w_xi e(xi, yc) + w_xj e(xj, yc).
-fn prolong_plane(c: &Level, tabs: &[Vec<(usize, usize, f64, f64)>; 3], fnn: [usize; 3], zc: usize, out: &mut [f64]) {
+/// out[j nx + i] = w_yi X(yi) + w_yj X(yj), X(yc) = w_xi e(xi, yc) + w_xj e(xj, yc); `rows`
+/// (scratch, c.n[1] × nx) takes X per coarse row and fine i.
+fn prolong_plane(
+    c: &Level,
+    tabs: &[Vec<(usize, usize, f64, f64)>; 3],
+    fnn: [usize; 3],
+    zc: usize,
+    rows: &mut Vec<f64>,
+    out: &mut [f64],
+) {
     let nx = fnn[0];
     let e = |x: usize, y: usize| c.x[fidx(c.n, x, y, zc)];
-    // X per coarse row and fine i, row by row as the y-interpolation needs them
-    let mut rows: Vec<f64> = vec![0.0; c.n[1] * nx];
+    rows.resize(c.n[1] * nx, 0.0);
     for yc in 0..c.n[1] {
         let row = &mut rows[yc * nx..(yc + 1) * nx];
         for (i, v) in row.iter_mut().enumerate() {
@@ -560,21 +569,34 @@ struct ProlongPlanes {
     keys: [Option<usize>; 3],
     data: [Vec<f64>; 3],
     next: usize,
+    /// Scratch of the plane maker.
+    rows: Vec<f64>,
 }
 
 impl ProlongPlanes {
     fn new(nxy: usize) -> ProlongPlanes {
-        ProlongPlanes { keys: [None; 3], data: [vec![0.0; nxy], vec![0.0; nxy], vec![0.0; nxy]], next: 0 }
+        ProlongPlanes {
+            keys: [None; 3],
+            data: [vec![0.0; nxy], vec![0.0; nxy], vec![0.0; nxy]],
+            next: 0,
+            rows: Vec::new(),
+        }
     }
 
-    /// Planes `zi` and `zj` (made by `make(zc, out)` when not kept; `zi` is not evicted for `zj`).
-    fn pair(&mut self, zi: usize, zj: usize, mut make: impl FnMut(usize, &mut [f64])) -> (&[f64], &[f64]) {
+    /// Planes `zi` and `zj` (made by `make(zc, scratch, out)` when not kept; `zi` is not
+    /// evicted for `zj`).
+    fn pair(
+        &mut self,
+        zi: usize,
+        zj: usize,
+        mut make: impl FnMut(usize, &mut Vec<f64>, &mut [f64]),
+    ) -> (&[f64], &[f64]) {
         let a = self.slot(zi, None, &mut make);
         let b = self.slot(zj, Some(a), &mut make);
         (&self.data[a], &self.data[b])
     }
 
-    fn slot(&mut self, z: usize, keep: Option<usize>, make: &mut impl FnMut(usize, &mut [f64])) -> usize {
+    fn slot(&mut self, z: usize, keep: Option<usize>, make: &mut impl FnMut(usize, &mut Vec<f64>, &mut [f64])) -> usize {
         if let Some(s) = self.keys.iter().position(|&k| k == Some(z)) {
             return s;
         }
@@ -583,7 +605,7 @@ impl ProlongPlanes {
             s = (s + 1) % 3;
         }
         self.next = (s + 1) % 3;
-        make(z, &mut self.data[s]);
+        make(z, &mut self.rows, &mut self.data[s]);
         self.keys[s] = Some(z);
         s
     }
@@ -757,7 +779,7 @@ impl Multigrid {
             let mut planes = ProlongPlanes::new(nxy);
             for (kk, plane) in xs.chunks_mut(nxy).enumerate() {
                 let (zi, zj, wzi, wzj) = tabs[2][k0 + kk];
-                let (bi, bj) = planes.pair(zi, zj, |zc, out| prolong_plane(c, tabs, fnn, zc, out));
+                let (bi, bj) = planes.pair(zi, zj, |zc, rows, out| prolong_plane(c, tabs, fnn, zc, rows, out));
                 for ((x, &vi), &vj) in plane.iter_mut().zip(bi).zip(bj) {
                     *x += wzi * vi + wzj * vj;
                 }
