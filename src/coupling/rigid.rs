@@ -17,7 +17,7 @@ use glam::{DQuat, DVec3};
 use super::fraction::{image, Fraction, NO_OWNER};
 use crate::dem::types::{Body, ForceTorque, BODY_ACTIVE};
 use crate::fluid::cpu::CpuFluid;
-use crate::fluid::grid::{fill_velocity, Grid};
+use crate::fluid::grid::{fill_velocity_on, Grid};
 use crate::scene::Scene;
 
 /// The rigid motion of one body as the water sees it.
@@ -233,7 +233,8 @@ pub fn impose(fl: &mut CpuFluid, faces: &BodyFaces, bodies: &[RigidMotion]) {
     for (c, id, v) in writes {
         fl.u[c].data[id] = v;
     }
-    fill_velocity(&fl.grid, &mut fl.u);
+    let threads = fl.threads();
+    fill_velocity_on(&fl.grid, &mut fl.u, threads);
 }
 
 /// `reduce`: the field moments of every body (index = body) over its updated faces, with the

@@ -16,7 +16,7 @@
 //!    viscous Δt bound of step 1 goes.
 
 use super::case::{FluidSpec, Limiter, ViscousScheme};
-use super::grid::{fill_scalar, fill_velocity, Field, Grid, Side, G};
+use super::grid::{fill_scalar_on, fill_velocity, fill_velocity_on, Field, Grid, Side, G};
 use super::mg::{Multigrid, SolveStats};
 use super::par;
 use super::viscous::{self, ViscousStats};
@@ -280,7 +280,7 @@ impl CpuFluid {
     }
 
     fn fill_phi(&mut self) {
-        fill_scalar(&self.grid, &mut self.phi, |wet| if wet { 1.0 } else { 0.0 });
+        fill_scalar_on(&self.grid, &mut self.phi, self.threads, |wet| if wet { 1.0 } else { 0.0 });
     }
 
     /// Position of face `t` of component `c`, m.
@@ -381,31 +381,44 @@ impl CpuFluid {
     pub fn max_divergence(&self) -> f64 {
         let g = &self.grid;
         let n = g.n;
-        let mut m: f64 = 0.0;
-        for k in 0..n[2] {
-            for j in 0..n[1] {
-                for i in 0..n[0] {
-                    if g.solid[g.cell_index(i, j, k)] >= 0.5 {
-                        continue;
-                    }
-                    let mut d = 0.0;
-                    for (a, f) in self.u.iter().enumerate() {
-                        if n[a] == 1 && g.periodic(a) {
+        // z-planes on the pool (a max is exact: the serial value for any thread count)
+        par::max_over(n[2], self.threads_for_planes(), |k0, k1| {
+            let mut m: f64 = 0.0;
+            for k in k0..k1 {
+                for j in 0..n[1] {
+                    for i in 0..n[0] {
+                        if g.solid[g.cell_index(i, j, k)] >= 0.5 {
                             continue;
                         }
-                        let id = f.id(i as isize, j as isize, k as isize);
-                        d += f.data[id + f.stride(a)] - f.data[id];
+                        let mut d = 0.0;
+                        for (a, f) in self.u.iter().enumerate() {
+                            if n[a] == 1 && g.periodic(a) {
+                                continue;
+                            }
+                            let id = f.id(i as isize, j as isize, k as isize);
+                            d += f.data[id + f.stride(a)] - f.data[id];
+                        }
+                        m = m.max(d.abs() / g.h);
                     }
-                    m = m.max(d.abs() / g.h);
                 }
             }
-        }
-        m
+            m
+        })
+    }
+
+    /// Threads for a loop over the grid's z-planes: [`par::threads_for`] of its cells, at
+    /// most one per plane.
+    fn threads_for_planes(&self) -> usize {
+        let n = self.grid.n;
+        par::threads_for(n[0] * n[1] * n[2], self.threads).min(n[2])
     }
 
     /// Largest face speed per component, m/s.
     pub fn max_speed(&self) -> [f64; 3] {
-        [0, 1, 2].map(|c| self.upd[c].iter().map(|&i| self.u[c].data[i].abs()).fold(0.0, f64::max))
+        [0, 1, 2].map(|c| {
+            let (upd, u) = (&self.upd[c], &self.u[c].data);
+            par::max_over(upd.len(), par::threads_for(upd.len(), self.threads), |a, b| upd[a..b].iter().map(|&i| u[i].abs()).fold(0.0, f64::max))
+        })
     }
 
     /// The step Δt would take now (before the end-time cap).
@@ -599,7 +612,7 @@ impl CpuFluid {
                 }
             }
         });
-        fill_scalar(&self.grid, mu, |_| a.viscosity);
+        fill_scalar_on(&self.grid, mu, self.threads, |_| a.viscosity);
     }
 
     /// Fine-level face weights 1/ρ_f (0 on walls, blocked faces and 1-cell periodic axes;
@@ -853,7 +866,7 @@ impl CpuFluid {
                 }
             });
         }
-        fill_velocity(g, u);
+        fill_velocity_on(g, u, self.threads);
         stats
     }
 
@@ -935,7 +948,7 @@ impl CpuFluid {
             });
         }
         extrapolate_outflow(&self.grid, &mut self.u1);
-        fill_velocity(&self.grid, &mut self.u1);
+        fill_velocity_on(&self.grid, &mut self.u1, self.threads);
         if let Some(v) = self.implicit_viscous(1, &mu, dt) {
             st.viscous[0] = v;
         }
@@ -957,7 +970,7 @@ impl CpuFluid {
         }
         self.f = out;
         extrapolate_outflow(&self.grid, &mut self.u);
-        fill_velocity(&self.grid, &mut self.u);
+        fill_velocity_on(&self.grid, &mut self.u, self.threads);
         if let Some(v) = self.implicit_viscous(0, &mu, 0.5 * dt) {
             st.viscous[1] = v;
         }

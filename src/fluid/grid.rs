@@ -267,28 +267,65 @@ fn wet(z: f64, depth: f64) -> bool {
     z < depth
 }
 
-/// Iterate over all padded (a, b) pairs of the two axes other than `axis`, calling `f(t)` with
-/// the triple whose `axis` entry is 0 (the caller overwrites it).
-fn for_lines(f: &Field, axis: usize, mut body: impl FnMut([isize; 3])) {
-    let g = G as isize;
-    let (a1, a2) = match axis {
-        0 => (1, 2),
-        1 => (0, 2),
-        _ => (0, 1),
-    };
-    for y in -g..(f.n[a2] as isize + g) {
-        for x in -g..(f.n[a1] as isize + g) {
-            let mut t = [0isize; 3];
-            t[a1] = x;
-            t[a2] = y;
-            body(t);
-        }
+/// Whole padded z-planes of a field (`data[0]` is the field's entry `base`): what one piece of
+/// a ghost fill reads and writes.
+struct Planes<'a> {
+    data: &'a mut [f64],
+    base: usize,
+    np: [usize; 3],
+}
+
+impl Planes<'_> {
+    #[inline]
+    fn at(&self, t: [isize; 3]) -> usize {
+        let g = G as isize;
+        (((t[2] + g) * self.np[1] as isize + (t[1] + g)) * self.np[0] as isize + (t[0] + g)) as usize - self.base
+    }
+    #[inline]
+    fn get(&self, t: [isize; 3]) -> f64 {
+        self.data[self.at(t)]
+    }
+    #[inline]
+    fn set(&mut self, t: [isize; 3], v: f64) {
+        let i = self.at(t);
+        self.data[i] = v;
     }
 }
 
-#[inline]
-fn idx(f: &Field, t: [isize; 3]) -> usize {
-    f.id(t[0], t[1], t[2])
+/// Call `body(planes, t)` for every padded line of `f` along `axis` (`t[axis]` = 0, the caller
+/// overwrites it). Lines along x and y lie in one z-plane and write only their own entries, so
+/// those run in z-slabs of padded planes on up to `threads` threads of the pool; lines along z
+/// run on the calling thread. Every entry gets the serial loop's value for any thread count.
+fn for_lines(f: &mut Field, axis: usize, threads: usize, body: impl Fn(&mut Planes, [isize; 3]) + Sync) {
+    let g = G as isize;
+    let (n, np) = (f.n, f.np);
+    let lines = |planes: &mut Planes, k0: isize, k1: isize| {
+        let (a1, a2) = if axis == 0 { (1, 2) } else { (0, 2) };
+        for y in k0..k1 {
+            for x in -g..(n[a1] as isize + g) {
+                let mut t = [0isize; 3];
+                t[a1] = x;
+                t[a2] = y;
+                body(planes, t);
+            }
+        }
+    };
+    if axis == 2 {
+        let mut planes = Planes { data: &mut f.data, base: 0, np };
+        for y in -g..(n[1] as isize + g) {
+            for x in -g..(n[0] as isize + g) {
+                body(&mut planes, [x, y, 0]);
+            }
+        }
+        return;
+    }
+    let plane = np[0] * np[1];
+    let t = if np[2] * plane < super::par::PAR_MIN { 1 } else { threads };
+    super::par::for_units(&mut f.data, plane, t, |pk0, piece| {
+        let pk1 = pk0 + piece.len() / plane;
+        let mut planes = Planes { data: piece, base: pk0 * plane, np };
+        lines(&mut planes, pk0 as isize - g, pk1 as isize - g);
+    });
 }
 
 /// Write the ghost layers (and the boundary faces of walls and inflows) of velocity
@@ -296,12 +333,17 @@ fn idx(f: &Field, t: [isize; 3]) -> usize {
 /// Outflow boundary faces are left alone: the momentum step extrapolates them and the
 /// projection corrects them.
 pub fn fill_velocity_component(grid: &Grid, f: &mut Field, c: usize) {
+    fill_velocity_component_on(grid, f, c, 1);
+}
+
+/// [`fill_velocity_component`] on up to `threads` threads of the pool (the same values).
+pub fn fill_velocity_component_on(grid: &Grid, f: &mut Field, c: usize, threads: usize) {
     let g = G as isize;
     for axis in 0..3 {
         let na = grid.n[axis] as isize;
         let sides = grid.sides[axis];
         let h = grid.h;
-        for_lines(&f.clone_shape(), axis, |mut t| {
+        for_lines(f, axis, threads, |f, mut t| {
             // height of this line above the grid's bottom (for inflow depth)
             let z = if axis == 2 {
                 0.0
@@ -310,9 +352,9 @@ pub fn fill_velocity_component(grid: &Grid, f: &mut Field, c: usize) {
             } else {
                 (t[2] as f64 + 0.5) * h
             };
-            let get = |f: &Field, t: &mut [isize; 3], x: isize| {
+            let get = |f: &Planes, t: &mut [isize; 3], x: isize| {
                 t[axis] = x;
-                f.data[idx(f, *t)]
+                f.get(*t)
             };
             if axis == c {
                 // normal component, faces 0..=na
@@ -320,14 +362,12 @@ pub fn fill_velocity_component(grid: &Grid, f: &mut Field, c: usize) {
                     for s in 0..=g {
                         let v = get(f, &mut t, s);
                         t[axis] = na + s;
-                        let i = idx(f, t);
-                        f.data[i] = v;
+                        f.set(t, v);
                     }
                     for s in 1..=g {
                         let v = get(f, &mut t, na - s);
                         t[axis] = -s;
-                        let i = idx(f, t);
-                        f.data[i] = v;
+                        f.set(t, v);
                     }
                     return;
                 }
@@ -340,21 +380,18 @@ pub fn fill_velocity_component(grid: &Grid, f: &mut Field, c: usize) {
                     match vb {
                         Some(vb) => {
                             t[axis] = bnd;
-                            let i = idx(f, t);
-                            f.data[i] = vb;
+                            f.set(t, vb);
                             for s in 1..=g {
                                 let v = get(f, &mut t, bnd - dir * s);
                                 t[axis] = bnd + dir * s;
-                                let i = idx(f, t);
-                                f.data[i] = 2.0 * vb - v;
+                                f.set(t, 2.0 * vb - v);
                             }
                         }
                         None => {
                             let v = get(f, &mut t, bnd);
                             for s in 1..=g {
                                 t[axis] = bnd + dir * s;
-                                let i = idx(f, t);
-                                f.data[i] = v;
+                                f.set(t, v);
                             }
                         }
                     }
@@ -365,12 +402,10 @@ pub fn fill_velocity_component(grid: &Grid, f: &mut Field, c: usize) {
                     for s in 0..g {
                         let v = get(f, &mut t, s);
                         t[axis] = na + s;
-                        let i = idx(f, t);
-                        f.data[i] = v;
+                        f.set(t, v);
                         let v = get(f, &mut t, na - 1 - s);
                         t[axis] = -1 - s;
-                        let i = idx(f, t);
-                        f.data[i] = v;
+                        f.set(t, v);
                     }
                     return;
                 }
@@ -393,8 +428,7 @@ pub fn fill_velocity_component(grid: &Grid, f: &mut Field, c: usize) {
                             Side::Periodic => unreachable!(),
                         };
                         t[axis] = first + dir * (s + 1);
-                        let i = idx(f, t);
-                        f.data[i] = v;
+                        f.set(t, v);
                     }
                 }
             }
@@ -402,56 +436,56 @@ pub fn fill_velocity_component(grid: &Grid, f: &mut Field, c: usize) {
     }
 }
 
-impl Field {
-    /// Same extents, no data (for iterating while mutating `self`).
-    fn clone_shape(&self) -> Field {
-        Field { n: self.n, np: self.np, data: Vec::new() }
-    }
-}
-
 /// Ghosts of all three velocity components.
 pub fn fill_velocity(grid: &Grid, u: &mut [Field; 3]) {
+    fill_velocity_on(grid, u, 1);
+}
+
+/// [`fill_velocity`] on up to `threads` threads of the pool (the same values).
+pub fn fill_velocity_on(grid: &Grid, u: &mut [Field; 3], threads: usize) {
     for (c, f) in u.iter_mut().enumerate() {
-        fill_velocity_component(grid, f, c);
+        fill_velocity_component_on(grid, f, c, threads);
     }
 }
 
 /// Ghosts of a cell-centred scalar: walls and outflow copy the neighbour (zero gradient),
 /// periodic wraps, an inflow gives `inflow_value(wet)` (φ: 1 below the depth, 0 above).
-pub fn fill_scalar(grid: &Grid, f: &mut Field, inflow_value: impl Fn(bool) -> f64) {
+pub fn fill_scalar(grid: &Grid, f: &mut Field, inflow_value: impl Fn(bool) -> f64 + Sync) {
+    fill_scalar_on(grid, f, 1, inflow_value);
+}
+
+/// [`fill_scalar`] on up to `threads` threads of the pool (the same values).
+pub fn fill_scalar_on(grid: &Grid, f: &mut Field, threads: usize, inflow_value: impl Fn(bool) -> f64 + Sync) {
     let g = G as isize;
     for axis in 0..3 {
         let na = grid.n[axis] as isize;
         let sides = grid.sides[axis];
         let h = grid.h;
-        for_lines(&f.clone_shape(), axis, |mut t| {
+        for_lines(f, axis, threads, |f, mut t| {
             let z = (t[2] as f64 + 0.5) * h;
             if sides[0] == Side::Periodic {
                 for s in 0..g {
                     t[axis] = s;
-                    let v = f.data[idx(f, t)];
+                    let v = f.get(t);
                     t[axis] = na + s;
-                    let i = idx(f, t);
-                    f.data[i] = v;
+                    f.set(t, v);
                     t[axis] = na - 1 - s;
-                    let v = f.data[idx(f, t)];
+                    let v = f.get(t);
                     t[axis] = -1 - s;
-                    let i = idx(f, t);
-                    f.data[i] = v;
+                    f.set(t, v);
                 }
                 return;
             }
             for (side, first, dir) in [(sides[0], 0isize, -1isize), (sides[1], na - 1, 1)] {
                 for s in 0..g {
                     t[axis] = first - dir * s;
-                    let mirror = f.data[idx(f, t)];
+                    let mirror = f.get(t);
                     let v = match side {
                         Side::Inflow { depth, .. } => inflow_value(wet(z, depth)),
                         _ => mirror,
                     };
                     t[axis] = first + dir * (s + 1);
-                    let i = idx(f, t);
-                    f.data[i] = v;
+                    f.set(t, v);
                 }
             }
         });

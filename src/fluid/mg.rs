@@ -738,7 +738,8 @@ impl Multigrid {
             [0, 1, 2].map(|a| (0..c.n[a]).map(|ci| restrict_1d(ci, f.n[a], f.coarsen[a], f.periodic[a])).collect());
         let cn = c.n;
         let nxy = cn[0] * cn[1];
-        par::for_units(&mut c.b, nxy, f.threads, |k0, bs| {
+        // the work is the fine level's (8–27 reads per coarse entry)
+        par::for_units_on(&mut c.b, nxy, par::threads_for(f.r.len(), f.threads), |k0, bs| {
             for (kk, plane) in bs.chunks_mut(nxy).enumerate() {
                 let k = k0 + kk;
                 for j in 0..cn[1] {

@@ -48,9 +48,26 @@ pub fn map_units<T: Send, R: Send>(
     threads: usize,
     f: impl Fn(usize, &mut [T]) -> R + Sync,
 ) -> Vec<R> {
+    let t = threads_for(out.len(), threads);
+    map_units_on(out, unit, t, f)
+}
+
+/// [`for_units`] on exactly `threads` pieces (at most one per unit), for a loop whose work is
+/// not its output's length (a restriction reads 8–27 fine entries per coarse one): the caller
+/// picks `threads`, e.g. by [`threads_for`] of the entries it reads.
+pub fn for_units_on<T: Send>(out: &mut [T], unit: usize, threads: usize, f: impl Fn(usize, &mut [T]) + Sync) {
+    map_units_on(out, unit, threads, f);
+}
+
+fn map_units_on<T: Send, R: Send>(
+    out: &mut [T],
+    unit: usize,
+    threads: usize,
+    f: impl Fn(usize, &mut [T]) -> R + Sync,
+) -> Vec<R> {
     let unit = unit.max(1);
     let units = out.len() / unit;
-    let t = threads_for(out.len(), threads);
+    let t = threads.max(1).min(units.max(1));
     if t == 1 {
         return vec![f(0, out)];
     }
@@ -86,6 +103,20 @@ pub fn sum_chunked(n: usize, threads: usize, part: impl Fn(usize, usize) -> f64 
         s += v;
     }
     s
+}
+
+/// max(0, max over `0..n` of `part(lo, hi)`), the range split into at most `threads` pieces
+/// ([`ranges`]; the caller picks `threads`, e.g. by [`threads_for`] of the entries the loop
+/// reads): a max is exact, so the value is the serial fold's for any thread count (`part`
+/// folds its range with `f64::max`, which skips NaN).
+pub fn max_over(n: usize, threads: usize, part: impl Fn(usize, usize) -> f64 + Sync) -> f64 {
+    let t = threads.max(1).min(n.max(1));
+    if t == 1 {
+        return part(0, n).max(0.0);
+    }
+    let part = &part;
+    let jobs: Vec<_> = ranges(n, t).into_iter().map(|(a, b)| move || part(a, b)).collect();
+    run_jobs(jobs).into_iter().fold(0.0, f64::max)
 }
 
 /// The sum of per-chunk partial sums in chunk order (how [`sum_chunked`] adds them).
@@ -144,6 +175,20 @@ pub fn chunks_mut2<R: Send>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn max_over_is_the_serial_fold_for_any_threads() {
+        let n = 3 * PAR_MIN + 77;
+        let mut v: Vec<f64> = (0..n).map(|i| ((i * 7919) % 1013) as f64 * 1e-3 - 0.4).collect();
+        v[5] = f64::NAN;
+        v[2 * PAR_MIN + 3] = 2.5;
+        let serial = v.iter().copied().fold(0.0, f64::max);
+        for t in 1..=4 {
+            let m = max_over(n, t, |a, b| v[a..b].iter().copied().fold(0.0, f64::max));
+            assert_eq!(m.to_bits(), serial.to_bits(), "threads {t}");
+        }
+        assert_eq!(serial, 2.5);
+    }
 
     #[test]
     fn chunked_sum_is_independent_of_threads() {

@@ -22,7 +22,7 @@
 //! Deterministic for any thread count: the operator writes disjoint entries, the dot products
 //! are the fixed-chunk sums of [`super::par`].
 
-use super::grid::{fill_velocity_component, Field, Grid, Side, G};
+use super::grid::{fill_velocity_component_on, Field, Grid, Side, G};
 use super::par;
 
 /// What the implicit viscous solve of one stage did (the worst of the three components).
@@ -74,9 +74,9 @@ fn homogeneous(grid: &Grid) -> Grid {
 }
 
 /// Ghosts and outflow faces of one component (`extrapolate_outflow` + fill for component c).
-fn fill_component(grid: &Grid, f: &mut Field, c: usize) {
+fn fill_component(grid: &Grid, f: &mut Field, c: usize, threads: usize) {
     super::cpu::extrapolate_outflow_component(grid, f, c);
-    fill_velocity_component(grid, f, c);
+    fill_velocity_component_on(grid, f, c, threads);
 }
 
 /// The per-face constants of one component's system.
@@ -152,7 +152,7 @@ pub fn implicit_step(st: &Stage, u: &mut [Field; 3]) -> ViscousStats {
         for (&(p, _, _), d) in rows.face.iter().zip(&delta) {
             u[c].data[p] += d;
         }
-        fill_component(g, &mut u[c], c);
+        fill_component(g, &mut u[c], c, st.threads);
         out.iterations = out.iterations.max(s.iterations);
         out.residual = out.residual.max(s.residual);
         out.converged &= s.converged;
@@ -191,7 +191,7 @@ fn solve(
         for (&(f, _, _), v) in rows.face.iter().zip(&p) {
             scratch.data[f] = *v;
         }
-        fill_component(hom, &mut scratch, c);
+        fill_component(hom, &mut scratch, c, t);
         let sc = &scratch;
         par::for_units(&mut q, 1, t, |a, piece| {
             for (o, i) in piece.iter_mut().zip(a..) {

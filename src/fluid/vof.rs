@@ -13,7 +13,7 @@
 //! ∫ φ ds over the departing strip of width |C|. Near-empty, near-full and extremum cells use
 //! the donor flux α|C|. A flux never exceeds what the strip can hold (≤ min(α, |C|)).
 
-use super::grid::{fill_scalar, Field, Grid, G};
+use super::grid::{fill_scalar_on, Field, Grid, G};
 use super::par;
 
 /// Cells with α outside [ε, 1 − ε] take the donor flux.
@@ -111,9 +111,15 @@ pub fn advect_counted(
 ) -> f64 {
     let n = grid.n;
     let h = grid.h;
-    let fill = |g: &Grid, f: &mut Field| fill_scalar(g, f, |wet| if wet { 1.0 } else { 0.0 });
+    let fill = |g: &Grid, f: &mut Field| fill_scalar_on(g, f, threads, |wet| if wet { 1.0 } else { 0.0 });
     fill(grid, phi);
-    let phic: Vec<f64> = phi.data.iter().map(|&v| if v > 0.5 { 1.0 } else { 0.0 }).collect();
+    let mut phic = vec![0.0; phi.data.len()];
+    let src = &phi.data;
+    par::for_units(&mut phic, 1, threads, |a, piece| {
+        for (o, &v) in piece.iter_mut().zip(&src[a..]) {
+            *o = if v > 0.5 { 1.0 } else { 0.0 };
+        }
+    });
     let mut clamp: f64 = 0.0;
     let mut flux = Vec::new();
     for &d in &sweep_order(step) {
