@@ -11,7 +11,7 @@ use bytemuck::{Pod, Zeroable};
 use glam::{Quat, Vec3, Vec3A};
 
 use super::clump::{kick_torque, rotate_free};
-use super::order::{permute, permute_lists, unpermute, Order, SORT_EVERY};
+use super::order::{inverse, permute, permute_lists, unpermute_par, Order, SORT_EVERY};
 use super::setup::{initial_state, Grid};
 use super::types::*;
 use super::walls::wall_gap;
@@ -1726,7 +1726,9 @@ impl Backend for CpuBackend {
     /// The state in case order.
     fn snapshot(&mut self) -> Result<Snapshot> {
         let (bc, sc) = (&self.order.body_case, &self.order.sphere_case);
-        let mut bodies = unpermute(&self.bodies, 1, bc);
+        let (si, bi) = (&self.order.sphere_int, &inverse(bc));
+        let th = self.threads;
+        let mut bodies = unpermute_par(&self.bodies, 1, bi, th, PAR_MIN);
         for b in &mut bodies {
             b.members[0] = sc[b.members[0] as usize];
         }
@@ -1740,12 +1742,12 @@ impl Backend for CpuBackend {
         Ok(Snapshot {
             step: self.step,
             bodies,
-            spheres: unpermute(&self.spheres, 1, sc),
-            energy: unpermute(&self.energy, 1, sc),
-            wall_hist: unpermute(&self.wall_hist, self.params.n_walls as usize, sc),
-            passage: unpermute(&self.passage, np, bc),
+            spheres: unpermute_par(&self.spheres, 1, si, th, PAR_MIN),
+            energy: unpermute_par(&self.energy, 1, si, th, PAR_MIN),
+            wall_hist: unpermute_par(&self.wall_hist, self.params.n_walls as usize, si, th, PAR_MIN),
+            passage: unpermute_par(&self.passage, np, bi, th, PAR_MIN),
             bonds,
-            wear: unpermute(&self.wear, 1, sc),
+            wear: unpermute_par(&self.wear, 1, si, th, PAR_MIN),
             rebuilds: self.rebuilds,
             max_contacts: self.max_contacts,
             max_neighbors: self.max_neighbors,

@@ -125,7 +125,60 @@ pub fn permute_lists<T: Copy>(start: &[u32], items: &[T], from: &[u32]) -> (Vec<
     (new_start, out)
 }
 
-/// The inverse of [`permute`] for case order: new row `int` of `rows` goes to row `case[int]`.
+/// Case index → internal index, from the internal → case map `case`.
+pub fn inverse(case: &[u32]) -> Vec<u32> {
+    let mut int = vec![0u32; case.len()];
+    for (i, &c) in case.iter().enumerate() {
+        int[c as usize] = i as u32;
+    }
+    int
+}
+
+/// The inverse of [`permute`] for case order as a gather: case row c ← internal row `int[c]`
+/// (`int` = [`inverse`] of the internal → case map), in contiguous pieces of case rows on up to `threads` threads of the CPU pool
+/// (from `min_rows` rows; a copy, so the same rows for any thread count). A snapshot of a 10k
+/// bed copies ~5 MB this way every series row (issue 11: the serial scatter was ~10 % of a
+/// 2-thread `cdema run`).
+pub(crate) fn unpermute_par<T: Copy + Send + Sync>(rows: &[T], stride: usize, int: &[u32], threads: usize, min_rows: usize) -> Vec<T> {
+    let n = int.len();
+    assert_eq!(rows.len(), n * stride, "unpermute_par: rows of another length");
+    debug_assert!(is_permutation(int), "unpermute_par: `int` is not a permutation");
+    let mut out: Vec<T> = Vec::with_capacity(rows.len());
+    if rows.is_empty() {
+        return out;
+    }
+    // each piece writes (and first touches) its own case rows: no serial zero fill first
+    let gather = |c0: usize, piece: &mut [std::mem::MaybeUninit<T>]| {
+        for (dst, &i) in piece.chunks_exact_mut(stride).zip(&int[c0..]) {
+            for (d, &v) in dst.iter_mut().zip(&rows[i as usize * stride..(i as usize + 1) * stride]) {
+                d.write(v);
+            }
+        }
+    };
+    let t = if n < min_rows { 1 } else { threads.max(1).min(n) };
+    let spare = &mut out.spare_capacity_mut()[..rows.len()];
+    if t == 1 {
+        gather(0, spare);
+    } else {
+        let chunk = n.div_ceil(t);
+        let gather = &gather;
+        let jobs: Vec<_> = spare.chunks_mut(chunk * stride).enumerate().map(|(k, piece)| move || gather(k * chunk, piece)).collect();
+        crate::pool::run_jobs_hot(jobs);
+    }
+    // SAFETY: `int` is a permutation of 0..n (the inverse of the case map), so the pieces
+    // wrote every one of the n·stride entries above.
+    unsafe { out.set_len(rows.len()) };
+    out
+}
+
+fn is_permutation(int: &[u32]) -> bool {
+    let mut seen = vec![false; int.len()];
+    int.iter().all(|&i| (i as usize) < seen.len() && !std::mem::replace(&mut seen[i as usize], true))
+}
+
+/// The inverse of [`permute`] for case order as a scatter: new row `int` of `rows` goes to row
+/// `case[int]` (the reference [`unpermute_par`] is tested against).
+#[cfg(test)]
 pub fn unpermute<T: Copy + Default>(rows: &[T], stride: usize, case: &[u32]) -> Vec<T> {
     let mut out = vec![T::default(); rows.len()];
     for (int, &c) in case.iter().enumerate() {
@@ -195,6 +248,12 @@ mod tests {
         let p = permute(&rows, 3, &from);
         assert_eq!(p, vec![6, 7, 8, 0, 1, 2, 9, 10, 11, 3, 4, 5]);
         assert_eq!(unpermute(&p, 3, &from), rows);
+        let int = inverse(&from);
+        assert_eq!(int, vec![1, 3, 0, 2]);
+        for threads in 1..=3 {
+            assert_eq!(unpermute_par(&p, 3, &int, threads, 1), rows, "threads {threads}");
+        }
+        assert_eq!(unpermute_par::<u32>(&[], 3, &[], 2, 1), Vec::<u32>::new());
     }
 
     #[test]

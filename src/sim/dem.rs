@@ -603,9 +603,29 @@ fn finite4(v: &[f32; 4], n: usize) -> bool {
     v[..n].iter().all(|x| x.is_finite())
 }
 
+/// Whether `x` is ±∞ or NaN (all exponent bits set), without a branch.
+#[inline(always)]
+fn nonfinite(x: f32) -> bool {
+    x.to_bits() & 0x7f80_0000 == 0x7f80_0000
+}
+
+/// Whether any value [`check_finite`] looks at is non-finite: one branch-free pass per array
+/// (issue 11: the per-field checks were ~2 % of a 2-thread `cdema run` of the 10k bed, on the
+/// calling thread alone); the diagnostic pass runs only when this finds something.
+fn any_nonfinite(snap: &Snapshot) -> bool {
+    let v = |a: &[f32; 4], n: usize| a[..n].iter().fold(false, |b, &x| b | nonfinite(x));
+    let spheres = snap.spheres.iter().fold(false, |b, s| b | v(&s.pos_r, 4) | v(&s.vel_m, 3) | v(&s.omega, 3));
+    let energy = snap.energy.iter().fold(false, |b, e| b | nonfinite(e.acc[0]) | nonfinite(e.acc[1]) | nonfinite(e.elastic));
+    let bodies = snap.bodies.iter().fold(false, |b, x| b | v(&x.pos_mass, 3) | v(&x.quat, 4) | v(&x.vel, 3) | v(&x.omega, 3));
+    spheres | energy | bodies
+}
+
 /// `Err(BlowUp)` naming the first sphere with a non-finite value (its own state, its energy
 /// account, or its body's state).
 pub fn check_finite(snap: &Snapshot, step: u64) -> Result<()> {
+    if !any_nonfinite(snap) {
+        return Ok(());
+    }
     let mut first: Option<(u32, String)> = None;
     let mut note = |i: u32, what: String| {
         if first.as_ref().is_none_or(|(j, _)| i < *j) {
@@ -715,6 +735,45 @@ pub(crate) mod tests {
         assert_eq!(steps_of(&scene, Length::Until(100.0 * dt)), 100);
         assert_eq!(steps_of(&scene, Length::Until(100.5 * dt)), 101);
         assert_eq!(steps_of(&scene, Length::Case), 300);
+    }
+
+    /// The branch-free pre-check sees every field the diagnostic pass checks, and only those.
+    #[test]
+    fn fast_finite_check_covers_the_checked_fields() {
+        let scene = scene();
+        let mut b = CpuBackend::new(&scene, 1).unwrap();
+        b.advance(5).unwrap();
+        let s0 = b.snapshot().unwrap();
+        type Poke = fn(&mut Snapshot, f32);
+        let checked: [(&str, Poke); 7] = [
+            ("pos_r", |s, x| s.spheres[3].pos_r[3] = x),
+            ("vel", |s, x| s.spheres[3].vel_m[2] = x),
+            ("omega", |s, x| s.spheres[3].omega[0] = x),
+            ("acc", |s, x| s.energy[2].acc[1] = x),
+            ("elastic", |s, x| s.energy[2].elastic = x),
+            ("quat", |s, x| s.bodies[1].quat[3] = x),
+            ("body omega", |s, x| s.bodies[1].omega[2] = x),
+        ];
+        let ignored: [(&str, Poke); 3] = [
+            ("pos_lo", |s, x| s.spheres[3].pos_lo[0] = x),
+            ("mass lane", |s, x| s.spheres[3].vel_m[3] = x),
+            ("omega lane 3", |s, x| s.spheres[3].omega[3] = x),
+        ];
+        for x in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+            for (name, poke) in checked {
+                let mut s = s0.clone();
+                poke(&mut s, x);
+                assert!(any_nonfinite(&s) && check_finite(&s, 5).is_err(), "{name} = {x}");
+            }
+            for (name, poke) in ignored {
+                let mut s = s0.clone();
+                poke(&mut s, x);
+                assert!(!any_nonfinite(&s) && check_finite(&s, 5).is_ok(), "{name} = {x}");
+            }
+        }
+        let mut s = s0.clone();
+        s.spheres[0].vel_m[0] = f32::MAX;
+        assert!(!any_nonfinite(&s), "large but finite");
     }
 
     #[test]
