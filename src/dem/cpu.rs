@@ -118,6 +118,37 @@ fn ranges(n: usize, threads: usize) -> Vec<(usize, usize)> {
     (0..t).map(|k| (k * chunk, ((k + 1) * chunk).min(n))).filter(|(a, b)| a < b).collect()
 }
 
+/// Split `0..n` into at most `threads` contiguous ranges of near-equal work, sphere i's work
+/// being its own listed pairs `start[i + 1] − start[i]` plus one (its walls and sums): the pair
+/// pass's owners are not spread evenly (a pair belongs to the partner with the lower case
+/// index), and equal sphere counts left one piece ~20 % more pairs on the 10k bed. A function
+/// of the lists only, so the same split for the same state (and any split gives the same bits).
+fn ranges_by_pairs(start: &[u32], n: usize, threads: usize) -> Vec<(usize, usize)> {
+    let t = if n < PAR_MIN { 1 } else { threads.max(1).min(n) };
+    if t == 1 {
+        return ranges(n, 1);
+    }
+    let work = |i: usize| start[i] as u64 + i as u64;
+    let total = work(n);
+    let mut cuts = vec![0usize];
+    for k in 1..t {
+        let target = total * k as u64 / t as u64;
+        // the first i with work(i) ≥ target (work is increasing)
+        let (mut lo, mut hi) = (*cuts.last().unwrap(), n);
+        while lo < hi {
+            let mid = (lo + hi) / 2;
+            if work(mid) < target {
+                lo = mid + 1;
+            } else {
+                hi = mid;
+            }
+        }
+        cuts.push(lo);
+    }
+    cuts.push(n);
+    cuts.windows(2).map(|w| (w[0], w[1])).filter(|(a, b)| a < b).collect()
+}
+
 /// Run `f` compiled for AVX where the CPU has it (VEX three-operand encodings of the same SSE
 /// operations, so the same bits with fewer register copies), else as is.
 #[inline(always)]
@@ -719,7 +750,7 @@ impl CpuBackend {
         let ctx = &PairCtx { p: &p, su, bonded, spheres, olds, prime };
         let t_wall = (self.step as f32) * p.dt;
         let case = &self.order.sphere_case;
-        let rs = ranges(n, self.threads);
+        let rs = ranges_by_pairs(start, n, self.threads);
         self.pass += 1;
         if self.pass == PASS_END {
             // No old stamp may match again.
