@@ -119,16 +119,17 @@ fn ranges(n: usize, threads: usize) -> Vec<(usize, usize)> {
 }
 
 /// Split `0..n` into at most `threads` contiguous ranges of near-equal work, sphere i's work
-/// being its own listed pairs `start[i + 1] − start[i]` plus one (its walls and sums): the pair
-/// pass's owners are not spread evenly (a pair belongs to the partner with the lower case
-/// index), and equal sphere counts left one piece ~20 % more pairs on the 10k bed. A function
-/// of the lists only, so the same split for the same state (and any split gives the same bits).
-fn ranges_by_pairs(start: &[u32], n: usize, threads: usize) -> Vec<(usize, usize)> {
+/// being the length of its row in the packed list `start` (own pairs, incoming entries) plus
+/// `per_sphere` (its walls, sums, loads and stores): the pair pass's owners are not spread
+/// evenly (a pair belongs to the partner with the lower case index), and equal sphere counts
+/// left one piece ~20 % more pairs on the 10k bed. A function of the lists only, so the same
+/// split for the same state (and any split gives the same bits).
+fn ranges_by_list(start: &[u32], n: usize, threads: usize, per_sphere: u64) -> Vec<(usize, usize)> {
     let t = if n < PAR_MIN { 1 } else { threads.max(1).min(n) };
     if t == 1 {
         return ranges(n, 1);
     }
-    let work = |i: usize| start[i] as u64 + i as u64;
+    let work = |i: usize| start[i] as u64 + per_sphere * i as u64;
     let total = work(n);
     let mut cuts = vec![0usize];
     for k in 1..t {
@@ -750,7 +751,7 @@ impl CpuBackend {
         let ctx = &PairCtx { p: &p, su, bonded, spheres, olds, prime };
         let t_wall = (self.step as f32) * p.dt;
         let case = &self.order.sphere_case;
-        let rs = ranges_by_pairs(start, n, self.threads);
+        let rs = ranges_by_list(start, n, self.threads, 1);
         self.pass += 1;
         if self.pass == PASS_END {
             // No old stamp may match again.
@@ -820,7 +821,7 @@ impl CpuBackend {
         let one = self.params.one;
         let inc_start = &self.inc_start;
         let (pair_in, stamp) = (&self.pair_in, self.pass);
-        let rs = ranges(n, self.threads);
+        let rs = ranges_by_list(inc_start, n, self.threads, 2);
         let mut ft = Pieces::new(&mut self.sphere_ft, 1);
         let mut en = Pieces::new(&mut self.energy, 1);
         let mut wr = Pieces::new(&mut self.wear, 1);
@@ -2087,5 +2088,34 @@ mod lane_tests {
         }
         // Every path was exercised many times (the counts are of lanes, out of `cases`).
         assert!(seen.iter().all(|&n| n > 200), "paths seen {seen:?} of {cases}");
+    }
+}
+
+#[cfg(test)]
+mod split_tests {
+    use super::*;
+
+    /// The work split covers 0..n in order and balances the list rows plus the per-sphere
+    /// term to within one sphere's work.
+    #[test]
+    fn list_split_balances_rows() {
+        let n = 3 * PAR_MIN + 17;
+        // rows of 0..9 entries, heavier in the first third
+        let mut start = vec![0u32];
+        for i in 0..n {
+            let len = if i < n / 3 { 9 } else { (i % 4) as u32 };
+            start.push(start[i] + len);
+        }
+        for (threads, per) in [(2, 1u64), (3, 2), (4, 0)] {
+            let rs = ranges_by_list(&start, n, threads, per);
+            assert_eq!(rs.len(), threads);
+            assert_eq!(rs[0].0, 0);
+            assert_eq!(rs.last().unwrap().1, n);
+            assert!(rs.windows(2).all(|w| w[0].1 == w[1].0));
+            let work = |(a, b): (usize, usize)| (start[b] - start[a]) as u64 + per * (b - a) as u64;
+            let (lo, hi) = (rs.iter().map(|&r| work(r)).min().unwrap(), rs.iter().map(|&r| work(r)).max().unwrap());
+            assert!(hi - lo <= 2 * (9 + per), "threads {threads}: {lo} .. {hi}");
+        }
+        assert_eq!(ranges_by_list(&start[..101], 100, 2, 1), vec![(0, 100)]);
     }
 }
