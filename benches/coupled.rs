@@ -17,7 +17,10 @@
 //! impose is two submits (`GpuCoupled::record_before_fluid`) and
 //! projection + VOF + flow is one call (`GpuFluid::step_coupled`), so those are grouped rows.
 //!
-//! Knobs: `CDEMA_BENCH_SCALE` (default 1) scales the timed coupled steps (2 after 1 warm-up);
+//! The CPU rows give per pass the fastest of the timed steps (`fastest`: on a shared machine
+//! the per-pass means of two steps varied by ±30 % between runs), the GPU rows the mean.
+//!
+//! Knobs: `CDEMA_BENCH_SCALE` (default 1) scales the timed coupled steps (4 after 1 warm-up);
 //! `CDEMA_BENCH_COUPLED_CELLS` (default 64) and `CDEMA_BENCH_COUPLED_CLUMPS` (default 1000)
 //! shrink the scene (smoke runs; the size that ran is printed); `CDEMA_BENCH_GPU=0` skips the
 //! GPU column.
@@ -196,11 +199,27 @@ fn mean(samples: &[Times]) -> Times {
     m
 }
 
+/// Per pass the fastest of the timed steps (the bodies rest under water, so the steps do the
+/// same work; the minimum is the estimate least disturbed by other load on a shared machine,
+/// whose per-pass means varied by ±30 % between runs); `n_sub` stays the mean.
+fn fastest(samples: &[Times]) -> Times {
+    let min = |f: fn(&Times) -> f64| samples.iter().map(f).fold(f64::INFINITY, f64::min);
+    Times {
+        fraction: min(|t| t.fraction),
+        impose: min(|t| t.impose),
+        projection: min(|t| t.projection),
+        fluid: min(|t| t.fluid),
+        reduce: min(|t| t.reduce),
+        dem: min(|t| t.dem),
+        n_sub: mean(samples).n_sub,
+    }
+}
+
 fn cpu_times(scene: &Scene, threads: usize, steps: usize) -> Times {
     let mut c = CpuCoupled::new(scene, threads).expect("CPU coupled");
     cpu_passes(&mut c);
     let samples: Vec<Times> = (0..steps).map(|_| cpu_passes(&mut c)).collect();
-    mean(&samples)
+    fastest(&samples)
 }
 
 /// Wait for the queue to drain.
@@ -293,7 +312,7 @@ fn ratio(g: Option<f64>, c: f64) -> String {
 fn main() {
     let cells = env_usize("CDEMA_BENCH_COUPLED_CELLS", 64);
     let clumps = env_usize("CDEMA_BENCH_COUPLED_CLUMPS", 1000);
-    let steps = ((2.0 * env_f64("CDEMA_BENCH_SCALE", 1.0)).round() as usize).max(1);
+    let steps = ((4.0 * env_f64("CDEMA_BENCH_SCALE", 1.0)).round() as usize).max(1);
     let all = std::thread::available_parallelism().map_or(1, |n| n.get());
     let t0 = Instant::now();
     let sc = scene(cells, clumps);
@@ -320,6 +339,7 @@ fn main() {
         many.n_sub, sc.time.dt
     );
     println!();
+    println!("(CPU columns: per pass the fastest of the {steps} timed steps; GPU: their mean)");
     println!("| pass | CPU 1 thread ms | CPU {all} threads ms | GPU ms | GPU/CPU({all}) ratio |");
     println!("|---|---|---|---|---|");
     let row = |name: &str, a: f64, b: f64, gv: Option<f64>| {
