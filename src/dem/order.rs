@@ -135,11 +135,17 @@ pub fn inverse(case: &[u32]) -> Vec<u32> {
 }
 
 /// The inverse of [`permute`] for case order as a gather: case row c ← internal row `int[c]`
-/// (`int` = [`inverse`] of the internal → case map), in contiguous pieces of case rows on up to `threads` threads of the CPU pool
-/// (from `min_rows` rows; a copy, so the same rows for any thread count). A snapshot of a 10k
-/// bed copies ~5 MB this way every series row (issue 11: the serial scatter was ~10 % of a
-/// 2-thread `cdema run`).
-pub(crate) fn unpermute_par<T: Copy + Send + Sync>(rows: &[T], stride: usize, int: &[u32], threads: usize, min_rows: usize) -> Vec<T> {
+/// (`int` = [`inverse`] of the internal → case map), in contiguous pieces of case rows on up
+/// to `threads` threads of the CPU pool (from `min_rows` rows; a copy, so the same rows for
+/// any thread count). A snapshot of a 10k bed copies ~5 MB this way every series row (issue
+/// 11: the serial scatter was ~10 % of a 2-thread `cdema run`).
+pub(crate) fn unpermute_par<T: Copy + Send + Sync>(
+    rows: &[T],
+    stride: usize,
+    int: &[u32],
+    threads: usize,
+    min_rows: usize,
+) -> Vec<T> {
     let n = int.len();
     assert_eq!(rows.len(), n * stride, "unpermute_par: rows of another length");
     debug_assert!(is_permutation(int), "unpermute_par: `int` is not a permutation");

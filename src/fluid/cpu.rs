@@ -417,7 +417,8 @@ impl CpuFluid {
     pub fn max_speed(&self) -> [f64; 3] {
         [0, 1, 2].map(|c| {
             let (upd, u) = (&self.upd[c], &self.u[c].data);
-            par::max_over(upd.len(), par::threads_for(upd.len(), self.threads), |a, b| upd[a..b].iter().map(|&i| u[i].abs()).fold(0.0, f64::max))
+            let t = par::threads_for(upd.len(), self.threads);
+            par::max_over(upd.len(), t, |a, b| upd[a..b].iter().map(|&i| u[i].abs()).fold(0.0, f64::max))
         })
     }
 
