@@ -177,7 +177,7 @@
 //! | `impose` | the body-face list, the motions; with `coupling.partial_faces = "fluid_part"` the fluid parts `uf` (the last step's mapped onto this step's list by face id: `rigid::map_fluid_part`), u ← Σ a_b V_b + (1 − A) u_f | fluid `u` (body faces, ghosts) |
 //! | `project_velocity` | `phi`, `alpha`, `rho_p`, `u` | `rho`, `mu`, MG weights, `p1`, `u` |
 //! | fluid step (VOF, properties, RK2 + projections) | `u`, `phi`, `alpha`, `rho_p` | `phi`, `rho`, `mu`, `u`, `p`, `p1`, the water in/out through the sides (`boundary_flux`; GPU `bflux`) |
-//! | `advance_fluid_part` (fluid part only) | `u` (u*), the imposed values, `rho`, `phi`, `alpha` (`rigid::SurfaceMask`) | `uf`: the step's increment with the water's weight, the skin friction; u_f = u* next to a free surface |
+//! | `advance_fluid_part` (fluid part only) | `u` (u*), the imposed values, `rho`, `phi`, `alpha` (`rigid::SurfaceMask`, empty in single-phase cases) | `uf`: the step's increment with the water's weight, the skin friction; u_f = u* next to a free surface |
 //! | `reduce` + `hydro_force` + `remember` | `u`, `rho`, the body-face list (fluid part: less (1 − A) u_f per face), DEM `bodies` | per-body (F_h, T_h); the DEM velocity they alone give (f32 kicks) and ω̃ for the next `exchange` |
 //! | `dem_substeps` | (F_h, T_h) | DEM `ext` (held load), then the DEM step above n_sub times, `ext_work` |
 //!

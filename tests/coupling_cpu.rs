@@ -289,10 +289,19 @@ both_modes!(
 /// d/h = 16, is the 3 % validation run outside CI). Bound 8 %: the measured error and a margin
 /// for f64 rounding differences across machines, far below what a broken coupling gives
 /// (no coupling: free fall, 9.81 m/s² × 1 s; no force scaling: u ≈ 0). With the fluid part
-/// (`"fluid_part"`): measured +8.2 % at the automatic step (5.48 ms). Its step converges in Δt
-/// from above (`fluid_part_settling_speed_converges_as_the_step_falls`), towards about +5 % at
-/// this d/h: the blend's −5.7 % was its too-strong per-step drag cancelling the coarse grid's
+/// (`"fluid_part"`): measured +8.3 % at the automatic step (5.48 ms; +8.2 % before the
+/// free-surface test left single-phase cases). Its step converges in Δt
+/// from above (`fluid_part_settling_speed_converges_as_the_step_falls`), towards about +4 % at
+/// this d/h (u(1 s) with Δt down to 0.17 ms, docs/COUPLING.md): the blend's −5.7 % was its too-strong per-step drag cancelling the coarse grid's
 /// error. Bound 11 %: the measured error and the same margin as the blend's.
+///
+/// Released at rest, the sphere speeds up monotonically until the floor's approach slows it.
+/// Up to t = 0.95 s (it is then still 5 d above the floor) no step may lower its speed by more
+/// than 1e-3 u_∞. Measured: at most 1.4e-5 m/s (3.6e-4 u_∞) in either mode. It fails the fluid
+/// part before `FluidSpec::free_surface` (this case's air is its water): the φ hole left where
+/// the sphere was released was taken for a free surface, and every cell plane the sphere crossed
+/// from t = 0.38 s on cost it up to 8.7e-4 m/s in a step (docs/COUPLING.md, "The φ hole a body
+/// leaves behind").
 fn ten_cate_e1_reduced_terminal_velocity_in(mode: PartialFaces) {
     let sc = load_in("validation/settling_sphere_reduced.json", mode);
     let u_inf = cdema::reference::ten_cate().into_iter().find(|r| r.case == "E1").unwrap().u_inf;
@@ -306,13 +315,19 @@ fn ten_cate_e1_reduced_terminal_velocity_in(mode: PartialFaces) {
         hist.push((c.time(), -v[2]));
     }
     let err = u_max / u_inf - 1.0;
+    let worst_fall = hist
+        .windows(2)
+        .filter(|w| w[1].0 <= 0.95)
+        .map(|w| w[0].1 - w[1].1)
+        .fold(0.0f64, f64::max);
     for (t, u) in hist.iter().step_by(20) {
         eprintln!("ten Cate E1 reduced: t = {t:.3} s, u = {u:.5} m/s");
     }
     eprintln!(
-        "ten Cate E1 reduced: u_max = {u_max:.5} m/s vs u_inf = {u_inf} m/s: error {err:+.3e} ({} steps)",
+        "ten Cate E1 reduced: u_max = {u_max:.5} m/s vs u_inf = {u_inf} m/s: error {err:+.3e} ({} steps), largest fall in a step to 0.95 s {worst_fall:.2e} m/s",
         c.steps()
     );
+    assert!(worst_fall < 1e-3 * u_inf, "the sphere slowed by {worst_fall:e} m/s in one step while speeding up");
     let bound = if mode == PartialFaces::FluidPart { 0.11 } else { 0.08 };
     assert!(err.abs() < bound, "terminal velocity error {err:e}");
 }

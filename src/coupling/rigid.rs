@@ -387,7 +387,10 @@ pub fn advance_fluid_part(
 /// d/h = 4). With a 1-cell margin those cells were taken for a free surface on 4 of 110 steps
 /// and the switch to the blend there cost 4–7 % of the settling speed at t = 0.3 s (measured with
 /// the skin friction's first, frozen form; docs/COUPLING.md, "A partial face with a fluid part
-/// of its own").
+/// of its own"). A case whose air is its water ([`crate::fluid::case::FluidSpec::free_surface`]
+/// false) has no free surface and the mask is empty: there φ is not advected, and the φ ≈ 0 set
+/// in a body at t = 0 stays at its release point, outside every margin once the body has moved
+/// 2 cells (docs/COUPLING.md, "The φ hole a body leaves behind").
 pub struct SurfaceMask {
     near: Vec<bool>,
 }
@@ -396,6 +399,9 @@ impl SurfaceMask {
     pub fn new(fl: &CpuFluid, frac: &Fraction) -> SurfaceMask {
         let g = &fl.grid;
         let n = g.cells();
+        if !fl.spec.free_surface() {
+            return SurfaceMask { near: vec![false; n] };
+        }
         let phi = |i: usize, j: usize, k: usize| fl.phi.data[fl.phi.id(i as isize, j as isize, k as isize)];
         let mut lean = vec![false; n];
         let mut any = false;

@@ -262,6 +262,15 @@ pub struct FluidSpec {
 }
 
 impl FluidSpec {
+    /// Whether the two phases differ (density or viscosity): only then does φ mark a free
+    /// surface. With an air as dense and viscous as the water (the closed-box tests) φ changes
+    /// no property and neither backend advects it (`CpuFluid::advect_vof`, the GPU step builds
+    /// no VOF kernel), so the φ ≈ 0 a coupled case sets in its bodies at t = 0 stays where they
+    /// were released: it is not air.
+    pub fn free_surface(&self) -> bool {
+        self.air != self.water
+    }
+
     /// A closed box of no-slip walls of `cells` × `cell_size`, run to `end` s, defaults elsewhere.
     pub fn new(cells: [usize; 3], cell_size: f64, boundaries: Boundaries, end: f64) -> FluidSpec {
         FluidSpec {

@@ -236,7 +236,7 @@ impl CpuFluid {
         let periodic = [0, 1, 2].map(|a| grid.periodic(a));
         let dirichlet = [0, 1, 2].map(|a| [0, 1].map(|s| grid.sides[a][s] == Side::Outflow));
         let mg = Multigrid::new(n, periodic, dirichlet, spec.solver.smoothing);
-        let single_phase = spec.water == spec.air;
+        let single_phase = !spec.free_surface();
         let mut f = CpuFluid {
             spec: spec.clone(),
             grid,

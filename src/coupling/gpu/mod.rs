@@ -301,6 +301,9 @@ pub struct GpuCoupling {
     pub buffers: CouplingBuffers,
     pub fraction: FractionKernel,
     pub rigid: RigidKernel,
+    /// Whether the fluid has a free surface (`FluidSpec::free_surface`): without one the fluid
+    /// parts' free-surface test is not run and `near_a` stays zero (`rigid::SurfaceMask`).
+    free_surface: bool,
 }
 
 impl GpuCoupling {
@@ -317,7 +320,8 @@ impl GpuCoupling {
         let buffers = CouplingBuffers::new(device, grid, CouplingParams::new(grid, scene, subsamples));
         let fraction = FractionKernel::new(device, dem, &buffers)?;
         let rigid = RigidKernel::new(device, dem, &buffers, fluid)?;
-        Ok(GpuCoupling { buffers, fraction, rigid })
+        let free_surface = scene.fluid.as_ref().is_some_and(|f| f.free_surface());
+        Ok(GpuCoupling { buffers, fraction, rigid, free_surface })
     }
 
     /// Before step 1: keep this step's old `owner`, `alpha_p` and `rho_p` for `switch_cells`.
@@ -380,8 +384,10 @@ impl GpuCoupling {
     /// (Δt from [`CouplingBuffers::set_dt`]).
     pub fn record_after_fluid(&self, pass: &mut wgpu::ComputePass<'_>) {
         if self.fluid_part() {
-            for s in SurfacePass::ALL {
-                self.record_rigid(pass, &[RigidPass::Surface(s)]);
+            if self.free_surface {
+                for s in SurfacePass::ALL {
+                    self.record_rigid(pass, &[RigidPass::Surface(s)]);
+                }
             }
             self.record_rigid(pass, &[RigidPass::AdvanceParts]);
         }

@@ -138,7 +138,7 @@ impl GpuFluid {
         check_limits(spec, &ctx.device.limits())?;
         let host = CpuFluid::new(spec)?;
         let buffers = FluidBuffers::with_particles(&ctx.device, &host.grid, spec, host.multigrid(), particles);
-        let two_phase = host.spec.water != host.spec.air;
+        let two_phase = host.spec.free_surface();
         let pipelines = FluidPipelines::new(&ctx.device, &buffers, two_phase)?;
         let mut f = GpuFluid {
             max_speed: host.max_speed(),
