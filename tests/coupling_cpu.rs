@@ -687,6 +687,36 @@ both_modes!(
     bed_of_200_clumps_under_a_3_m_s_flow_is_stable_fluid_part
 );
 
+/// The held array's steady drag at d/h = 4 with the fluid part converges as Δt falls
+/// (`fluid.time.max_dt` 8e-5, 4e-5 and 2e-5 s; the automatic step is about 1.5e-4 s). The
+/// fluid part's steady state balances the face force against R u_f/(1 + R Δt/A): its
+/// backward-Euler skin friction saturates at large R Δt, so a smaller step gives more drag,
+/// with ever smaller gains (docs/COUPLING.md, "The array's drag against Δt"). Measured:
+/// K = 1.1884, 1.2546, 1.2996 (−22.4, −18.0, −15.1 % against Hasimoto's 1.5304), differences
+/// 0.066 and 0.045, ratio 0.68. Bounds: K rises with each halving, the second gain is under
+/// 0.8 of the first (a step that does not converge, like the blend's, gains as much or more:
+/// −12.3, −3.0, +6.7 %), and K stays under Hasimoto's value (its Δt → 0 limit is about −9.5 %).
+#[test]
+fn periodic_array_drag_of_the_fluid_part_converges_as_the_step_falls() {
+    use cdema::validate::coupled::held_array_drag;
+    let base = load_in("validation/stokes_array.json", PartialFaces::FluidPart);
+    let k: Vec<(f64, f64)> = [8e-5, 4e-5, 2e-5]
+        .iter()
+        .map(|&dt| {
+            let mut sc = base.clone();
+            sc.fluid.as_mut().unwrap().time.max_dt = Some(dt);
+            let d = held_array_drag(&sc, 2).unwrap();
+            eprintln!("stokes array, fluid part, max_dt = {dt:e} s: K = {:.4} vs Hasimoto {:.4} ({} steps)", d.k, d.k_ref, d.steps);
+            (d.k, d.k_ref)
+        })
+        .collect();
+    let (g1, g2) = (k[1].0 - k[0].0, k[2].0 - k[1].0);
+    eprintln!("stokes array, fluid part: gains {g1:.4} then {g2:.4} (ratio {:.2})", g2 / g1);
+    assert!(g1 > 0.0 && g2 > 0.0, "K did not rise as Δt fell: {k:?}");
+    assert!(g2 < 0.8 * g1, "K does not converge in Δt: gains {g1} then {g2}");
+    assert!(k.iter().all(|&(kk, kr)| kk < kr), "K above Hasimoto's value: {k:?}");
+}
+
 /// Stokes drag of a periodic simple cubic array (cases/validation/stokes_array.json: one
 /// sphere d = 4 mm held in a 16 mm periodic box, c = 0.0082, Re = 0.004, the mean flux held;
 /// [`cdema::validate::coupled::held_array_drag`]) against Hasimoto's (1959) closed form, at
