@@ -67,10 +67,12 @@ const MAX_WINDOWS: u64 = 60;
 /// time: the share on the water through the water (the sphere's force from the water's
 /// stresses, ρ (V_box − V_s) δ / Δt) and the share on its own volume directly, as a mean
 /// pressure gradient G = ρ δ / Δt would act on it. Hasimoto's F is that whole force, the
-/// cell's balance F = G V_box, and K = F / (6π μ a U) is compared with his. The scene must have one sphere, no gravity, and the coupling's partial-face
-/// update set by the caller; steps at the fluid's automatic Δt in windows of
-/// max(100, 0.4 n²) steps (n the largest cell count: the slowest viscous mode decays as
-/// (L/h)² steps) until the window-mean drag changes by under [`STEADY`] of itself.
+/// cell's balance F = G V_box, and K = F / (6π μ a U) is compared with his. The scene must
+/// have one sphere, no gravity, and the coupling's partial-face update set by the caller.
+/// Steps at the fluid's automatic Δt (capped by `fluid.time.max_dt`: the steady drag depends
+/// on Δt, docs/COUPLING.md "The array's drag against Δt") in windows of max(100, 0.4 n²) steps
+/// (n the largest cell count: the slowest viscous mode decays as (L/h)² steps) until the
+/// window-mean drag changes by under [`STEADY`] of itself.
 pub fn held_array_drag(scene: &Scene, threads: usize) -> Result<ArrayDrag> {
     let (axis, u0) = check_array(scene)?;
     let spec = scene.fluid.as_ref().expect("checked");
@@ -196,7 +198,8 @@ pub fn refined(scene: &Scene, factor: f64) -> Result<Scene> {
 }
 
 /// The bound on |K/K_H − 1| at `d_over_h` for `mode`: the measured error and a margin
-/// (measured on the CPU path, docs/COUPLING.md "Stokes drag of a periodic array"):
+/// (measured on the CPU path at the automatic Δt, docs/COUPLING.md "Stokes drag of a periodic
+/// array"):
 /// blend −22.7 / −13.1 / −7.8 % at d/h = 4 / 6 / 8, fluid part −29.0 / −17.8 / −12.1 %.
 pub fn drag_bound(mode: PartialFaces, d_over_h: f64) -> f64 {
     let blend = mode == PartialFaces::Blend;
