@@ -1,7 +1,8 @@
 //! Coupled-step benchmark: `cargo bench --bench coupled` (issue 9 §4, second bullet).
 //!
-//! Cost of one coupled step by pass (docs/COUPLING.md, `CpuCoupled::step`): fraction, impose,
-//! the extra projection of the imposed field, the fluid step (VOF + flow), reduce +
+//! Cost of one coupled step by pass (docs/COUPLING.md, `CpuCoupled::step`): fraction, the
+//! refill of the φ hole (twice), impose, the extra projection of the imposed field, the fluid
+//! step (VOF + flow), reduce +
 //! `hydro_force`, the DEM sub-steps (per coupled step and per sub-step), on the CPU reference
 //! (1 thread and all cores) and on the GPU (`GpuCoupled`, adapter named) with the GPU/CPU
 //! ratio. The scene is built in code: a 16 × 16 × 16 cm tank of N³ water cells (h = 0.16 m / N,
@@ -14,8 +15,9 @@
 //! two steps both ways from the same start (the second uses the exchange state the first left)
 //! and requires the same bodies, spheres and water volume, bit for bit). The GPU rows time
 //! `GpuCoupled`'s own structure at its submit boundaries with `device.poll(wait)`: fraction +
-//! impose is two submits (`GpuCoupled::record_before_fluid`) and
-//! projection + VOF + flow is one call (`GpuFluid::step_coupled`), so those are grouped rows.
+//! refill + impose is two submits (`GpuCoupled::record_before_fluid`) and
+//! projection + VOF + refill + flow is one call (`GpuCoupled::fluid_step`), so those are
+//! grouped rows.
 //!
 //! The CPU rows give per pass the fastest of the timed steps (`fastest`: on a shared machine
 //! the per-pass means of two steps varied by ±30 % between runs), the GPU rows the mean.
@@ -125,9 +127,14 @@ fn scene(cells: usize, clumps: usize) -> Scene {
 #[derive(Clone, Copy, Default)]
 struct Times {
     fraction: f64,
+    /// The refill of the φ hole after `fraction` (CPU only: on the GPU inside `fraction`'s
+    /// grouped row).
+    refill_a: f64,
     impose: f64,
     projection: f64,
     fluid: f64,
+    /// The refill after the VOF (CPU only: on the GPU inside `fluid`'s grouped row).
+    refill_b: f64,
     reduce: f64,
     dem: f64,
     /// DEM sub-steps per coupled step (mean).
@@ -148,6 +155,9 @@ fn cpu_passes(c: &mut CpuCoupled) -> Times {
     c.fraction(&snap);
     t.fraction = ms(t0);
     let t0 = Instant::now();
+    c.refill();
+    t.refill_a = ms(t0);
+    let t0 = Instant::now();
     let motions = c.exchange(&snap, &old);
     c.impose(&motions);
     t.impose = ms(t0);
@@ -156,8 +166,13 @@ fn cpu_passes(c: &mut CpuCoupled) -> Times {
     t.projection = ms(t0);
     let t0 = Instant::now();
     let clamp = c.fluid.advect_vof(dt);
-    c.fluid.step_flow(dt, speed, clamp).expect("fluid step");
     t.fluid = ms(t0);
+    let t0 = Instant::now();
+    c.refill();
+    t.refill_b = ms(t0);
+    let t0 = Instant::now();
+    c.fluid.step_flow(dt, speed, clamp).expect("fluid step");
+    t.fluid += ms(t0);
     let t0 = Instant::now();
     let moments = c.reduce(&motions);
     let hydro = rigid::hydro_force(&snap.bodies, &moments, dt, c.scene().gravity);
@@ -189,6 +204,8 @@ fn mean(samples: &[Times]) -> Times {
     let mut m = Times::default();
     for s in samples {
         m.fraction += s.fraction / n;
+        m.refill_a += s.refill_a / n;
+        m.refill_b += s.refill_b / n;
         m.impose += s.impose / n;
         m.projection += s.projection / n;
         m.fluid += s.fluid / n;
@@ -206,6 +223,8 @@ fn fastest(samples: &[Times]) -> Times {
     let min = |f: fn(&Times) -> f64| samples.iter().map(f).fold(f64::INFINITY, f64::min);
     Times {
         fraction: min(|t| t.fraction),
+        refill_a: min(|t| t.refill_a),
+        refill_b: min(|t| t.refill_b),
         impose: min(|t| t.impose),
         projection: min(|t| t.projection),
         fluid: min(|t| t.fluid),
@@ -240,7 +259,7 @@ fn gpu_passes(c: &mut GpuCoupled) -> Times {
     wait(c);
     t.fraction = ms(t0);
     let t0 = Instant::now();
-    c.fluid.step_coupled(&c.ctx, dt, speed).expect("GPU fluid step");
+    c.fluid_step(dt, speed).expect("GPU fluid step");
     wait(c);
     t.fluid = ms(t0);
     let t0 = Instant::now();
@@ -346,25 +365,27 @@ fn main() {
         println!("| {name} | {} | {} | {} | {} |", num(a), num(b), cell(gv), ratio(gv, b));
     };
     row("fraction", one.fraction, many.fraction, None);
+    row("refill of the φ hole after fraction", one.refill_a, many.refill_a, None);
     row("impose", one.impose, many.impose, None);
     row(
-        "fraction + impose (GPU: two submits)",
-        one.fraction + one.impose,
-        many.fraction + many.impose,
+        "fraction + refill + impose (GPU: two submits)",
+        one.fraction + one.refill_a + one.impose,
+        many.fraction + many.refill_a + many.impose,
         gt.map(|t| t.fraction),
     );
     row("extra projection of the imposed field", one.projection, many.projection, None);
     row("fluid step (VOF + flow)", one.fluid, many.fluid, None);
+    row("refill of the φ hole after the VOF", one.refill_b, many.refill_b, None);
     row(
-        "projection + fluid step (GPU: one call, `step_coupled`)",
-        one.projection + one.fluid,
-        many.projection + many.fluid,
+        "projection + fluid step + refill (GPU: one call, `GpuCoupled::fluid_step`)",
+        one.projection + one.fluid + one.refill_b,
+        many.projection + many.fluid + many.refill_b,
         gt.map(|t| t.fluid),
     );
     row("reduce + hydro_force (GPU: + load read-back)", one.reduce, many.reduce, gt.map(|t| t.reduce));
     row("DEM sub-steps, per coupled step", one.dem, many.dem, gt.map(|t| t.dem));
     row("DEM, per sub-step", one.dem / one.n_sub, many.dem / many.n_sub, gt.map(|t| t.dem / t.n_sub));
-    let sum = |t: &Times| t.fraction + t.impose + t.projection + t.fluid + t.reduce + t.dem;
+    let sum = |t: &Times| t.fraction + t.refill_a + t.impose + t.projection + t.fluid + t.refill_b + t.reduce + t.dem;
     row("sum of passes", sum(&one), sum(&many), gt.map(|t| t.fraction + t.fluid + t.reduce + t.dem));
     if let Some((_, _, whole)) = g {
         let name = format!("whole `GpuCoupled::step` (no waits between passes; the {steps} steps after)");

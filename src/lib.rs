@@ -25,7 +25,7 @@
 //! | [`estimate`] | `cdema check`'s wall-time estimates per backend: steps × measured unit costs (README benchmarks) |
 //! | [`reference`] | published reference tables (Martin & Moyce, Ghia, ten Cate), built in from `cases/validation/reference/` |
 //! | [`validate`] | `cdema validate`: the bundled validation cases (`cases/validation/`) run against their references, one table, `validation.md` / `validation.json` |
-//! | [`coupling`] | water + DEM bodies (APM rigid projection, docs/COUPLING.md): [`coupling::fraction`] (α_p, owner, ρ_p per water cell), [`coupling::rigid`] (impose, reduce, hydrodynamic load), [`coupling::CpuCoupled`] (the coupled step on the CPU; its passes and the buffers each reads and writes are in the [`coupling`] module doc), [`coupling::gpu`] (the GPU twins: fraction, impose, reduce, hydro_force into the DEM's `body_ext`, chained by [`coupling::gpu::GpuCoupling`]; [`coupling::gpu::GpuCoupled`]: the whole coupled step on the GPU — GPU DEM, [`fluid::gpu::GpuFluid::step_coupled`] with the mixture properties of the particle cells, the coupling kernels), [`coupling::memory`] (its host bytes and GPU buffers for `check` and `run`'s gates); DEM loads through [`backend::ExternalForces`] |
+//! | [`coupling`] | water + DEM bodies (APM rigid projection, docs/COUPLING.md): [`coupling::fraction`] (α_p, owner, ρ_p per water cell), [`coupling::refill`] (the bodies' φ hole refilled with the water it hides), [`coupling::rigid`] (impose, reduce, hydrodynamic load), [`coupling::CpuCoupled`] (the coupled step on the CPU; its passes and the buffers each reads and writes are in the [`coupling`] module doc), [`coupling::gpu`] (the GPU twins: fraction, impose, reduce, hydro_force into the DEM's `body_ext`, chained by [`coupling::gpu::GpuCoupling`]; [`coupling::gpu::GpuCoupled`]: the whole coupled step on the GPU — GPU DEM, [`fluid::gpu::GpuFluid::step_coupled`] with the mixture properties of the particle cells, the coupling kernels), [`coupling::memory`] (its host bytes and GPU buffers for `check` and `run`'s gates); DEM loads through [`backend::ExternalForces`] |
 //! | [`fluid`] | the free-surface water solver: CPU reference step and the same step on the GPU ([`fluid::gpu::GpuFluid`], shaped like the DEM's: buffer set [`fluid::gpu::FluidBuffers`] bound by name, one kernel struct per WGSL file); its passes in order and the buffers each reads and writes are in the [`fluid`], [`fluid::gpu::step`] and [`fluid::gpu::buffers`] module docs; water-only cases run through `cdema run/check/compare` and the same driver as DEM cases (a scene without water runs no fluid pass, a scene with only water no DEM pass) |
 //!
 //! ## State (buffers; the CPU path holds the same arrays in `Vec`s)
@@ -173,10 +173,11 @@
 //! |---|---|---|
 //! | `time_step` | fluid `u`, DEM `bodies` | Δt = n_sub dt_DEM |
 //! | `fraction` | DEM `spheres`, `bodies`, `wear` | `alpha`, `owner`, `rho_p` (per water cell); the list of faces with body weights (`rigid::BodyFaces`) |
+//! | `refill` (free surface only, [`coupling::refill`]) | `owner`, `alpha`, fluid `phi`, the static `solid` | fluid `phi`: per body the water hidden in its cells into the air of its cut cells and their neighbours, none within 2 cells of real air |
 //! | `exchange` | last step's `alpha`, `owner` and fluid `rho`; `refresh_properties` → `rho`; `u`, DEM `bodies`, the last step's free velocities | per-body motions holding the field's momentum (docs/COUPLING.md, momentum) |
 //! | `impose` | the body-face list, the motions; with `coupling.partial_faces = "fluid_part"` the fluid parts `uf` (the last step's mapped onto this step's list by face id: `rigid::map_fluid_part`), u ← Σ a_b V_b + (1 − A) u_f | fluid `u` (body faces, ghosts) |
 //! | `project_velocity` | `phi`, `alpha`, `rho_p`, `u` | `rho`, `mu`, MG weights, `p1`, `u` |
-//! | fluid step (VOF, properties, RK2 + projections) | `u`, `phi`, `alpha`, `rho_p` | `phi`, `rho`, `mu`, `u`, `p`, `p1`, the water in/out through the sides (`boundary_flux`; GPU `bflux`) |
+//! | fluid step (VOF, `refill` again, properties, RK2 + projections) | `u`, `phi`, `alpha`, `rho_p` | `phi`, `rho`, `mu`, `u`, `p`, `p1`, the water in/out through the sides (`boundary_flux`; GPU `bflux`) |
 //! | `advance_fluid_part` (fluid part only) | `u` (u*), the imposed values, `rho`, `phi`, `alpha` (`rigid::SurfaceMask`, empty in single-phase cases) | `uf`: the step's increment with the water's weight, the skin friction; u_f = u* next to a free surface |
 //! | `reduce` + `hydro_force` + `remember` | `u`, `rho`, the body-face list (fluid part: less (1 − A) u_f per face), DEM `bodies` | per-body (F_h, T_h); the DEM velocity they alone give (f32 kicks) and ω̃ for the next `exchange` |
 //! | `dem_substeps` | (F_h, T_h) | DEM `ext` (held load), then the DEM step above n_sub times, `ext_work` |
@@ -185,11 +186,12 @@
 //! reads back the DEM bodies and the fluid's max speeds for `time_step` (the shared rule
 //! [`coupling::time_step`]); `owner` and the fluid's `rho` kept, `fraction`, `pad` in one
 //! submit with `alpha_pad`, `rho_pad` copied into the fluid's `alpha_p`, `rho_p`;
-//! `properties_mixture`, `prepare`, `reduce`, `switch_cells`, `switch_momentum`, `exchange`,
-//! `impose` in a second; then
+//! `prepare`, the refill (free surface only: `reach_cells`, `shut_cells` → `reach`, `shut`;
+//! `body_sums` → `body_fill`; `apply` → fluid `phi`; φ's ghost fill), `properties_mixture`,
+//! `reduce`, `switch_cells`, `switch_momentum`, `exchange`, `impose` in a second; then
 //! [`fluid::gpu::GpuFluid::step_coupled`] (ghost fill, `properties_mixture`, weights, MG-PCG
-//! into `guess1`, correction = `project_velocity`; then VOF and the flow with
-//! `properties_mixture`, `rhs_mixture`); `reduce`, `hydro_force` → DEM `body_ext` and
+//! into `guess1`, correction = `project_velocity`; then VOF, the refill again, and the flow
+//! with `properties_mixture`, `rhs_mixture`); `reduce`, `hydro_force` → DEM `body_ext` and
 //! `body_x`; n_sub GPU DEM steps. With `coupling.partial_faces = "fluid_part"` also
 //! `face_weight` after `fraction` (r `alpha_p`, `owner`, `face_mask`; w `face_a`), `parts_out`
 //! and `parts_back` around each `reduce` (the body parts into `u_*`, the face values kept in

@@ -37,6 +37,9 @@ pub const COUPLING: &[Prelude] = &[
 /// Includes of the coupling kernels: the DEM types, the coupling's types, the DEM contact grid.
 const COUPLING_BASE: &[&str] = &["common/types.wgsl", "common/math.wgsl", "coupling/types.wgsl", "common/grid.wgsl"];
 
+/// The coupling kernels that walk a body's cells: the types and `coupling/cells.wgsl`.
+const COUPLING_CELLS: &[&str] = &["common/types.wgsl", "common/math.wgsl", "coupling/types.wgsl", "coupling/cells.wgsl"];
+
 const DEM_BASE: &[&str] = &["common/types.wgsl", "common/math.wgsl", "common/kahan.wgsl", "common/status.wgsl"];
 
 /// Every kernel module the runtime builds.
@@ -76,7 +79,8 @@ pub const MODULES: &[ModuleSpec] = &[
     ModuleSpec { main: "fluid/stats.wgsl", preludes: FLUID, includes: &["fluid/faces.wgsl"] },
     ModuleSpec { main: "fluid/smagorinsky.wgsl", preludes: FLUID, includes: &[] },
     ModuleSpec { main: "coupling/fraction.wgsl", preludes: COUPLING, includes: COUPLING_BASE },
-    ModuleSpec { main: "coupling/rigid.wgsl", preludes: COUPLING, includes: COUPLING_BASE.split_at(3).0 },
+    ModuleSpec { main: "coupling/rigid.wgsl", preludes: COUPLING, includes: COUPLING_CELLS },
+    ModuleSpec { main: "coupling/refill.wgsl", preludes: COUPLING, includes: COUPLING_CELLS },
     // The figure renderer (Fig. 5): a render module, no physics constants.
     ModuleSpec { main: "output/render.wgsl", preludes: &[], includes: &[] },
 ];

@@ -239,13 +239,42 @@ both_modes!(
     periodic_box_momentum_over_1000_steps_fluid_part
 );
 
+/// The one-fluid momentum with a real air (cases/validation/coupled_stream.json: a periodic
+/// box full of water at 1.5 m/s, no gravity, air 1.2 kg/m³; a 2650 kg/m³ sphere released at
+/// 0.5 m/s), over 0.15 s: nothing outside the box acts, so Σ ρ_f u h³ is kept up to what the
+/// φ hole's mismatch with α_p leaves. Measured relative to the field's momentum after step 1
+/// (3.62e-2 kg m/s; the sphere gains 5.6e-4 kg m/s meanwhile): 1.6e-5 with the refill of the
+/// hole and the advective share with the bodies counted as water; 4.9e-3 before both, 6.7e-3
+/// with the refill alone (docs/COUPLING.md, "The refill of the bodies' φ hole"). Bound 1e-4.
+fn real_air_stream_keeps_the_one_fluid_momentum_in(mode: PartialFaces) {
+    let sc = load_in("validation/coupled_stream.json", mode);
+    assert!(sc.fluid.as_ref().unwrap().free_surface(), "the case's air is a real air");
+    let mut c = CpuCoupled::new(&sc, 0).unwrap();
+    c.step().unwrap();
+    let p0 = rigid::field_momentum(&c.fluid);
+    let mut worst: f64 = 0.0;
+    while c.time() < 0.15 - 1e-9 {
+        c.step().unwrap();
+        worst = worst.max(dist(rigid::field_momentum(&c.fluid), p0) / dist(p0, [0.0; 3]));
+    }
+    eprintln!("stream, real air ({mode:?}): field momentum {p0:?} after step 1, worst relative change {worst:.2e} over {} steps", c.steps());
+    assert!(worst < 1e-4, "the one-fluid momentum changed by {worst:e} of itself");
+}
+both_modes!(
+    real_air_stream_keeps_the_one_fluid_momentum_in,
+    real_air_stream_keeps_the_one_fluid_momentum,
+    real_air_stream_keeps_the_one_fluid_momentum_fluid_part
+);
+
 /// A gravel sphere carried by a stream (cases/validation/coupled_stream.json: periodic box of
 /// water at 1.5 m/s, no walls, no gravity, air of its real density; sphere d/h = 4, 2650 kg/m³,
 /// released at 0.5 m/s). The only force on it is the water's, and while it is slower than the
 /// stream that force points downstream: its speed rises towards the common velocity of the
 /// box's momentum, U_f = (M_w U_w + m U_0)/(M_w + m), and never passes it. Measured after the
 /// fix of the relabelled cells' fill (docs/COUPLING.md): monotone to 3.5e-4 m/s per step,
-/// 1.315 m/s at 0.15 s (0.91 U_f); before it the sphere fell from 0.94 to 0.88 m/s in 20 ms
+/// 1.315 m/s at 0.15 s (0.91 U_f); with the refill of the bodies' φ hole and the advective
+/// share counting the bodies as water, 1.3354 m/s (0.92 U_f; the case with air = water gives
+/// the same to 4 digits) and no fall (fluid part: 1.3438, falls ≤ 2.7e-4 m/s); before it the sphere fell from 0.94 to 0.88 m/s in 20 ms
 /// in the 1.5 m/s stream (a step's fall up to 8.4e-3 m/s), the flaw that drove gravel to twice
 /// the water's speed on a channel floor. Bounds: a fall of at most 2e-3 m/s per step (wake
 /// unsteadiness and the cut cells' relabelling; a quarter of the flawed step's), never above
@@ -336,6 +365,104 @@ both_modes!(
     ten_cate_e1_reduced_terminal_velocity,
     ten_cate_e1_reduced_terminal_velocity_fluid_part
 );
+
+/// The reduced E1 with a real air (1.2 kg/m³, 1.8e-5 Pa s) in a box still full of water
+/// settles as the single-phase case does: with no air in the box, the air's properties cannot
+/// matter. Here the VOF moves the sphere's φ hole (single-phase cases do not advect φ), and
+/// without the refill of the hole (src/coupling/refill.rs) its lag behind the body left an air
+/// shell in the cut cells that made the body light: measured u(0.7 s) 0.01926 (blend) and
+/// 0.01911 m/s (fluid part), against 0.03513 and 0.04054 single-phase (docs/COUPLING.md, "The
+/// refill of the bodies' φ hole"). With the refill after `fraction` and after the VOF, and the
+/// advective term's share counting the bodies' volume as water: the speeds at t = 0.1, 0.2, …,
+/// 0.7 s (the sphere is then still 6 d above the floor) are within 0.17 % (blend) and 0.19 %
+/// (fluid part) of the single-phase ones (the refill alone: 0.18 % and 0.26 %). Bound 1 %.
+fn real_air_in_a_box_full_of_water_changes_no_settling_speed_in(mode: PartialFaces) {
+    let one = load_in("validation/settling_sphere_reduced.json", mode);
+    let mut air = one.clone();
+    let fl = air.fluid.as_mut().unwrap();
+    (fl.air.density, fl.air.viscosity) = (1.2, 1.8e-5);
+    assert!(!one.fluid.as_ref().unwrap().free_surface() && fl.free_surface());
+    let history = |sc: &Scene| {
+        let mut c = CpuCoupled::new(sc, 0).unwrap();
+        let mut h = vec![(0.0, 0.0)];
+        while c.time() < 0.7 + 1e-9 {
+            c.step().unwrap();
+            h.push((c.time(), -body0(&mut c).1[2]));
+        }
+        h
+    };
+    let at = |h: &[(f64, f64)], t: f64| {
+        let k = h.partition_point(|p| p.0 < t).max(1);
+        let ((t0, u0), (t1, u1)) = (h[k - 1], h[k]);
+        u0 + (u1 - u0) * (t - t0) / (t1 - t0)
+    };
+    let (h1, ha) = (history(&one), history(&air));
+    let mut worst: f64 = 0.0;
+    for t in (1..=7).map(|k| 0.1 * k as f64) {
+        let (u1, ua) = (at(&h1, t), at(&ha, t));
+        eprintln!("real air vs one phase ({mode:?}): t = {t:.1} s, u = {ua:.5} vs {u1:.5} m/s ({:+.2e})", ua / u1 - 1.0);
+        worst = worst.max((ua / u1 - 1.0).abs());
+    }
+    assert!(worst < 0.01, "a real air in a box full of water changed the settling speed by {worst:e}");
+}
+both_modes!(
+    real_air_in_a_box_full_of_water_changes_no_settling_speed_in,
+    real_air_in_a_box_full_of_water_changes_no_settling_speed,
+    real_air_in_a_box_full_of_water_changes_no_settling_speed_fluid_part
+);
+
+/// The refill of the bodies' φ hole alone (src/coupling/refill.rs), on the light sphere of
+/// coupled_light_sphere.json moved across its free surface (d/h = 8) with a hole lagging the
+/// body by (0.3, −0.2, −0.45) h under water (`common::scenes::lagged_phi`): the water volume is
+/// kept to rounding, no cell outside the body's reach changes, no cell within reach of real air
+/// gains water (the air above the surface stays air), the water moved is min(hidden, air) of
+/// the hole before, and a second refill finds nothing left to move.
+#[test]
+fn refill_keeps_the_water_and_fills_the_hole_under_water_only() {
+    use cdema::coupling::fraction::NO_OWNER;
+    use cdema::coupling::refill;
+    let sc = common::scenes::sphere_across_the_surface();
+    let mut c = CpuCoupled::new(&sc, 1).unwrap();
+    let (g, frac) = (c.fluid.grid.clone(), c.fraction_cells().clone());
+    let h3 = g.h.powi(3);
+    let before = common::scenes::lagged_phi(&mut c, [0.3 * g.h, -0.2 * g.h, -0.45 * g.h], 0.06);
+    c.fluid.set_phi_cells(&before);
+    let st = c.refill();
+    let after = c.fluid.phi_cells();
+    let reach = refill::reach(&g, &frac.owner);
+    let shut = refill::shut(&g, &reach, &before);
+    let (mut hidden, mut air, mut shut_air, mut shut_gains, mut outside_changes) = (0.0, 0.0, 0.0, 0, 0);
+    for ci in 0..g.cells() {
+        let free = 1.0 - frac.alpha[ci];
+        if reach[ci] == NO_OWNER {
+            outside_changes += usize::from(after[ci] != before[ci]);
+            continue;
+        }
+        hidden += (before[ci] - free).max(0.0);
+        if shut[ci] {
+            shut_air += (free - before[ci]).max(0.0);
+            shut_gains += usize::from(after[ci] > before[ci]);
+        } else {
+            air += (free - before[ci]).max(0.0);
+        }
+    }
+    let sum = |p: &[f64]| p.iter().sum::<f64>();
+    let kept = (sum(&after) - sum(&before)).abs() / sum(&before);
+    let again = c.refill();
+    eprintln!(
+        "refill: hidden {hidden:.4}, open air {air:.4}, shut air {shut_air:.4} cells; moved {:.4} cells; water kept to {kept:.1e}; a second refill moved {:.1e} cells",
+        st.moved / h3,
+        again.moved / h3
+    );
+    assert!(hidden > 0.5 && air > 0.5, "the lagged hole should hide water and leave air: {hidden}, {air}");
+    assert!(shut_air > 1.0, "the sphere should reach the air above the surface: {shut_air}");
+    assert!(kept < 1e-12, "water volume changed by {kept:e}");
+    assert_eq!(outside_changes, 0, "cells outside the body's reach changed");
+    assert_eq!(shut_gains, 0, "cells next to real air gained water");
+    assert!((st.moved / h3 - hidden.min(air)).abs() < 1e-9, "moved {} cells, not min(hidden, air)", st.moved / h3);
+    assert!(again.moved < 1e-9 * h3, "a second refill moved {} cells", again.moved / h3);
+    assert!(after.iter().all(|&p| (0.0..=1.0).contains(&p)), "φ left [0, 1]");
+}
 
 /// Doubling the DEM sub-steps (DEM Δt halved, the fluid Δt the same) changes the settling
 /// velocity of the reduced E1 at t = 0.3 s by under 0.5 % (the issue's bound). Measured 1.5e-3

@@ -153,7 +153,7 @@ fn fluid_grid(n: [usize; 3], h: f64, origin: [f64; 3]) -> Grid {
 
 /// The GPU fraction of the DEM state of `gpu` (after its priming pass or its last step) on `grid`.
 fn gpu_fraction(ctx: &cdema::gpu::GpuContext, gpu: &GpuBackend, sc: &Scene, grid: &Grid, s: u32) -> Fraction {
-    let cb = CouplingBuffers::new(&ctx.device, grid, CouplingParams::new(grid, sc, s));
+    let cb = CouplingBuffers::new(&ctx.device, grid, CouplingParams::new(grid, sc, s), false);
     let k = FractionKernel::new(&ctx.device, &gpu.buffers, &cb).expect("fraction kernel");
     let mut enc = ctx.device.create_command_encoder(&Default::default());
     {
@@ -382,10 +382,10 @@ fn gpu_rigid(ctx: &cdema::gpu::GpuContext, dem: &GpuBackend, sc: &Scene, fl: &mu
     };
     let u: Vec<wgpu::Buffer> = (0..3).map(|c| mk("u", &to_f32(&mut fl.u[c]))).collect();
     let rho = mk("rho", &to_f32(&mut fl.rho));
-    let mut cb = CouplingBuffers::new(dev, &fl.grid, CouplingParams::new(&fl.grid, sc, 4));
+    let mut cb = CouplingBuffers::new(dev, &fl.grid, CouplingParams::new(&fl.grid, sc, 4), false);
     cb.set_dt(&ctx.queue, dt);
     let fk = FractionKernel::new(dev, &dem.buffers, &cb).unwrap();
-    let rk = RigidKernel::new(dev, &dem.buffers, &cb, FluidRefs { u: [&u[0], &u[1], &u[2]], rho: &rho, phi: &rho }).unwrap();
+    let rk = RigidKernel::new(dev, &dem.buffers, &cb, FluidRefs { u: [&u[0], &u[1], &u[2]], rho: &rho, phi: &rho, solid: &rho }).unwrap();
     let mut enc = dev.create_command_encoder(&Default::default());
     {
         let mut p = enc.begin_compute_pass(&Default::default());
@@ -602,7 +602,7 @@ fn gpu_coupling_chain_settling_sphere_matches_cpu_coupled() {
     let rho = mk("rho", host.fluid.rho.data.len());
     let subsamples = sc.coupling.as_ref().unwrap().subsamples;
     let mut gc =
-        GpuCoupling::new(dev, &dem.buffers, &grid, &sc, subsamples, FluidRefs { u: [&u[0], &u[1], &u[2]], rho: &rho, phi: &rho })
+        GpuCoupling::new(dev, &dem.buffers, &grid, &sc, subsamples, FluidRefs { u: [&u[0], &u[1], &u[2]], rho: &rho, phi: &rho, solid: &rho })
             .unwrap();
     let upload = |fl: &CpuFluid| {
         for (buf, f) in u.iter().zip(&fl.u) {
@@ -646,10 +646,14 @@ fn gpu_coupling_chain_settling_sphere_matches_cpu_coupled() {
         assert_eq!(padded, ParticleCells::from_compact(&grid, &alpha, &rho_p), "step {step}: padded α_p, ρ_p");
         host.fluid.set_particles(Some(padded));
         // 2 on the GPU with the properties of the new fractions (the CPU's, uploaded):
-        // prepare, reduce, switch_momentum, exchange, impose.
+        // prepare, reduce, switch_momentum, exchange, impose (one phase: no refill).
+        assert!(!gc.refills());
         host.fluid.refresh_properties();
         upload(&host.fluid);
-        run(&|p| gc.record_impose(p));
+        run(&|p| {
+            gc.record_prepare(p);
+            gc.record_impose(p)
+        });
         for (buf, f) in u.iter().zip(host.fluid.u.iter_mut()) {
             let v = rd(buf, f.data.len());
             for (x, y) in f.data.iter_mut().zip(v) {
@@ -804,6 +808,51 @@ fn clumps_match_and_rerun(ctx: cdema::gpu::GpuContext, sc: &Scene, bound: [f64; 
     }
     assert_eq!(gpu1.fluid.host.phi.data, gpu2.fluid.host.phi.data, "φ bits");
     assert_eq!(gpu1.water_volume().to_bits(), gpu2.water_volume().to_bits());
+}
+
+/// The refill of the bodies' φ hole (`shaders/coupling/refill.wgsl`) against the CPU's
+/// (`coupling::refill`) on the state of `refill_keeps_the_water_and_fills_the_hole_under_water_only`
+/// (tests/coupling_cpu.rs): the light sphere across the free surface, its hole lagging it by
+/// (0.3, −0.2, −0.45) h under water. The GPU runs `prepare` and the refill on its own fractions
+/// (f32 α_p, |Δα| ≤ 1.7e-6 of the CPU's) and φ uploaded from the same lagged field. Measured
+/// on lavapipe (7.69 cell volumes moved): max |Δφ| 1.7e-6 per cell (the α_p rounding), Σ|Δφ|
+/// 4.8e-6 of the water moved, water volume 7.8e-11 apart. Bounds: 1e-5 per cell, 1e-3 of the
+/// water moved, water volume 1e-6.
+#[test]
+fn gpu_refill_matches_cpu() {
+    let Some(ctx) = common::gpu::context() else { return };
+    let sc = common::scenes::sphere_across_the_surface();
+    let mut cpu = CpuCoupled::new(&sc, 1).unwrap();
+    let mut gpu = GpuCoupled::new(ctx, &sc).unwrap();
+    assert!(gpu.coupling.refills(), "a case with a free surface runs the refill");
+    let h = cpu.fluid.grid.h;
+    let lagged = common::scenes::lagged_phi(&mut cpu, [0.3 * h, -0.2 * h, -0.45 * h], 0.06);
+    cpu.fluid.set_phi_cells(&lagged);
+    let moved = cpu.refill().moved / h.powi(3);
+    let want = cpu.fluid.phi_cells();
+    gpu.fluid.host.set_phi_cells(&lagged);
+    gpu.fluid.upload(&gpu.ctx);
+    let mut enc = gpu.ctx.device.create_command_encoder(&Default::default());
+    {
+        let mut p = enc.begin_compute_pass(&Default::default());
+        gpu.coupling.record_prepare(&mut p);
+        gpu.fluid.record_fill_phi(&mut p);
+    }
+    gpu.ctx.queue.submit([enc.finish()]);
+    gpu.download().unwrap();
+    let got = gpu.fluid.host.phi_cells();
+    let worst = got.iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    let total: f64 = got.iter().zip(&want).map(|(a, b)| (a - b).abs()).sum();
+    let (vg, vc) = (got.iter().sum::<f64>(), want.iter().sum::<f64>());
+    let dvol = (vg - vc).abs() / vc;
+    eprintln!(
+        "refill GPU vs CPU: moved {moved:.4} cells (CPU), max |Δφ| {worst:.2e}, Σ|Δφ| {:.2e} of it, water volume {dvol:.2e}",
+        total / moved
+    );
+    assert!(moved > 1.0, "the lagged hole should make the refill move water ({moved} cells)");
+    assert!(worst < 1e-5, "φ differs by {worst:e} in a cell");
+    assert!(total < 1e-3 * moved, "φ differs by {total:e} cells in all");
+    assert!(dvol < 1e-6, "water volume differs by {dvol:e}");
 }
 
 /// The mixture entry point at α_p = 0 is the water-only `properties` bit for bit (0·ρ_p plus

@@ -126,13 +126,14 @@ fn wgsl_twins_match_rust_layout() {
 /// The coupling's host structs (`src/coupling/gpu/mod.rs`) against `shaders/coupling/types.wgsl`.
 #[test]
 fn coupling_twins_match_rust_layout() {
-    use cdema::coupling::gpu::{BodyCoupling, BodyExchange, CouplingParams};
+    use cdema::coupling::gpu::{BodyCoupling, BodyExchange, BodyRefill, CouplingParams};
     let src = cdema::shaders::assemble_with(cdema::shaders::COUPLING, &["common/types.wgsl", "coupling/types.wgsl"], "").unwrap();
     let (module, _) = shaders::validate("coupling/types.wgsl", &src).unwrap();
     let structs = vec![
         fields!(CouplingParams { origin_h, cells, periodic, subsamples, n_bodies, n_spheres, search, gravity_dt, unloaded, water_density, fluid_part, skin_rate }),
         fields!(BodyCoupling { box_lo, box_hi, centre, vel, omega, sums }),
         fields!(BodyExchange { free_vel, field_omega, switched }),
+        fields!(BodyRefill { hidden, air }),
     ];
     let mut layouter = naga::proc::Layouter::default();
     layouter.update(module.to_ctx()).unwrap();

@@ -118,21 +118,6 @@ fn u_get(c: u32, i: u32) -> f32 {
     return u_z[i];
 }
 
-/// Compact cell index of t (periodic axes wrap), or -1 outside a non-periodic side.
-fn cell_at(t: vec3<i32>) -> i32 {
-    var w = t;
-    let n = vec3<i32>(coupling.cells.xyz);
-    for (var a = 0u; a < 3u; a = a + 1u) {
-        if (coupling.periodic[a] != 0u) {
-            w[a] = ((t[a] % n[a]) + n[a]) % n[a];
-        }
-        if (w[a] < 0 || w[a] >= n[a]) {
-            return -1;
-        }
-    }
-    return (w.z * n.y + w.y) * n.x + w.x;
-}
-
 /// Face position x_f of face t of component c, m.
 fn face_pos(c: u32, t: vec3<i32>) -> vec3<f32> {
     let h = coupling.origin_h.w;
@@ -561,21 +546,11 @@ fn switch_momentum(
             let d = face_dims(c);
             let e = vec3<i32>(unit(c));
             // Cells lo − 1 ..= hi + 1 and their faces; one period at most on periodic axes.
-            var lo = bc.box_lo.xyz - vec3<i32>(1);
-            var hi = bc.box_hi.xyz + vec3<i32>(1) + e;
-            for (var a = 0u; a < 3u; a = a + 1u) {
-                if (coupling.periodic[a] == 0u) {
-                    lo[a] = max(lo[a], 0);
-                    hi[a] = min(hi[a], n[a] - 1 + i32(a == c));
-                } else if (hi[a] - lo[a] + 1 > n[a]) {
-                    hi[a] = lo[a] + n[a] - 1;
-                }
-            }
-            let ext = vec3<u32>(max(hi - lo + vec3<i32>(1), vec3<i32>(0)));
-            let count = ext.x * ext.y * ext.z;
+            let bx = widened_box(bc, e);
+            let count = box_count(bx);
             let off = mask_offset(c);
             for (var f = lid; f < count; f = f + WG) {
-                let tb = lo + vec3<i32>(vec3<u32>(f % ext.x, (f / ext.x) % ext.y, f / (ext.x * ext.y)));
+                let tb = box_triple(bx, f);
                 var t = tb;
                 for (var a = 0u; a < 3u; a = a + 1u) {
                     if (coupling.periodic[a] != 0u) {

@@ -60,3 +60,11 @@ struct BodyExchange {
     /// Field momentum the change of the fractions made, booked to this body (xyz), kg m/s.
     switched: vec4<f32>,
 }
+
+/// Per-body sums of the refill of the φ hole (8 bytes; `shaders/coupling/refill.wgsl`), in cell
+/// volumes: the water hidden in the body's reach (φ > 1 − α_p) and the air of its open cells
+/// that are not shut (φ < 1 − α_p).
+struct BodyRefill {
+    hidden: f32,
+    air: f32,
+}

@@ -12,8 +12,10 @@
 //!   on the faces `mask` marks (updated faces), 0 on the others; MUSCL face values q with the
 //!   limiter `mp.par.z` (0 van Leer, 1 minmod, 2 central), upwinded by the interpolated
 //!   advecting velocity a. Same loop order as the CPU (d = 0, 1, 2 over the active axes).
-//! * `rhs_mixture` (as `rhs`, plus r `phi`): the coupled step's, the advective term × ρ_fl,f/ρ_f
-//!   with ρ_fl = φρ_w + (1 − φ)ρ_a of the two cells (twin of `CpuFluid::rhs` with particles).
+//! * `properties_mixture` also writes `rho_fl` = s ρ_w + (1 − s) ρ_a, s = min(φ + α, 1): the
+//!   density with the bodies' volume counted as water.
+//! * `rhs_mixture` (as `rhs`, plus r `rho_fl`): the coupled step's, the advective term ×
+//!   ρ_fl,f/ρ_f of the two cells (twin of `CpuFluid::rhs` with particles).
 //! * `stage` (faces of component c; r `us` (= u_c), `base`, `f`, `mask`, w `pred`): the RK
 //!   combination pred = s_a·base + s_b·(u_c + Δt F) on the updated faces (stage 1: s = (0, 1),
 //!   base unused; stage 2: s = (½, ½), base = uⁿ); the other faces copy u_c (stage 1) or base
@@ -49,6 +51,9 @@ struct Momentum {
 @group(0) @binding(12) var<storage, read_write> pred: array<f32>;
 @group(0) @binding(13) var<storage, read> alpha_p: array<f32>;
 @group(0) @binding(14) var<storage, read> rho_p: array<f32>;
+/// The fluid's density for the advective term's share (coupled sets; `properties_mixture`
+/// writes it, `rhs_mixture` reads it), kg/m³.
+@group(0) @binding(15) var<storage, read_write> rho_fl: array<f32>;
 
 /// Twin of `fluid::gpu_momentum::StageParams`.
 struct Stage {
@@ -136,6 +141,9 @@ fn properties_mixture(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(nu
         fw = clamp(water / free, 0.0, 1.0);
     }
     mu[id] = fw * mp.phase.z + (1.0 - fw) * mp.phase.w;
+    // ρ_fl: the bodies' volume counted as water (`CpuFluid::rhs`'s cell_fluid)
+    let s = clamp(phi[id] + a, 0.0, 1.0);
+    rho_fl[id] = s * mp.phase.x + (1.0 - s) * mp.phase.y;
 }
 
 @compute @workgroup_size(WG_FLUID)
@@ -209,15 +217,15 @@ fn rhs(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) n
     f[p] = -(adv - uc * dv) / h + visc / (rf * h * h) + mp.par.y;
 }
 
-/// ρ_fl of padded cell `i`: the water–air density of φ alone (`properties`' formula).
+/// ρ_fl of padded cell `i`: s ρ_w + (1 − s) ρ_a with s = min(φ + α_p, 1), the density with
+/// the bodies' volume counted as water (written by `properties_mixture`).
 fn fluid_density(i: u32) -> f32 {
-    let s = clamp(phi[i], 0.0, 1.0);
-    return s * mp.phase.x + (1.0 - s) * mp.phase.y;
+    return rho_fl[i];
 }
 
 /// `rhs` of a coupled step (twin of `CpuFluid::rhs` with particle cells): the advective term
-/// weighted by the fluid's share ρ_fl,f/ρ_f of the face density, ρ_fl = φρ_w + (1 − φ)ρ_a
-/// (docs/COUPLING.md, momentum); the rest as `rhs`. `rhs` itself is the water-only path,
+/// weighted by the fluid's share ρ_fl,f/ρ_f of the face density, ρ_fl = s ρ_w + (1 − s) ρ_a,
+/// s = min(φ + α_p, 1) (docs/COUPLING.md, momentum); the rest as `rhs`. `rhs` itself is the water-only path,
 /// kept as it was (a copy, not a shared function, so its compiled code and bits stay).
 @compute @workgroup_size(WG_FLUID)
 fn rhs_mixture(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nw: vec3<u32>) {

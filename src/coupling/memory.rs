@@ -88,7 +88,9 @@ const BODY_COUPLING_BYTES: u64 = 176;
 /// `BodyExchange` per body), `owner_old`, `alpha_old`, `rho_p_old` (4 bytes per water cell
 /// each), `cell_sw` (8 per water cell) and `face_mask` (4 bytes per face of each component);
 /// with `coupling.partial_faces = "fluid_part"` also `u_part`, `u_save`, `face_a` (4 bytes per
-/// face each) and `near_a`, `near_b` (4 per water cell each; 16 bytes each without).
+/// face each) and `near_a`, `near_b` (4 per water cell each; 16 bytes each without); with a
+/// free surface the refill's `reach`, `shut` (4 bytes per water cell each) and `body_fill`
+/// (8 bytes per body; 4 bytes each without). The fluid's particle cells include its `rho_fl`.
 /// Empty for a scene that is not coupled.
 pub fn gpu_buffer_sizes(scene: &Scene) -> Vec<(&'static str, u64)> {
     let Some(f) = &scene.fluid else { return Vec::new() };
@@ -99,12 +101,13 @@ pub fn gpu_buffer_sizes(scene: &Scene) -> Vec<(&'static str, u64)> {
     let g = 2 * crate::fluid::grid::G as u64;
     let padded = (n[0] + g) * (n[1] + g) * (n[2] + g);
     let faces = super::gpu::face_count(n);
+    let fs = f.free_surface();
     vec![
         ("alpha_p", 4 * cells),
         ("owner", 4 * cells),
         ("rho_p", 4 * cells),
         ("alpha_pad, rho_pad", 8 * padded),
-        ("fluid particle cells (alpha_p, rho_p)", 8 * padded),
+        ("fluid particle cells (alpha_p, rho_p, rho_fl)", 12 * padded),
         ("body_c", BODY_COUPLING_BYTES * scene.bodies.len().max(1) as u64),
         ("body_x", 48 * scene.bodies.len().max(1) as u64),
         ("owner_old", 4 * cells),
@@ -117,6 +120,9 @@ pub fn gpu_buffer_sizes(scene: &Scene) -> Vec<(&'static str, u64)> {
         ("face_a", 4 * if part { faces } else { 4 }),
         ("near_a", 4 * if part { cells } else { 4 }),
         ("near_b", 4 * if part { cells } else { 4 }),
+        ("reach", 4 * if fs { cells } else { 1 }),
+        ("shut", 4 * if fs { cells } else { 1 }),
+        ("body_fill", if fs { 8 * scene.bodies.len().max(1) as u64 } else { 8 }),
     ]
 }
 

@@ -3,6 +3,7 @@
 //! | module | role |
 //! |---|---|
 //! | [`fraction`] | α_p, owner body and ρ_p per water cell from the spheres |
+//! | [`refill`] | the bodies' φ hole refilled with the water it hides (a free surface only) |
 //! | [`rigid`] | impose the bodies' rigid motion on the faces, reduce the field's momenta, the hydrodynamic load, the momentum a change of the fractions makes, the DEM's free kicks |
 //! | [`gpu`] | the wgpu twins of the above, one kernel struct per `shaders/coupling/*.wgsl` |
 //! | [`case`] | the `coupling` section of a case ([`CouplingSpec`]) and the checks of a coupled scene |
@@ -15,6 +16,9 @@
 //! 1. `fraction` (r DEM `spheres`, `bodies`, `wear` → w `alpha`, `owner`, `rho_p`, and the list
 //!    of faces with body weights, [`rigid::BodyFaces`], in scan order) at tⁿ;
 //!    the fluid's particle cells (padded α_p, ρ_p) from it.
+//!    1b. `refill` (free surface only; r `owner`, `alpha`, the static `solid`; rw fluid `phi`,
+//!    ghosts): per body the water hidden in its cells into the air of its cut cells and their
+//!    neighbours, none within 2 cells of real air ([`refill::refill`]).
 //! 2. `exchange` (r the last step's `alpha`, `owner` and fluid `rho`, the new ones after
 //!    [`crate::fluid::cpu::CpuFluid::refresh_properties`], `u`, DEM `bodies`, the last step's
 //!    free velocities → per-body motions; docs/COUPLING.md, momentum): the rigid motion holding
@@ -24,8 +28,8 @@
 //!    `p1`; rw `u`): the imposed field made solenoidal
 //!    ([`crate::fluid::cpu::CpuFluid::project_velocity`]).
 //! 3. the fluid step with Δt: `vof.advect` with that field (r `u`, rw `phi`: the bodies carry
-//!    their φ ≈ 0 with them; [`crate::fluid::cpu::CpuFluid::advect_vof`]), then
-//!    [`crate::fluid::cpu::CpuFluid::step_flow`] (properties with α_p, ρ_p, weights, RK2
+//!    their φ ≈ 0 with them; [`crate::fluid::cpu::CpuFluid::advect_vof`]), 3b. `refill` again
+//!    (the VOF moved the hole), then [`crate::fluid::cpu::CpuFluid::step_flow`] (properties with α_p, ρ_p, weights, RK2
 //!    predictor with the advective term × ρ_fl,f/ρ_f + projections) → u*.
 //! 4. `reduce` (r `u`, `rho`, the face list → per-body moments) and `hydro_force`
 //!    (→ per-body (F_h, T_h)); `remember`: the DEM velocity that load alone gives in the DEM's
@@ -37,6 +41,7 @@ pub mod case;
 pub mod fraction;
 pub mod gpu;
 pub mod memory;
+pub mod refill;
 pub mod rigid;
 
 pub use case::CouplingSpec;
@@ -63,6 +68,9 @@ pub struct CoupledStats {
     /// Hydrodynamic load held over the sub-steps, per body (empty on the GPU, which does not
     /// read it back every step: `GpuCoupled::hydro_loads`).
     pub hydro: Vec<ForceTorque>,
+    /// What the two refills of the bodies' φ hole moved ([`refill`]): after `fraction`, after
+    /// the VOF (zero on the GPU, which does not read them back; zero without a free surface).
+    pub refill: [refill::RefillStats; 2],
 }
 
 /// The coupled water + DEM simulation on the CPU reference path.
@@ -168,15 +176,16 @@ impl CpuCoupled {
         let (dt, n_sub, speed) = self.time_step(&snap);
         let old = self.keep();
         self.fraction(&snap);
+        let filled = self.refill();
         let motions = self.exchange(&snap, &old);
-        let fst = self.fluid_step(&motions, dt, speed)?;
+        let (fst, refilled) = self.fluid_step(&motions, dt, speed)?;
         let moments = self.reduce(&motions);
         let mut hydro = rigid::hydro_force(&snap.bodies, &moments, dt, self.scene.gravity);
         rigid::drop_unloaded(&self.scene, &mut hydro);
         self.remember(&snap, &moments, &hydro, n_sub);
         self.dem_substeps(&hydro, n_sub)?;
         self.steps += 1;
-        self.last = CoupledStats { dt, n_sub, fluid: fst, hydro };
+        self.last = CoupledStats { dt, n_sub, fluid: fst, hydro, refill: [filled, refilled] };
         Ok(&self.last)
     }
 
@@ -297,7 +306,13 @@ impl CpuCoupled {
     /// flow part of the fluid step (Δt `dt` s, `speed` the face speeds Δt was chosen from).
     /// With fluid parts (`coupling.partial_faces = "fluid_part"`) `impose` writes
     /// Σ a_b V_b + (1 − A) u_f and the parts advance after the flow ([`rigid::advance_fluid_part`]).
-    pub fn fluid_step(&mut self, motions: &[RigidMotion], dt: f64, speed: [f64; 3]) -> Result<StepStats> {
+    /// Returns the fluid step's statistics and what the refill after the VOF moved.
+    pub fn fluid_step(
+        &mut self,
+        motions: &[RigidMotion],
+        dt: f64,
+        speed: [f64; 3],
+    ) -> Result<(StepStats, refill::RefillStats)> {
         let imposed = if self.fluid_part {
             Some(rigid::impose_parts(&mut self.fluid, &self.faces, motions, &self.uf))
         } else {
@@ -306,6 +321,7 @@ impl CpuCoupled {
         };
         self.fluid.project_velocity(dt);
         let clamp = self.fluid.advect_vof(dt);
+        let refilled = self.refill();
         let st = self.fluid.step_flow(dt, speed, clamp)?;
         if let Some(imposed) = imposed {
             let w = &self.fluid.spec.water;
@@ -313,7 +329,15 @@ impl CpuCoupled {
             let skin = rigid::SkinFriction { k: self.spec.skin_friction, nu: w.viscosity / w.density, h, dt };
             rigid::advance_fluid_part(&self.fluid, &self.frac, &self.faces, motions.len(), &imposed, &mut self.uf, skin);
         }
-        Ok(st)
+        Ok((st, refilled))
+    }
+
+    /// Steps 1b and 3b: the refill of the bodies' φ hole against this step's fractions
+    /// ([`refill::refill`]; nothing without a free surface), after `fraction` (the bodies
+    /// moved) and after the VOF (φ moved), so that every properties pass of the step sees
+    /// the water in the bodies' non-solid part.
+    pub fn refill(&mut self) -> refill::RefillStats {
+        refill::refill(&mut self.fluid, &self.frac, self.scene.bodies.len())
     }
 
     /// Step 4a: the field's momenta per body after the fluid step.

@@ -83,7 +83,7 @@ fn face_pos(grid: &Grid, c: usize, t: [isize; 3]) -> [f64; 3] {
 
 /// Compact index of cell `t` (periodic axes wrap; None outside a non-periodic side).
 #[inline]
-fn cell(grid: &Grid, t: [isize; 3]) -> Option<usize> {
+pub(crate) fn cell(grid: &Grid, t: [isize; 3]) -> Option<usize> {
     let mut c = [0usize; 3];
     for a in 0..3 {
         let n = grid.n[a] as isize;
@@ -433,7 +433,7 @@ impl SurfaceMask {
 
 /// `m` dilated by `r` cells along each axis in turn (a (2r + 1)³ box; periodic axes wrap):
 /// per line, a count of the set cells in the window sliding along it.
-fn dilate(g: &Grid, mut m: Vec<bool>, r: usize) -> Vec<bool> {
+pub(crate) fn dilate(g: &Grid, mut m: Vec<bool>, r: usize) -> Vec<bool> {
     for a in 0..3 {
         let len = g.n[a];
         let stride = [1, g.n[0], g.n[0] * g.n[1]][a];

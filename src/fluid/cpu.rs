@@ -360,6 +360,37 @@ impl CpuFluid {
         self.fill_phi();
     }
 
+    /// φ per cell, compact (x fastest, no ghosts).
+    pub fn phi_cells(&self) -> Vec<f64> {
+        let n = self.grid.n;
+        let mut out = Vec::with_capacity(self.grid.cells());
+        for k in 0..n[2] as isize {
+            for j in 0..n[1] as isize {
+                for i in 0..n[0] as isize {
+                    out.push(self.phi.at(i, j, k));
+                }
+            }
+        }
+        out
+    }
+
+    /// Set φ per cell from `phi` (compact, as [`CpuFluid::phi_cells`]; ghosts refilled).
+    pub fn set_phi_cells(&mut self, phi: &[f64]) {
+        let n = self.grid.n;
+        assert_eq!(phi.len(), self.grid.cells(), "one φ per cell");
+        let mut c = 0;
+        for k in 0..n[2] as isize {
+            for j in 0..n[1] as isize {
+                for i in 0..n[0] as isize {
+                    let id = self.phi.id(i, j, k);
+                    self.phi.data[id] = phi[c];
+                    c += 1;
+                }
+            }
+        }
+        self.fill_phi();
+    }
+
     /// Water volume, m³ (Σ φ h³ over open cells).
     pub fn water_volume(&self) -> f64 {
         let n = self.grid.n;
@@ -684,14 +715,17 @@ impl CpuFluid {
         let active: Vec<usize> = (0..3).filter(|&a| !(g.n[a] == 1 && g.periodic(a))).collect();
         let active = &active;
         // With particles (a coupled step) the advective term is weighted by the fluid's share
-        // ρ_fl,f / ρ_f of the face density, ρ_fl = φρ_w + (1 − φ)ρ_a the density without the
-        // particles (docs/COUPLING.md, momentum): the fluid's momentum is advected as in the
-        // water step, the bodies' excess density moves with the bodies (the next fraction). A
-        // factor within SHARE_SKIP of 1 is skipped (as on the GPU, where it keeps a face
+        // ρ_fl,f / ρ_f of the face density, ρ_fl = s ρ_w + (1 − s) ρ_a with s = min(φ + α_p, 1):
+        // the density with the bodies' volume counted as water (docs/COUPLING.md, momentum).
+        // The fluid's momentum is advected as in the water step, and the bodies' excess density
+        // over water moves with the bodies (the next fraction), the split the exchange books.
+        // A factor within SHARE_SKIP of 1 is skipped (as on the GPU, where it keeps a face
         // without particles the water step's bits).
         let (phi, wd, ad) = (&self.phi.data, self.spec.water.density, self.spec.air.density);
+        let alpha = self.particles.as_ref().map(|p| &p.alpha);
         let cell_fluid = move |i: usize| {
-            let f = phi[i].clamp(0.0, 1.0);
+            let a = alpha.map_or(0.0, |a| a[i].clamp(0.0, 1.0));
+            let f = (phi[i] + a).clamp(0.0, 1.0);
             f * wd + (1.0 - f) * ad
         };
         let face_fluid = move |ca: usize, cb: usize| 0.5 * (cell_fluid(ca) + cell_fluid(cb));

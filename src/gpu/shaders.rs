@@ -54,8 +54,10 @@ pub const FILES: &[ShaderFile] = &[
     shader_file!("fluid/stats.wgsl"),
     shader_file!("fluid/smagorinsky.wgsl"),
     shader_file!("coupling/types.wgsl"),
+    shader_file!("coupling/cells.wgsl"),
     shader_file!("coupling/fraction.wgsl"),
     shader_file!("coupling/rigid.wgsl"),
+    shader_file!("coupling/refill.wgsl"),
     shader_file!("output/render.wgsl"),
 ];
 

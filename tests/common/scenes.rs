@@ -127,3 +127,42 @@ pub fn trimmed_channel_json(end: f64) -> serde_json::Value {
     f["output"] = serde_json::json!({ "every": end / 2.0, "vti": false, "surface": false });
     v
 }
+
+/// The light sphere of `cases/validation/coupled_light_sphere.json` (d/h = 8) moved up to
+/// cross its free surface (z = 0.06 m, a cell face): centre at z = 0.055 m.
+pub fn sphere_across_the_surface() -> Scene {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/validation/coupled_light_sphere.json");
+    let mut sc = cdema::case::load(&path).unwrap();
+    sc.bodies[0].position[2] = 0.055;
+    sc
+}
+
+/// The φ of a coupled run's start (the bodies' water displaced) with its hole lagging the
+/// bodies by `shift` (m), as the VOF leaves it after a step: in the cells whose centre is more
+/// than a cell below `surface` (m), φ = 1 − α_p of the spheres moved by `shift`; elsewhere φ
+/// as it is. Under water this hides water in the bodies on one side and leaves air in their cut
+/// cells on the other.
+pub fn lagged_phi(c: &mut cdema::coupling::CpuCoupled, shift: [f64; 3], surface: f64) -> Vec<f64> {
+    let snap = c.snapshot().unwrap();
+    let mut spheres = c.water_spheres(&snap);
+    for s in &mut spheres {
+        for (x, d) in s.centre.iter_mut().zip(shift) {
+            *x += d;
+        }
+    }
+    let g = c.fluid.grid.clone();
+    let density: Vec<f64> = c.scene().bodies.iter().map(|b| b.mass / b.volume).collect();
+    let lag = cdema::coupling::fraction::fraction(&g, &spheres, &density, 4);
+    let mut phi = c.fluid.phi_cells();
+    for k in 0..g.n[2] {
+        for j in 0..g.n[1] {
+            for i in 0..g.n[0] {
+                if g.center(i as isize, j as isize, k as isize)[2] < surface - g.h {
+                    let ci = g.cell_index(i, j, k);
+                    phi[ci] = 1.0 - lag.alpha[ci];
+                }
+            }
+        }
+    }
+    phi
+}

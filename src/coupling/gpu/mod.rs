@@ -5,6 +5,7 @@
 //! |---|---|---|
 //! | `fraction.rs` | [`FractionKernel`] | `shaders/coupling/fraction.wgsl` |
 //! | `rigid.rs` | [`RigidKernel`] | `shaders/coupling/rigid.wgsl` |
+//! | `refill.rs` | [`RefillKernel`] | `shaders/coupling/refill.wgsl` |
 //! | (here) | [`CouplingBuffers`] | the per-cell and per-body coupling state |
 //! | (here) | [`GpuCoupling`] | the passes before and after the fluid step, in order |
 //! | `stepped.rs` | [`GpuCoupled`] | the whole coupled step: GPU DEM, GPU fluid with particles, the coupling |
@@ -13,6 +14,7 @@
 //! buffers by WGSL global name; fluid buffers are passed in as explicit `&wgpu::Buffer`s.
 
 pub mod fraction;
+pub mod refill;
 pub mod rigid;
 pub mod stepped;
 
@@ -21,6 +23,7 @@ use bytemuck::{Pod, Zeroable};
 use crate::dem::gpu::SimBuffers;
 use crate::error::Result;
 pub use fraction::{FractionKernel, FractionPass};
+pub use refill::{RefillKernel, RefillPass};
 pub use rigid::{FluidRefs, RigidKernel, RigidPass, SurfacePass};
 pub use stepped::GpuCoupled;
 
@@ -32,10 +35,12 @@ use crate::scene::Scene;
 
 /// Constants of the coupling kernels (WGSL prelude, generated: never typed twice).
 pub fn prelude() -> String {
-    crate::gpu::shaders::u32_constants(
-        "cdema::coupling::gpu::prelude() from src/coupling/fraction.rs and src/coupling/gpu/mod.rs",
-        &[("NO_OWNER", NO_OWNER), ("NO_PART", NO_PART)],
-    )
+    let mut s = crate::gpu::shaders::u32_constants(
+        "cdema::coupling::gpu::prelude() from src/coupling/fraction.rs, src/coupling/refill.rs and src/coupling/gpu/mod.rs",
+        &[("NO_OWNER", NO_OWNER), ("NO_PART", NO_PART), ("REFILL_AIR_REACH", crate::coupling::refill::AIR_REACH as u32)],
+    );
+    s.push_str(&format!("const REFILL_AIR_PHI: f32 = {:e};\n", crate::coupling::refill::AIR_PHI as f32));
+    s
 }
 
 /// Fluid grid and coupling constants (uniform, 80 bytes; WGSL twin in
@@ -164,6 +169,18 @@ pub struct BodyExchange {
 }
 const _: () = assert!(std::mem::size_of::<BodyExchange>() == 48);
 
+/// Per-body sums of the refill of the φ hole (8 bytes; WGSL twin in
+/// `shaders/coupling/types.wgsl`; `coupling::refill`), in cell volumes.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct BodyRefill {
+    /// Water hidden in the body's reach, Σ max(0, φ − (1 − α_p)).
+    pub hidden: f32,
+    /// Air of the open cells of its reach that are not shut, Σ max(0, 1 − α_p − φ).
+    pub air: f32,
+}
+const _: () = assert!(std::mem::size_of::<BodyRefill>() == 8);
+
 /// The coupling's own device state, by WGSL global name.
 pub struct CouplingBuffers {
     /// Uniform [`CouplingParams`].
@@ -204,6 +221,13 @@ pub struct CouplingBuffers {
     /// (`near_a` ends with the cells next to a free surface, `rigid::SurfaceMask`).
     pub near_a: wgpu::Buffer,
     pub near_b: wgpu::Buffer,
+    /// In a case with a free surface (else 4 bytes each, never read), the refill of the φ hole
+    /// (`coupling::refill`): `reach` u32 per cell, the body whose reach the cell is in
+    /// (NO_OWNER: none); `shut` u32 per cell, 1 where real air is within reach;
+    /// `body_fill` [`BodyRefill`] per body.
+    pub reach: wgpu::Buffer,
+    pub shut: wgpu::Buffer,
+    pub body_fill: wgpu::Buffer,
     pub params: CouplingParams,
 }
 
@@ -222,12 +246,15 @@ pub fn face_count(n: [u64; 3]) -> u64 {
 }
 
 impl CouplingBuffers {
-    pub fn new(device: &wgpu::Device, grid: &Grid, params: CouplingParams) -> CouplingBuffers {
+    /// The buffers for `grid`; `free_surface`: the case has one (the refill's buffers are
+    /// sized for it, else placeholders).
+    pub fn new(device: &wgpu::Device, grid: &Grid, params: CouplingParams, free_surface: bool) -> CouplingBuffers {
         let cells = params.cells[3] as u64;
         let nb = params.n_bodies as u64;
         let on = params.fluid_part != 0;
         let faces = if on { face_count(grid.n.map(|x| x as u64)) } else { 4 };
         let part_cells = if on { cells } else { 4 };
+        let (fill_cells, fill_bodies) = if free_surface { (cells, nb) } else { (1, 1) };
         CouplingBuffers {
             coupling: util::buffer_init(
                 device,
@@ -257,6 +284,9 @@ impl CouplingBuffers {
             face_a: util::buffer(device, "face_a", faces * 4, STORAGE),
             near_a: util::buffer(device, "near_a", part_cells * 4, STORAGE),
             near_b: util::buffer(device, "near_b", part_cells * 4, STORAGE),
+            reach: util::buffer(device, "reach", fill_cells * 4, STORAGE),
+            shut: util::buffer(device, "shut", fill_cells * 4, STORAGE),
+            body_fill: util::buffer(device, "body_fill", fill_bodies * std::mem::size_of::<BodyRefill>() as u64, STORAGE),
             params,
         }
     }
@@ -288,6 +318,9 @@ impl CouplingBuffers {
             "face_a" => &self.face_a,
             "near_a" => &self.near_a,
             "near_b" => &self.near_b,
+            "reach" => &self.reach,
+            "shut" => &self.shut,
+            "body_fill" => &self.body_fill,
             _ => return None,
         })
     }
@@ -301,6 +334,8 @@ pub struct GpuCoupling {
     pub buffers: CouplingBuffers,
     pub fraction: FractionKernel,
     pub rigid: RigidKernel,
+    /// The refill of the φ hole (`None` without a free surface).
+    pub refill: Option<RefillKernel>,
     /// Whether the fluid has a free surface (`FluidSpec::free_surface`): without one the fluid
     /// parts' free-surface test is not run and `near_a` stays zero (`rigid::SurfaceMask`).
     free_surface: bool,
@@ -317,11 +352,12 @@ impl GpuCoupling {
         subsamples: u32,
         fluid: FluidRefs<'_>,
     ) -> Result<GpuCoupling> {
-        let buffers = CouplingBuffers::new(device, grid, CouplingParams::new(grid, scene, subsamples));
+        let free_surface = scene.fluid.as_ref().is_some_and(|f| f.free_surface());
+        let buffers = CouplingBuffers::new(device, grid, CouplingParams::new(grid, scene, subsamples), free_surface);
         let fraction = FractionKernel::new(device, dem, &buffers)?;
         let rigid = RigidKernel::new(device, dem, &buffers, fluid)?;
-        let free_surface = scene.fluid.as_ref().is_some_and(|f| f.free_surface());
-        Ok(GpuCoupling { buffers, fraction, rigid, free_surface })
+        let refill = if free_surface { Some(RefillKernel::new(device, &buffers, fluid)?) } else { None };
+        Ok(GpuCoupling { buffers, fraction, rigid, refill, free_surface })
     }
 
     /// Before step 1: keep this step's old `owner`, `alpha_p` and `rho_p` for `switch_cells`.
@@ -367,14 +403,38 @@ impl GpuCoupling {
         }
     }
 
-    /// Step 2, after the fluid's properties of the new fractions: the bodies' motion and cell
-    /// boxes (`prepare`), the field's moments at the new fractions (`reduce`), the momentum the
+    /// Step 1b, after `fraction`: the bodies' motion and cell boxes (`prepare`), then the
+    /// refill of the φ hole against the new fractions (with a free surface; the caller runs
+    /// the fluid's ghost fill of φ next).
+    pub fn record_prepare(&self, pass: &mut wgpu::ComputePass<'_>) {
+        self.record_rigid(pass, &[RigidPass::Prepare]);
+        self.record_refill(pass);
+    }
+
+    /// The refill of the φ hole (`coupling::refill`; its four passes, nothing without a free
+    /// surface) against the fractions in `alpha_p`, `owner` and the boxes `prepare` left. The
+    /// caller runs the fluid's ghost fill of φ next. Steps 1b and 3b.
+    pub fn record_refill(&self, pass: &mut wgpu::ComputePass<'_>) {
+        let Some(k) = &self.refill else { return };
+        for which in RefillPass::ALL {
+            pass.push_debug_group(&k.entry(which).label);
+            k.dispatch(pass, which);
+            pass.pop_debug_group();
+        }
+    }
+
+    /// Whether the step runs the refill (the case has a free surface).
+    pub fn refills(&self) -> bool {
+        self.refill.is_some()
+    }
+
+    /// Step 2, after [`GpuCoupling::record_prepare`] and the fluid's properties of the new
+    /// fractions: the field's moments at the new fractions (`reduce`), the momentum the
     /// change of the fractions made (`switch_cells`, `switch_momentum`), the motions that keep
     /// the field's momentum (`exchange`) and `impose` (the fluid's ghost fill runs next, then
     /// its step).
     pub fn record_impose(&self, pass: &mut wgpu::ComputePass<'_>) {
         use RigidPass::*;
-        self.record_rigid(pass, &[Prepare]);
         self.record_reduce(pass);
         self.record_rigid(pass, &[SwitchCells, Switch, Exchange, Impose]);
     }

@@ -19,18 +19,22 @@ pub struct FluidRefs<'a> {
     pub u: [&'a wgpu::Buffer; 3],
     /// `rho`, kg/m³ (the last `properties`).
     pub rho: &'a wgpu::Buffer,
-    /// `phi`, the water fraction of the whole cell (the free-surface test of the fluid parts).
+    /// `phi`, the water fraction of the whole cell (the free-surface test of the fluid parts,
+    /// the refill of the bodies' φ hole).
     pub phi: &'a wgpu::Buffer,
+    /// `solid`, the static solid fraction α_s per cell (compact; the refill).
+    pub solid: &'a wgpu::Buffer,
 }
 
 impl<'a> FluidRefs<'a> {
-    fn get(&self, name: &str) -> Option<&'a wgpu::Buffer> {
+    pub(crate) fn get(&self, name: &str) -> Option<&'a wgpu::Buffer> {
         Some(match name {
             "u_x" => self.u[0],
             "u_y" => self.u[1],
             "u_z" => self.u[2],
             "rho" => self.rho,
             "phi" => self.phi,
+            "solid" => self.solid,
             _ => return None,
         })
     }

@@ -55,7 +55,7 @@ impl GpuCoupled {
         let fluid = GpuFluid::new_coupled(&ctx, fspec)?;
         let dem = GpuBackend::new(&ctx, scene)?;
         let b = &fluid.buffers;
-        let refs = FluidRefs { u: [&b.u[0], &b.u[1], &b.u[2]], rho: &b.rho, phi: &b.phi };
+        let refs = FluidRefs { u: [&b.u[0], &b.u[1], &b.u[2]], rho: &b.rho, phi: &b.phi, solid: &b.solid };
         let coupling = GpuCoupling::new(&ctx.device, &dem.buffers, &fluid.host.grid, scene, spec.subsamples, refs)?;
         let mut c =
             GpuCoupled { ctx, fluid, dem, coupling, scene: scene.clone(), spec, steps: 0, last: Default::default() };
@@ -155,26 +155,40 @@ impl GpuCoupled {
             crate::coupling::time_step(&self.scene, &self.fluid.host, self.fluid.max_speed, self.fluid.t, &snap);
         self.coupling.buffers.set_dt(&self.ctx.queue, dt);
         self.record_before_fluid();
-        let fst = self.fluid.step_coupled(&self.ctx, dt, speed)?;
+        let fst = self.fluid_step(dt, speed)?;
         self.record(|c, pass| c.coupling.record_after_fluid(pass));
         self.dem.advance(n_sub)?;
         self.steps += 1;
-        self.last = CoupledStats { dt, n_sub, fluid: fst, hydro: Vec::new() };
+        self.last = CoupledStats { dt, n_sub, fluid: fst, hydro: Vec::new(), refill: Default::default() };
         Ok(&self.last)
     }
 
     /// Steps 1–2 (Δt set): keep `owner` and the fluid's ρ, `fraction` and the padded copy into
-    /// the fluid's particle cells (one submit); the fluid's properties of the new fractions,
-    /// `prepare`, `reduce`, `switch_momentum`, `exchange`, `impose` (a second).
+    /// the fluid's particle cells (one submit); `prepare` and the refill of the φ hole (with
+    /// φ's ghost fill; a free surface only), the fluid's properties of the new fractions,
+    /// `reduce`, `switch_momentum`, `exchange`, `impose` (a second).
     pub fn record_before_fluid(&self) {
         self.record_after(
             |c, enc| c.coupling.record_keep(enc),
             |c, pass| c.coupling.record_fraction(pass),
         );
         self.record(|c, pass| {
+            c.coupling.record_prepare(pass);
+            if c.coupling.refills() {
+                c.fluid.record_fill_phi(pass);
+            }
             c.fluid.record_refresh_properties(pass);
             c.coupling.record_impose(pass);
         });
+    }
+
+    /// Steps 2b–3 (after [`GpuCoupled::record_before_fluid`]): [`GpuFluid::step_coupled`] with
+    /// the refill of the φ hole between its VOF and its properties (a free surface only).
+    pub fn fluid_step(&mut self, dt: f64, speed: [f64; 3]) -> Result<crate::fluid::cpu::StepStats> {
+        let coupling = &self.coupling;
+        let refill = |pass: &mut wgpu::ComputePass<'_>| coupling.record_refill(pass);
+        let after_vof: Option<&dyn Fn(&mut wgpu::ComputePass<'_>)> = if coupling.refills() { Some(&refill) } else { None };
+        self.fluid.step_coupled(&self.ctx, dt, speed, after_vof)
     }
 
     /// Step until the fluid's end time or `t_end` (s), whichever is earlier.

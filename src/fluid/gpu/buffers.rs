@@ -251,6 +251,11 @@ pub struct FluidBuffers {
     /// water-only set ([`FluidBuffers::new`]) holds 4-byte placeholders (bound, never read).
     pub alpha_p: wgpu::Buffer,
     pub rho_p: wgpu::Buffer,
+    /// The fluid's density ρ_fl for the advective term's share of a coupled step (padded cells,
+    /// kg/m³; the bodies' volume counted as water), written by every `properties_mixture`
+    /// before `rhs_mixture` reads it, so checkpoints need not carry it. A water-only set holds
+    /// a 4-byte placeholder.
+    pub rho_fl: wgpu::Buffer,
     /// α_s per cell, compact: the one copy (a coupling pass may rewrite it between steps).
     pub solid: wgpu::Buffer,
     pub mask: [wgpu::Buffer; 3],
@@ -361,6 +366,7 @@ impl FluidBuffers {
             mu: cell_buf("mu"),
             alpha_p: buffer(device, "fluid.alpha_p", if particles { padded * 4 } else { 4 }, STORAGE),
             rho_p: buffer(device, "fluid.rho_p", if particles { padded * 4 } else { 4 }, STORAGE),
+            rho_fl: buffer(device, "fluid.rho_fl", if particles { padded * 4 } else { 4 }, STORAGE),
             solid: buffer_init(device, "fluid.solid", bytemuck::cast_slice(&grid.solid), STORAGE),
             mask: [0, 1, 2].map(|c| {
                 buffer_init(device, &format!("fluid.mask{c}"), bytemuck::cast_slice(&grid.updated_mask(c)), STORAGE)
@@ -418,6 +424,7 @@ impl FluidBuffers {
             "mu" => &self.mu,
             "alpha_p" => &self.alpha_p,
             "rho_p" => &self.rho_p,
+            "rho_fl" => &self.rho_fl,
             "solid" => &self.solid,
             "phic" => &self.phic,
             "flux" => &self.flux,

@@ -4,7 +4,8 @@
 //! `tests/fluid_gpu_momentum.rs` compares them), and the SSP-RK2 stage combination.
 //!
 //! Passes and buffers (names of [`FluidBuffers`]): `properties` (r `phi` → w `rho`, `mu`);
-//! `properties_mixture` (r `phi`, `alpha_p`, `rho_p` → w `rho`, `mu`: the coupled step's);
+//! `properties_mixture` (r `phi`, `alpha_p`, `rho_p` → w `rho`, `mu`, `rho_fl`: the coupled
+//! step's); `rhs_mixture` (as `rhs`, plus `rho_fl` for the advective term's share);
 //! `rhs` per component c (r `u0..2`, `rho`, `mu`, `mask{c}` → w `f{c}`; 0 on faces not
 //! updated); `stage` per component (r `u{c}`, `f{c}`, `ubase{c}`, uniform `stage` → w
 //! `pred{c}` = s_a·ubase + s_b·(u + Δt f); ghosts not written).

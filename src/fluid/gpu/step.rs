@@ -222,13 +222,17 @@ impl GpuFluid {
 
     /// Stage 1 up to its solve: VOF, properties, weights, eddy viscosity, F(uⁿ), the
     /// prediction, the multigrid levels, boundary fill and the divergence.
-    fn record_stage1(&self, enc: &mut wgpu::CommandEncoder) {
+    fn record_stage1(&self, enc: &mut wgpu::CommandEncoder, after_vof: Option<&dyn Fn(&mut wgpu::ComputePass<'_>)>) {
         let (b, k) = (&self.buffers, &self.pipelines);
         b.copy_faces(enc, &b.u, &b.ubase);
         {
             let mut pass = Self::pass(enc, "fluid.step.predict1");
             if let Some(v) = &k.vof {
                 v.dispatch(&mut pass, &k.fill, self.step);
+                if let Some(f) = after_vof {
+                    f(&mut pass);
+                    k.fill.dispatch_phi(&mut pass);
+                }
             }
             self.record_properties(&mut pass);
             k.weights.dispatch(&mut pass);
@@ -382,9 +386,22 @@ impl GpuFluid {
     /// and the flow (mixture properties when [`GpuFluid::set_particles`] is on, weights, RK2
     /// predictor, two projections). `speed`: the face speeds (with the bodies') Δt was chosen
     /// from, for the speed guard.
-    pub fn step_coupled(&mut self, ctx: &GpuContext, dt: f64, speed: [f64; 3]) -> Result<StepStats> {
+    /// `after_vof`: passes the coupling records between the VOF and the properties (the
+    /// refill of the bodies' φ hole); φ's ghost fill runs after them.
+    pub fn step_coupled(
+        &mut self,
+        ctx: &GpuContext,
+        dt: f64,
+        speed: [f64; 3],
+        after_vof: Option<&dyn Fn(&mut wgpu::ComputePass<'_>)>,
+    ) -> Result<StepStats> {
         self.project_velocity(ctx, dt)?;
-        self.step_checked(ctx, dt, speed)
+        self.step_checked(ctx, dt, speed, after_vof)
+    }
+
+    /// Record φ's ghost fill (after a coupling pass rewrote φ's cells).
+    pub fn record_fill_phi(&self, pass: &mut wgpu::ComputePass<'_>) {
+        self.pipelines.fill.dispatch_phi(pass);
     }
 
     /// Smagorinsky μ and its ghosts (when the case has a constant).
@@ -405,11 +422,18 @@ impl GpuFluid {
     /// Advance one step of a given Δt (s): for replaying another run's step sequence (the
     /// GPU-vs-CPU comparisons use the CPU's Δt, so both reach the same times).
     pub fn step_dt(&mut self, ctx: &GpuContext, dt: f64) -> Result<StepStats> {
-        self.step_checked(ctx, dt, self.max_speed)
+        self.step_checked(ctx, dt, self.max_speed, None)
     }
 
     /// [`GpuFluid::step_dt`] with the speeds `before` (m/s) the speed guard compares with.
-    fn step_checked(&mut self, ctx: &GpuContext, dt: f64, before: [f64; 3]) -> Result<StepStats> {
+    /// `after_vof` as in [`GpuFluid::step_coupled`].
+    fn step_checked(
+        &mut self,
+        ctx: &GpuContext,
+        dt: f64,
+        before: [f64; 3],
+        after_vof: Option<&dyn Fn(&mut wgpu::ComputePass<'_>)>,
+    ) -> Result<StepStats> {
         let mut st = StepStats { dt, ..Default::default() };
         let (b, k) = (&self.buffers, &self.pipelines);
         b.set_dt(ctx, dt);
@@ -417,7 +441,7 @@ impl GpuFluid {
         let dev = &ctx.device;
         let encoder = |label| dev.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some(label) });
         let mut enc = encoder("fluid.step.stage1");
-        self.record_stage1(&mut enc);
+        self.record_stage1(&mut enc, after_vof);
         st.solves[0] = k.pcg.solve_recorded(&k.mg, ctx, &b.solver, enc, self.check_every, self.first_batch(0))?;
         // stage 2 (the stage-1 commands are submitted: the new stage constants apply after them)
         b.set_stage(ctx, dt, 0.5, 0.5);
