@@ -752,8 +752,9 @@ fn gpu_coupled_settling_sphere_matches_cpu_coupled() {
 /// (16×16×40 cells, free surface: the VOF and the air part of the mixture take part), 8
 /// coupled steps on both backends. Besides the settling sphere's sources, the f32 VOF (THINC
 /// fluxes) moves the surface and the air–water mixture differently at ~1e-7, and the clumps'
-/// rotation enters through ω × r in impose and the f32 6×6 solves. Measured on lavapipe: |Δv|
-/// ≤ 8.3e-7 of |v|, |Δx| ≤ 3.7e-7 d, water volume 1.3e-7. Bounds: 2e-5 of |v|, 1e-5 d
+/// rotation enters through ω × r in impose and the f32 6×6 solves; the refill of the bodies'
+/// φ hole runs on both. Measured on lavapipe: |Δv| ≤ 5.8e-7 of |v|, |Δx| ≤ 6.9e-7 d, water
+/// volume 1.3e-7. Bounds: 2e-5 of |v|, 1e-5 d
 /// (~20× the measured), water volume 1e-6 (~10 f32 ulps of the sum).
 /// Then a GPU rerun of the same case gives the same bits (no float atomics in any pass).
 #[test]
@@ -938,7 +939,8 @@ fn gpu_coupled_hard_cases_match_cpu_coupled() {
 /// for its first 30 coupled steps, where the relabelled cells' fill decides whether the sphere
 /// speeds up (the fill of water: 0.5 → ~1.2 m/s) or slows (the old mixture-density booking).
 /// Same sources of difference as the clump impact (f32 fluid step and 6×6 solves). Measured
-/// on lavapipe: |Δv| 1.0e-7 of |v| (1.16 m/s), |Δx| 2.4e-7 d, water volume 1.1e-7 (13 s); bounds
+/// on lavapipe: |Δv| 8.5e-9 of |v| (1.17 m/s), |Δx| 1.1e-8 d, water volume 2.0e-7 (7 s; before
+/// the refill of the bodies' φ hole 1.0e-7 of |v| and 2.4e-7 d); bounds
 /// as the clump impact's, 2e-5 of |v| and 1e-5 d, water volume 1e-6.
 #[test]
 fn gpu_sphere_in_a_stream_matches_cpu_coupled() {
@@ -1068,12 +1070,11 @@ fn with_fluid_part(mut sc: Scene) -> Scene {
 ///   two-phase column), then a GPU rerun with the same bits; measured: |Δv| ≤ 6.1e-7 of |v|,
 ///   |Δx| ≤ 4.5e-8 d; bounds as the blend's, 2e-5 and 1e-5 d;
 /// * the sphere in the periodic stream, 30 steps (parts kept across a moving body's
-///   relabelled faces); measured: |Δv| 1.26e-5 of |v|, |Δx| 4.5e-6 d. The difference is zero
-///   in the DEM's f32 velocity for 15 steps, then grows by about 1e-6 of |v| per step (no face
-///   is taken for a free surface there): the parts carry the f32 rounding from step to step,
-///   where the blend resets the fluid share (1.0e-7 of |v| after the same steps). Bounds 5e-5
-///   of |v| and 2e-5 d: 4× the measured; a broken part (its increment, weight or skin friction)
-///   is O(1e-2) or more.
+///   relabelled faces); measured: |Δv| 9.2e-9 of |v|, |Δx| 2.4e-7 d. Before the refill of the
+///   bodies' φ hole it was 1.26e-5 and 4.5e-6 d, growing by about 1e-6 of |v| per step after
+///   the first 15: the parts carried the two backends' different f32 φ holes (air in the cut
+///   cells) from step to step. Bounds as the blend's, 2e-5 of |v| and 1e-5 d; a broken part
+///   (its increment, weight or skin friction) is O(1e-2) or more.
 #[test]
 fn gpu_fluid_part_matches_cpu_coupled() {
     let Some(ctx) = common::gpu::context() else { return };
@@ -1090,5 +1091,5 @@ fn gpu_fluid_part_matches_cpu_coupled() {
     let (b, dvol, _) = coupled_pair(common::gpu::context().unwrap(), &sc, 30);
     let (vs, dv, dx) = b[0];
     println!("fluid part, stream, 30 coupled steps: |v| = {vs:.4} m/s, GPU vs CPU |Δv| {dv:.2e} of |v|, |Δx| {dx:.2e} d, water volume {dvol:.2e}");
-    assert!(vs > 1.0 && dv < 5e-5 && dx < 2e-5 && dvol < 1e-6, "stream: |v| {vs}, |Δv| {dv:e}, |Δx| {dx:e} d, volume {dvol:e}");
+    assert!(vs > 1.0 && dv < 2e-5 && dx < 1e-5 && dvol < 1e-6, "stream: |v| {vs}, |Δv| {dv:e}, |Δx| {dx:e} d, volume {dvol:e}");
 }
