@@ -428,7 +428,7 @@ fn refill_keeps_the_water_and_fills_the_hole_under_water_only() {
     let before = common::scenes::lagged_phi(&mut c, [0.3 * g.h, -0.2 * g.h, -0.45 * g.h], 0.06);
     c.fluid.set_phi_cells(&before);
     let st = c.refill();
-    let after = c.fluid.phi_cells();
+    let after = c.fluid.phi.interior();
     let reach = refill::reach(&g, &frac.owner);
     let shut = refill::shut(&g, &reach, &before);
     let (mut hidden, mut air, mut shut_air, mut shut_gains, mut outside_changes) = (0.0, 0.0, 0.0, 0, 0);

@@ -830,7 +830,7 @@ fn gpu_refill_matches_cpu() {
     let lagged = common::scenes::lagged_phi(&mut cpu, [0.3 * h, -0.2 * h, -0.45 * h], 0.06);
     cpu.fluid.set_phi_cells(&lagged);
     let moved = cpu.refill().moved / h.powi(3);
-    let want = cpu.fluid.phi_cells();
+    let want = cpu.fluid.phi.interior();
     gpu.fluid.host.set_phi_cells(&lagged);
     gpu.fluid.upload(&gpu.ctx);
     let mut enc = gpu.ctx.device.create_command_encoder(&Default::default());
@@ -841,7 +841,7 @@ fn gpu_refill_matches_cpu() {
     }
     gpu.ctx.queue.submit([enc.finish()]);
     gpu.download().unwrap();
-    let got = gpu.fluid.host.phi_cells();
+    let got = gpu.fluid.host.phi.interior();
     let worst = got.iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
     let total: f64 = got.iter().zip(&want).map(|(a, b)| (a - b).abs()).sum();
     let (vg, vc) = (got.iter().sum::<f64>(), want.iter().sum::<f64>());

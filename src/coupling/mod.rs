@@ -68,9 +68,6 @@ pub struct CoupledStats {
     /// Hydrodynamic load held over the sub-steps, per body (empty on the GPU, which does not
     /// read it back every step: `GpuCoupled::hydro_loads`).
     pub hydro: Vec<ForceTorque>,
-    /// What the two refills of the bodies' φ hole moved ([`refill`]): after `fraction`, after
-    /// the VOF (zero on the GPU, which does not read them back; zero without a free surface).
-    pub refill: [refill::RefillStats; 2],
 }
 
 /// The coupled water + DEM simulation on the CPU reference path.
@@ -176,16 +173,16 @@ impl CpuCoupled {
         let (dt, n_sub, speed) = self.time_step(&snap);
         let old = self.keep();
         self.fraction(&snap);
-        let filled = self.refill();
+        self.refill();
         let motions = self.exchange(&snap, &old);
-        let (fst, refilled) = self.fluid_step(&motions, dt, speed)?;
+        let fst = self.fluid_step(&motions, dt, speed)?;
         let moments = self.reduce(&motions);
         let mut hydro = rigid::hydro_force(&snap.bodies, &moments, dt, self.scene.gravity);
         rigid::drop_unloaded(&self.scene, &mut hydro);
         self.remember(&snap, &moments, &hydro, n_sub);
         self.dem_substeps(&hydro, n_sub)?;
         self.steps += 1;
-        self.last = CoupledStats { dt, n_sub, fluid: fst, hydro, refill: [filled, refilled] };
+        self.last = CoupledStats { dt, n_sub, fluid: fst, hydro };
         Ok(&self.last)
     }
 
@@ -306,13 +303,8 @@ impl CpuCoupled {
     /// flow part of the fluid step (Δt `dt` s, `speed` the face speeds Δt was chosen from).
     /// With fluid parts (`coupling.partial_faces = "fluid_part"`) `impose` writes
     /// Σ a_b V_b + (1 − A) u_f and the parts advance after the flow ([`rigid::advance_fluid_part`]).
-    /// Returns the fluid step's statistics and what the refill after the VOF moved.
-    pub fn fluid_step(
-        &mut self,
-        motions: &[RigidMotion],
-        dt: f64,
-        speed: [f64; 3],
-    ) -> Result<(StepStats, refill::RefillStats)> {
+    /// The refill of the bodies' φ hole runs between the VOF and the flow ([`CpuCoupled::refill`]).
+    pub fn fluid_step(&mut self, motions: &[RigidMotion], dt: f64, speed: [f64; 3]) -> Result<StepStats> {
         let imposed = if self.fluid_part {
             Some(rigid::impose_parts(&mut self.fluid, &self.faces, motions, &self.uf))
         } else {
@@ -321,7 +313,7 @@ impl CpuCoupled {
         };
         self.fluid.project_velocity(dt);
         let clamp = self.fluid.advect_vof(dt);
-        let refilled = self.refill();
+        self.refill();
         let st = self.fluid.step_flow(dt, speed, clamp)?;
         if let Some(imposed) = imposed {
             let w = &self.fluid.spec.water;
@@ -329,7 +321,7 @@ impl CpuCoupled {
             let skin = rigid::SkinFriction { k: self.spec.skin_friction, nu: w.viscosity / w.density, h, dt };
             rigid::advance_fluid_part(&self.fluid, &self.frac, &self.faces, motions.len(), &imposed, &mut self.uf, skin);
         }
-        Ok((st, refilled))
+        Ok(st)
     }
 
     /// Steps 1b and 3b: the refill of the bodies' φ hole against this step's fractions

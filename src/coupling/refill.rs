@@ -94,7 +94,7 @@ pub fn refill(fl: &mut CpuFluid, frac: &Fraction, bodies: usize) -> RefillStats 
         return RefillStats::default();
     }
     let g = &fl.grid;
-    let mut phi = fl.phi_cells();
+    let mut phi = fl.phi.interior();
     let reach = reach(g, &frac.owner);
     let shut = shut(g, &reach, &phi);
     let open = |c: usize| reach[c] != NO_OWNER && g.solid[c] < 0.5;

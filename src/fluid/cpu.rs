@@ -360,34 +360,10 @@ impl CpuFluid {
         self.fill_phi();
     }
 
-    /// φ per cell, compact (x fastest, no ghosts).
-    pub fn phi_cells(&self) -> Vec<f64> {
-        let n = self.grid.n;
-        let mut out = Vec::with_capacity(self.grid.cells());
-        for k in 0..n[2] as isize {
-            for j in 0..n[1] as isize {
-                for i in 0..n[0] as isize {
-                    out.push(self.phi.at(i, j, k));
-                }
-            }
-        }
-        out
-    }
-
-    /// Set φ per cell from `phi` (compact, as [`CpuFluid::phi_cells`]; ghosts refilled).
+    /// Set φ per cell from `phi` (compact, x fastest, as `phi.interior()` gives it; ghosts
+    /// refilled).
     pub fn set_phi_cells(&mut self, phi: &[f64]) {
-        let n = self.grid.n;
-        assert_eq!(phi.len(), self.grid.cells(), "one φ per cell");
-        let mut c = 0;
-        for k in 0..n[2] as isize {
-            for j in 0..n[1] as isize {
-                for i in 0..n[0] as isize {
-                    let id = self.phi.id(i, j, k);
-                    self.phi.data[id] = phi[c];
-                    c += 1;
-                }
-            }
-        }
+        self.phi.set_interior(phi);
         self.fill_phi();
     }
 

@@ -172,6 +172,21 @@ impl Field {
         }
         v
     }
+    /// Set the interior values from `v` (x fastest, as [`Field::interior`] gives them); ghosts
+    /// untouched.
+    pub fn set_interior(&mut self, v: &[f64]) {
+        assert_eq!(v.len(), self.n[0] * self.n[1] * self.n[2], "one value per interior cell");
+        let mut c = 0;
+        for k in 0..self.n[2] as isize {
+            for j in 0..self.n[1] as isize {
+                for i in 0..self.n[0] as isize {
+                    let id = self.id(i, j, k);
+                    self.data[id] = v[c];
+                    c += 1;
+                }
+            }
+        }
+    }
 }
 
 /// The grid: extents, spacing, boundary kinds and the static solid fraction.

@@ -153,7 +153,7 @@ pub fn lagged_phi(c: &mut cdema::coupling::CpuCoupled, shift: [f64; 3], surface:
     let g = c.fluid.grid.clone();
     let density: Vec<f64> = c.scene().bodies.iter().map(|b| b.mass / b.volume).collect();
     let lag = cdema::coupling::fraction::fraction(&g, &spheres, &density, 4);
-    let mut phi = c.fluid.phi_cells();
+    let mut phi = c.fluid.phi.interior();
     for k in 0..g.n[2] {
         for j in 0..g.n[1] {
             for i in 0..g.n[0] {

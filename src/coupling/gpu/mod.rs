@@ -334,11 +334,10 @@ pub struct GpuCoupling {
     pub buffers: CouplingBuffers,
     pub fraction: FractionKernel,
     pub rigid: RigidKernel,
-    /// The refill of the φ hole (`None` without a free surface).
+    /// The refill of the φ hole; `None` exactly when the fluid has no free surface
+    /// (`FluidSpec::free_surface`), which is also when the fluid parts' free-surface test is not
+    /// run and `near_a` stays zero (`rigid::SurfaceMask`).
     pub refill: Option<RefillKernel>,
-    /// Whether the fluid has a free surface (`FluidSpec::free_surface`): without one the fluid
-    /// parts' free-surface test is not run and `near_a` stays zero (`rigid::SurfaceMask`).
-    free_surface: bool,
 }
 
 impl GpuCoupling {
@@ -357,7 +356,7 @@ impl GpuCoupling {
         let fraction = FractionKernel::new(device, dem, &buffers)?;
         let rigid = RigidKernel::new(device, dem, &buffers, fluid)?;
         let refill = if free_surface { Some(RefillKernel::new(device, &buffers, fluid)?) } else { None };
-        Ok(GpuCoupling { buffers, fraction, rigid, refill, free_surface })
+        Ok(GpuCoupling { buffers, fraction, rigid, refill })
     }
 
     /// Before step 1: keep this step's old `owner`, `alpha_p` and `rho_p` for `switch_cells`.
@@ -423,7 +422,8 @@ impl GpuCoupling {
         }
     }
 
-    /// Whether the step runs the refill (the case has a free surface).
+    /// Whether the case has a free surface: the step runs the refill (and, with fluid parts,
+    /// the free-surface test).
     pub fn refills(&self) -> bool {
         self.refill.is_some()
     }
@@ -444,7 +444,7 @@ impl GpuCoupling {
     /// (Δt from [`CouplingBuffers::set_dt`]).
     pub fn record_after_fluid(&self, pass: &mut wgpu::ComputePass<'_>) {
         if self.fluid_part() {
-            if self.free_surface {
+            if self.refills() {
                 for s in SurfacePass::ALL {
                     self.record_rigid(pass, &[RigidPass::Surface(s)]);
                 }

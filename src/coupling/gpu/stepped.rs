@@ -159,7 +159,7 @@ impl GpuCoupled {
         self.record(|c, pass| c.coupling.record_after_fluid(pass));
         self.dem.advance(n_sub)?;
         self.steps += 1;
-        self.last = CoupledStats { dt, n_sub, fluid: fst, hydro: Vec::new(), refill: Default::default() };
+        self.last = CoupledStats { dt, n_sub, fluid: fst, hydro: Vec::new() };
         Ok(&self.last)
     }
 
