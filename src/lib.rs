@@ -172,9 +172,9 @@
 //! | pass | reads | writes |
 //! |---|---|---|
 //! | `time_step` | fluid `u`, DEM `bodies` | Δt = n_sub dt_DEM |
-//! | `fraction` | DEM `spheres`, `bodies`, `wear` | `alpha`, `owner`, `rho_p` (per water cell); the list of faces with body weights (`rigid::BodyFaces`) |
+//! | `fraction` | DEM `spheres`, `bodies`, `wear` | `alpha`, `owner`, `rho_p` (per water cell); the list of faces with body weights (`rigid::BodyFaces`); per body its excess mass beyond the grid's open sides (`outside`, the last step's kept: `rigid::outside_excess`) |
 //! | `refill` (free surface only, [`coupling::refill`]) | `owner`, `alpha`, fluid `phi`, the static `solid` | fluid `phi`: per body the water hidden in its cells into the air of its cut cells and their neighbours, none within 2 cells of real air |
-//! | `exchange` | last step's `alpha`, `owner` and fluid `rho`; `refresh_properties` → `rho`; `u`, DEM `bodies`, the last step's free velocities | per-body motions holding the field's momentum (docs/COUPLING.md, momentum) |
+//! | `exchange` | last step's `alpha`, `owner` and fluid `rho`; `refresh_properties` → `rho`; `u` (the switched momentum over the updated faces and the open sides' boundary faces: `rigid::switch_face`), `outside` and its last value, DEM `bodies`, the last step's free velocities | per-body motions holding the field's momentum (docs/COUPLING.md, momentum; "A body crossing an open side") |
 //! | `impose` | the body-face list, the motions; with `coupling.partial_faces = "fluid_part"` the fluid parts `uf` (the last step's mapped onto this step's list by face id: `rigid::map_fluid_part`), u ← Σ a_b V_b + (1 − A) u_f | fluid `u` (body faces, ghosts) |
 //! | `project_velocity` | `phi`, `alpha`, `rho_p`, `u` | `rho`, `mu`, MG weights, `p1`, `u` |
 //! | fluid step (VOF, `refill` again, properties, RK2 + projections) | `u`, `phi`, `alpha`, `rho_p` | `phi`, `rho`, `mu`, `u`, `p`, `p1`, the water in/out through the sides (`boundary_flux`; GPU `bflux`) |
@@ -186,7 +186,7 @@
 //! reads back the DEM bodies and the fluid's max speeds for `time_step` (the shared rule
 //! [`coupling::time_step`]); `owner` and the fluid's `rho` kept, `fraction`, `pad` in one
 //! submit with `alpha_pad`, `rho_pad` copied into the fluid's `alpha_p`, `rho_p`;
-//! `prepare`, the refill (free surface only: `reach_cells`, `shut_cells` → `reach`, `shut`;
+//! `prepare` (also `body_x.outside`, the last kept in `outside_last`), the refill (free surface only: `reach_cells`, `shut_cells` → `reach`, `shut`;
 //! `body_sums` → `body_fill`; `apply` → fluid `phi`; φ's ghost fill), `properties_mixture`,
 //! `reduce`, `switch_cells`, `switch_momentum`, `exchange`, `impose` in a second; then
 //! [`fluid::gpu::GpuFluid::step_coupled`] (ghost fill, `properties_mixture`, weights, MG-PCG

@@ -103,6 +103,18 @@ fn open_coupled_case(every: f64) -> Value {
     j
 }
 
+/// A sphere riding a stream out through an outflow side (cases/validation/coupled_outflow.json)
+/// released 7 mm before the side: the stop at step 3 falls while it crosses the side, where the
+/// next exchange reads its excess mass beyond the side at the last step (checkpoint format 5).
+fn crossing_case(every: f64) -> Value {
+    let text =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/cases/validation/coupled_outflow.json")).unwrap();
+    let mut j: Value = serde_json::from_str(&text).unwrap();
+    j["spheres"][0]["position"][0] = json!(0.093);
+    j["output"] = json!({ "checkpoint_every": every, "tracks": "step" });
+    j
+}
+
 /// `case` written as `dir/case.json` and loaded.
 fn scene(dir: &Path, case: &Value) -> Scene {
     let path = dir.join("case.json");
@@ -267,6 +279,11 @@ fn open_coupled_cpu_resume_is_bit_exact() {
 }
 
 #[test]
+fn crossing_cpu_resume_is_bit_exact() {
+    stop_and_resume("crossing_cpu", &crossing_case(0.002), 3, None, false);
+}
+
+#[test]
 fn dem_gpu_resume_is_bit_exact() {
     let Some(ctx) = common::gpu::context() else { return };
     stop_and_resume("dem_gpu", &dem_case(1e-3), 200, Some(&ctx), false);
@@ -291,6 +308,12 @@ fn coupled_gpu_fluid_part_resume_is_bit_exact() {
     let mut case = coupled_case(0.001);
     case["coupling"]["partial_faces"] = json!("fluid_part");
     stop_and_resume("coupled_gpu_fluid_part", &case, 4, Some(&ctx), false);
+}
+
+#[test]
+fn crossing_gpu_resume_is_bit_exact() {
+    let Some(ctx) = common::gpu::context() else { return };
+    stop_and_resume("crossing_gpu", &crossing_case(0.002), 3, Some(&ctx), false);
 }
 
 #[test]

@@ -311,6 +311,29 @@ both_modes!(
     sphere_in_a_stream_speeds_up_towards_it_and_never_outruns_it_fluid_part
 );
 
+/// A sphere riding a uniform 1 m/s stream out through an outflow side
+/// (cases/validation/coupled_outflow.json, `cdema validate --only outflow_crossing`, which runs
+/// the GPU too): uniform flow with the body at the stream's speed U is exact, so the sphere
+/// must keep U while it enters the last cells and crosses the side, until the outflow removes
+/// it. Measured: |u_x/U − 1| ≤ 5.5e-4 (blend) and 8.0e-4 (fluid part), (|u_y| + |u_z|)/U
+/// ≤ 1e-5. Before the open sides' boundary faces were booked and the mass beyond the side
+/// taken out of the switched momentum (docs/COUPLING.md, "A body crossing an open side"),
+/// it left at 1.216 U. Bounds: the benchmark's.
+fn sphere_riding_a_stream_out_through_an_outflow_side_keeps_its_speed_in(mode: PartialFaces) {
+    use cdema::validate::coupled::{outflow_crossing, CROSSING_BOUND, CROSSING_TRANSVERSE_BOUND};
+    let sc = load_in("validation/coupled_outflow.json", mode);
+    let c = outflow_crossing(&sc, None, 0).unwrap();
+    eprintln!("crossing ({mode:?}): {c:?}");
+    assert!(c.removed, "the outflow did not remove the sphere (last at x = {} m)", c.last_x);
+    assert!(c.departure <= CROSSING_BOUND, "the sphere's speed left the stream's by {:e} of it", c.departure);
+    assert!(c.transverse <= CROSSING_TRANSVERSE_BOUND, "the sphere drifted sideways at {:e} of U", c.transverse);
+}
+both_modes!(
+    sphere_riding_a_stream_out_through_an_outflow_side_keeps_its_speed_in,
+    sphere_riding_a_stream_out_through_an_outflow_side_keeps_its_speed,
+    sphere_riding_a_stream_out_through_an_outflow_side_keeps_its_speed_fluid_part
+);
+
 /// Reduced ten Cate et al. (2002) E1 (cases/validation/settling_sphere_reduced.json: d/h = 4,
 /// 1 s): the largest settling speed against the measured u_∞ = 0.038 m/s of the table
 /// (src/reference.rs). Measured −5.7 % at t = 1 s (−5.5 % before the momentum-keeping

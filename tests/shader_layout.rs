@@ -130,9 +130,9 @@ fn coupling_twins_match_rust_layout() {
     let src = cdema::shaders::assemble_with(cdema::shaders::COUPLING, &["common/types.wgsl", "coupling/types.wgsl"], "").unwrap();
     let (module, _) = shaders::validate("coupling/types.wgsl", &src).unwrap();
     let structs = vec![
-        fields!(CouplingParams { origin_h, cells, periodic, subsamples, n_bodies, n_spheres, search, gravity_dt, unloaded, water_density, fluid_part, skin_rate }),
+        fields!(CouplingParams { origin_h, cells, periodic, subsamples, n_bodies, n_spheres, search, gravity_dt, unloaded, water_density, fluid_part, skin_rate, open }),
         fields!(BodyCoupling { box_lo, box_hi, centre, vel, omega, sums }),
-        fields!(BodyExchange { free_vel, field_omega, switched }),
+        fields!(BodyExchange { free_vel, field_omega, switched, outside, outside_last }),
         fields!(BodyRefill { hidden, air }),
     ];
     let mut layouter = naga::proc::Layouter::default();

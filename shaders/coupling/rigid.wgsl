@@ -1,7 +1,10 @@
 //! Rigid projection on the water's faces (docs/COUPLING.md §2, §4 and AMENDMENT 1 §3), the twin
 //! of `coupling::rigid::{impose, reduce, rigid_velocity, hydro_force}`.
 //!
-//! * `prepare` (bodies; r `bodies`, `spheres`; w `body_c`): the body's motion at tⁿ (X = hi + lo,
+//! * `prepare` (bodies; r `bodies`, `spheres`; w `body_c`; rw `body_x`): the body's excess mass
+//!   over water beyond the grid's open sides per axis (`outside_excess`, the twin of
+//!   `coupling::rigid::outside_excess`) into `body_x.outside`, the last one into `outside_last`;
+//!   the body's motion at tⁿ (X = hi + lo,
 //!   U, ω) and the box of fluid cells its spheres' ψ can reach (centre ± (r + δ/2)), which is
 //!   where `fraction` may have given it cells; sums zeroed.
 //! * `impose` (every face of the three components; r `body_c`, `alpha_p`, `owner`,
@@ -28,11 +31,15 @@
 //!   e = α_p (ρ_p − ρ_w) (the relabelled volume is water: `coupling::rigid::switch_momentum`).
 //! * `switch_momentum` (one workgroup per body; r `cell_sw`, `face_mask`, `u_*`, `body_c`; rw
 //!   `body_x`): the field momentum the change of the fractions made, Σ ½ Δe u_c h³
-//!   over the two cells of each updated face, each half to the cell's booked body, over the
+//!   over the two cells of each booked face (`face_mask` not 0: the updated faces and the
+//!   open sides' boundary faces, `coupling::rigid::switch_face`), each half to the cell's
+//!   booked body, over the
 //!   faces of the body's box widened by one cell (the old cells lie within it: bodies move
 //!   < h/2 per step).
 //! * `exchange` (bodies; r `body_c` (moments at the new fractions), `bodies`, `body_x`; rw
-//!   `body_c`): the motion `impose` writes, (U, ω) = K⁻¹ (rhs − [switched; 0]) plus the DEM's
+//!   `body_c`): the motion `impose` writes, (U, ω) = K⁻¹ (rhs − [switched; 0] − [crossed; 0])
+//!   with crossed = (outside − outside_last) ⊙ free_vel (the mass that crossed an open side,
+//!   `coupling::rigid::crossed_momentum`), plus the DEM's
 //!   velocity change beyond `free_vel` (its contacts) and ω_DEM − ω̃; before the first step, and
 //!   for bodies without moments, the DEM's motion `prepare` left. The twin of
 //!   `CpuCoupled::exchange`.
@@ -207,6 +214,55 @@ fn prepare(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroup
         bc.sums[q] = 0.0;
     }
     body_c[b] = bc;
+    var bx = body_x[b];
+    bx.outside_last = bx.outside;
+    bx.outside = vec4<f32>(outside_excess(bd), 0.0);
+    body_x[b] = bx;
+}
+
+const PI: f32 = 3.14159265358979;
+
+/// Volume of the part of a sphere of radius r beyond a plane at signed distance d from its
+/// centre, m³ (the twin of `coupling::rigid::cap_volume`).
+fn cap_volume(r: f32, d: f32) -> f32 {
+    let c = clamp(r - d, 0.0, 2.0 * r);
+    return PI * c * c * (3.0 * r - c) / 3.0;
+}
+
+/// The body's excess mass over water beyond the grid's open sides (`coupling.open`) per axis, kg:
+/// (M − ρ_w V) Σ caps / Σ (4/3)π r³ over its members in order (the twin of
+/// `coupling::rigid::outside_excess`); 0 for an inactive body.
+fn outside_excess(bd: Body) -> vec3<f32> {
+    if (bd.members.z != BODY_ACTIVE) {
+        return vec3<f32>(0.0);
+    }
+    let h = coupling.origin_h.w;
+    let lo = coupling.origin_h.xyz;
+    let hi = lo + vec3<f32>(coupling.cells.xyz) * h;
+    var caps = vec3<f32>(0.0);
+    var vol = 0.0;
+    for (var s = bd.members.x; s < bd.members.x + bd.members.y; s = s + 1u) {
+        let sp = spheres[s];
+        let r = sp.pos_r.w;
+        vol = vol + 4.0 / 3.0 * PI * r * r * r;
+        for (var a = 0u; a < 3u; a = a + 1u) {
+            let x = sp.pos_r[a] + sp.pos_lo[a];
+            var low = 0.0;
+            var high = 0.0;
+            if ((coupling.open[a] & 1u) != 0u) {
+                low = cap_volume(r, x - lo[a]);
+            }
+            if ((coupling.open[a] & 2u) != 0u) {
+                high = cap_volume(r, hi[a] - x);
+            }
+            caps[a] = caps[a] + (low + high);
+        }
+    }
+    if (vol <= 0.0) {
+        return vec3<f32>(0.0);
+    }
+    let excess = bd.pos_mass.w - coupling.water_density * bd.ang_mom.w;
+    return excess * caps / vol;
 }
 
 @compute @workgroup_size(WG)
@@ -219,7 +275,7 @@ fn impose(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups
     let t = ft.xyz;
     let d = face_dims(c);
     let f = face_index(c, t);
-    if (face_mask[mask_offset(c) + f] == 0u) {
+    if (face_mask[mask_offset(c) + f] != FACE_UPDATED) {
         return;
     }
     let w = face_weights(c, t);
@@ -309,7 +365,7 @@ fn reduce(
                     }
                 }
                 let fi = face_index(c, t);
-                if (face_mask[off + fi] == 0u) {
+                if (face_mask[off + fi] != FACE_UPDATED) {
                     continue;
                 }
                 let w = face_weights(c, t);
@@ -370,14 +426,14 @@ fn quat_rotate(q: vec4<f32>, v: vec3<f32>) -> vec3<f32> {
 }
 
 /// The rigid motion [U; ω] of the moments `s` with the linear rows' right-hand side less
-/// `shift` (Gaussian elimination with partial pivoting, f32). `.ok` false when a pivot falls
+/// `shift`, then less `shift2` (Gaussian elimination with partial pivoting, f32). `.ok` false when a pivot falls
 /// to 1e-12 of the trace (no or too few faces).
 struct Solved {
     x: array<f32, 6>,
     ok: bool,
 }
 
-fn solve_moments(s: array<f32, 24>, shift: vec3<f32>) -> Solved {
+fn solve_moments(s: array<f32, 24>, shift: vec3<f32>, shift2: vec3<f32>) -> Solved {
     var out: Solved;
     out.ok = false;
     // K = [[diag(M), B], [Bᵀ, J]] from the sums; rhs.
@@ -394,7 +450,7 @@ fn solve_moments(s: array<f32, 24>, shift: vec3<f32>) -> Solved {
             k[c][3u + j] = s[3u + 3u * c + j];
             k[3u + j][c] = s[3u + 3u * c + j];
         }
-        r[c] = s[18u + c] - shift[c];
+        r[c] = (s[18u + c] - shift[c]) - shift2[c];
         r[3u + c] = s[21u + c];
     }
     k[3][3] = s[12];
@@ -479,7 +535,7 @@ fn hydro_force(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
     sol.ok = false;
     // box_hi.w = 0: a body of the unloaded material (`prepare`; the CPU's `drop_unloaded`)
     if (bd.members.z == BODY_ACTIVE && bc.box_lo.w != 0 && bc.box_hi.w != 0) {
-        sol = solve_moments(bc.sums, vec3<f32>(0.0));
+        sol = solve_moments(bc.sums, vec3<f32>(0.0), vec3<f32>(0.0));
     }
     if (sol.ok) {
         let dt = coupling.gravity_dt.w;
@@ -612,7 +668,10 @@ fn exchange(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgrou
     if (bd.members.z != BODY_ACTIVE || bc.box_lo.w == 0 || bc.box_hi.w == 0 || bx.free_vel.w == 0.0) {
         return;
     }
-    let sol = solve_moments(bc.sums, bx.switched.xyz);
+    // The switched momentum, and what it booked for mass that crossed the grid's open sides
+    // (`coupling::rigid::crossed_momentum`), in the CPU's two subtractions.
+    let crossed = (bx.outside.xyz - bx.outside_last.xyz) * bx.free_vel.xyz;
+    let sol = solve_moments(bc.sums, bx.switched.xyz, crossed);
     if (!sol.ok) {
         return;
     }
@@ -662,7 +721,7 @@ fn face_weight(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workg
     let t = ft.xyz;
     let q = mask_offset(c) + face_index(c, t);
     var total = 0.0;
-    if (face_mask[q] != 0u) {
+    if (face_mask[q] == FACE_UPDATED) {
         let w = face_weights(c, t);
         for (var n = 0u; n < 2u; n = n + 1u) {
             let a = bitcast<f32>(w[n].y);

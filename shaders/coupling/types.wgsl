@@ -25,6 +25,9 @@ struct CouplingParams {
     fluid_part: u32,
     /// Skin-friction rate of the fluid parts, k ν_w / h², 1/s.
     skin_rate: f32,
+    /// Per axis (xyz) the grid's open sides (inflow or outflow): bit 0 the low side, bit 1 the
+    /// high side; w = 0.
+    open: vec4<u32>,
 }
 
 /// Per-body coupling state (176 bytes; docs/COUPLING.md §4 and AMENDMENT 1 §3): the motion
@@ -48,7 +51,7 @@ struct BodyCoupling {
     sums: array<f32, 24>,
 }
 
-/// Per-body exchange state kept from one coupled step to the next (48 bytes; docs/COUPLING.md,
+/// Per-body exchange state kept from one coupled step to the next (80 bytes; docs/COUPLING.md,
 /// momentum): written by `hydro_force`, read by the next step's `exchange`; `switch_momentum`
 /// writes `switched`.
 struct BodyExchange {
@@ -59,6 +62,11 @@ struct BodyExchange {
     field_omega: vec4<f32>,
     /// Field momentum the change of the fractions made, booked to this body (xyz), kg m/s.
     switched: vec4<f32>,
+    /// The body's excess mass over water beyond the grid's open sides per axis at this step's
+    /// `prepare` (xyz; `coupling::rigid::outside_excess`), kg.
+    outside: vec4<f32>,
+    /// The same at the last step's `prepare` (xyz), kg.
+    outside_last: vec4<f32>,
 }
 
 /// Per-body sums of the refill of the φ hole (8 bytes; `shaders/coupling/refill.wgsl`), in cell

@@ -16,7 +16,11 @@ use crate::scene::Scene;
 /// * `fraction bins` (a `Vec<u32>` header per cell and 4 bytes per sphere–cell candidate, each
 ///   sphere in at most (⌊(2r + h/s)/h⌋ + 2)³ cells);
 /// * `density copy` (the fluid's padded ρ, f64, kept through a step for the exchange) and
-///   `exchange state` (per body a free velocity f32×3 and ω̃ f64×3);
+///   `exchange state` (per body a free velocity f32×3, ω̃ f64×3 and its excess mass beyond the
+///   grid's open sides now and at the last step, f64×3 each);
+/// * `refill scratch` (a case with a free surface only, [`super::refill`]; transient, twice a
+///   step): per water cell a φ copy (f64), the reach (u32), the real-air mask and the two of
+///   the shut cells' dilation (bool each), per body two f64 sums;
 /// * `scene copy` (the scene's spheres and bodies, which `CpuCoupled` keeps).
 ///
 /// Zero for a scene that is not coupled.
@@ -35,17 +39,22 @@ pub fn host_bytes(scene: &Scene) -> Vec<(&'static str, u64)> {
             capped.iter().product::<u64>()
         })
         .sum();
-    vec![
+    let refill = if f.free_surface() { cells * (8 + 4 + 3) + 16 * scene.bodies.len() as u64 } else { 0 };
+    let mut v = vec![
         ("fraction", 2 * cells * (8 + 4 + 8)),
         ("particle cells", 2 * padded * 16),
         ("fraction bins", cells * std::mem::size_of::<Vec<u32>>() as u64 + 4 * candidates),
         ("density copy", 8 * padded),
-        ("exchange state", 36 * scene.bodies.len() as u64),
+        ("exchange state", (36 + 48) * scene.bodies.len() as u64),
         (
             "scene copy",
             (std::mem::size_of_val(scene.spheres.as_slice()) + std::mem::size_of_val(scene.bodies.as_slice())) as u64,
         ),
-    ]
+    ];
+    if refill > 0 {
+        v.push(("refill scratch", refill));
+    }
+    v
 }
 
 /// Host bytes of a coupled run of `scene` on the CPU, by part: the water grid (fields,
@@ -84,7 +93,7 @@ const BODY_COUPLING_BYTES: u64 = 176;
 /// The coupling's own GPU buffers for `scene` (the GPU coupled step's `CouplingBuffers`):
 /// `alpha_p`, `owner`, `rho_p` (4 bytes per water cell each), their padded copies `alpha_pad`,
 /// `rho_pad` and the fluid's particle cells (`FluidBuffers::alpha_p`, `rho_p`; 4 bytes per
-/// padded cell each), `body_c` (one `BodyCoupling` per body), `body_x` (one 48-byte
+/// padded cell each), `body_c` (one `BodyCoupling` per body), `body_x` (one 80-byte
 /// `BodyExchange` per body), `owner_old`, `alpha_old`, `rho_p_old` (4 bytes per water cell
 /// each), `cell_sw` (8 per water cell) and `face_mask` (4 bytes per face of each component);
 /// with `coupling.partial_faces = "fluid_part"` also `u_part`, `u_save`, `face_a` (4 bytes per
@@ -109,7 +118,7 @@ pub fn gpu_buffer_sizes(scene: &Scene) -> Vec<(&'static str, u64)> {
         ("alpha_pad, rho_pad", 8 * padded),
         ("fluid particle cells (alpha_p, rho_p, rho_fl)", 12 * padded),
         ("body_c", BODY_COUPLING_BYTES * scene.bodies.len().max(1) as u64),
-        ("body_x", 48 * scene.bodies.len().max(1) as u64),
+        ("body_x", std::mem::size_of::<crate::coupling::gpu::BodyExchange>() as u64 * scene.bodies.len().max(1) as u64),
         ("owner_old", 4 * cells),
         ("alpha_old", 4 * cells),
         ("rho_p_old", 4 * cells),

@@ -22,8 +22,10 @@
 //! 2. `exchange` (r the last step's `alpha`, `owner` and fluid `rho`, the new ones after
 //!    [`crate::fluid::cpu::CpuFluid::refresh_properties`], `u`, DEM `bodies`, the last step's
 //!    free velocities → per-body motions; docs/COUPLING.md, momentum): the rigid motion holding
-//!    the field's momentum at the new fractions, less what the change of the fractions made,
-//!    plus the DEM's contact change. `impose` of those motions (r the face list → rw fluid
+//!    the field's momentum at the new fractions, less what the change of the fractions made
+//!    (booked on the updated faces and the open sides' boundary faces, [`rigid::switch_face`];
+//!    less what crossed the open sides, [`rigid::crossed_momentum`]), plus the DEM's contact
+//!    change. `impose` of those motions (r the face list → rw fluid
 //!    `u`, ghosts), then `project_velocity` (properties and weights from φⁿ, α_p; MG-PCG into
 //!    `p1`; rw `u`): the imposed field made solenoidal
 //!    ([`crate::fluid::cpu::CpuFluid::project_velocity`]).
@@ -90,6 +92,10 @@ pub struct CpuCoupled {
     last: CoupledStats,
     /// `coupling.partial_faces = "fluid_part"`: each listed face's fluid part u_f is state.
     fluid_part: bool,
+    /// Per body and axis, its excess mass over water beyond the grid's open sides at this
+    /// step's and at the last step's fractions ([`rigid::outside_excess`]), kg.
+    outside: Vec<[f64; 3]>,
+    outside_last: Vec<[f64; 3]>,
     /// The fluid part of every face of `faces` (list order; fluid part only): mapped onto a new
     /// list in `fraction`, advanced after the fluid step.
     uf: Vec<f64>,
@@ -125,6 +131,8 @@ impl CpuCoupled {
             last: CoupledStats::default(),
             fluid_part,
             uf: Vec::new(),
+            outside: Vec::new(),
+            outside_last: Vec::new(),
         };
         let snap = c.dem.snapshot()?;
         c.fraction(&snap);
@@ -216,6 +224,8 @@ impl CpuCoupled {
         }
         let cells = ParticleCells::from_compact(&self.fluid.grid, &self.frac.alpha, &self.frac.rho_p);
         self.fluid.set_particles(Some(cells));
+        let out = rigid::outside_excess(&self.fluid.grid, &snap.bodies, &snap.spheres, self.fluid.spec.water.density);
+        self.outside_last = std::mem::replace(&mut self.outside, out);
     }
 
     /// The spheres as the water sees them: active bodies only; a concrete sphere with radius
@@ -242,9 +252,11 @@ impl CpuCoupled {
     /// Step 2a, the motions `impose` writes (docs/COUPLING.md, momentum): per body the rigid
     /// motion with the momenta the field holds on the body's faces at the NEW fractions (`frac`,
     /// weights of the new mixture densities), less the momentum the change of the fractions
-    /// from `old` made (the bodies' excess mass over water relabelled) ([`rigid::switch_momentum`]), plus the velocity
-    /// change the DEM's contacts gave in the last sub-steps (the DEM velocity less
-    /// [`rigid::free_velocity`]; ω: the DEM's less the field's ω̃). `impose` then changes the
+    /// from `old` made (the bodies' excess mass over water relabelled) ([`rigid::switch_momentum`])
+    /// and less what that booked for mass that crossed the grid's open sides
+    /// ([`rigid::crossed_momentum`]), plus the velocity change the DEM's contacts gave in the
+    /// last sub-steps (the DEM velocity less [`rigid::free_velocity`]; ω: the DEM's less the
+    /// field's ω̃). `impose` then changes the
     /// field momentum by the contacts' share only. Before the first step, and for a body
     /// without faces now, the DEM's motion.
     pub fn exchange(&mut self, snap: &Snapshot, old: &Fraction) -> Vec<RigidMotion> {
@@ -260,8 +272,12 @@ impl CpuCoupled {
             if body.members[2] != BODY_ACTIVE || rigid::is_unloaded(&self.scene, b) {
                 continue;
             }
-            for (r, s) in mo.rhs[..3].iter_mut().zip(&switched[b]) {
+            let last = self.outside_last.get(b).copied().unwrap_or_default();
+            let now = self.outside.get(b).copied().unwrap_or_default();
+            let crossed = rigid::crossed_momentum(last, now, v_free);
+            for ((r, s), x) in mo.rhs[..3].iter_mut().zip(&switched[b]).zip(crossed) {
                 *r -= s;
+                *r -= x;
             }
             let Some((u, w)) = rigid::rigid_velocity(mo) else { continue };
             for c in 0..3 {
@@ -391,7 +407,8 @@ pub fn time_step(
 
 /// Checkpoints ([`crate::checkpoint`]): the water, the DEM (with the held hydrodynamic load),
 /// the step count, and what the next step's `exchange` reads of the last one: the last
-/// fractions (α_p, owner, ρ_p) and the per-body free velocities and field ω̃ (`free`).
+/// fractions (α_p, owner, ρ_p), the bodies' excess mass beyond the grid's open sides (`outside`) and
+/// the per-body free velocities and field ω̃ (`free`).
 impl CpuCoupled {
     pub fn save_state(&self, e: &mut crate::checkpoint::Enc) {
         e.tag("coupled.cpu");
@@ -402,6 +419,7 @@ impl CpuCoupled {
         e.f64s(&self.frac.alpha);
         e.pods(&self.frac.owner);
         e.f64s(&self.frac.rho_p);
+        e.pods(&self.outside);
         e.bool(self.free.is_some());
         if let Some(free) = &self.free {
             let v: Vec<[f32; 3]> = free.iter().map(|x| x.0).collect();
@@ -419,6 +437,7 @@ impl CpuCoupled {
         self.dem.load_state(d)?;
         d.tag("coupled.cpu.exchange")?;
         self.frac = Fraction { alpha: d.f64s()?, owner: d.pods()?, rho_p: d.f64s()? };
+        self.outside = d.pods()?;
         self.faces = rigid::BodyFaces::new(&self.fluid, &self.frac, self.fluid.threads());
         self.free = if d.bool()? {
             let v: Vec<[f32; 3]> = d.pods()?;

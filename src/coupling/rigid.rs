@@ -15,9 +15,9 @@
 use glam::{DQuat, DVec3};
 
 use super::fraction::{image, Fraction, NO_OWNER};
-use crate::dem::types::{Body, ForceTorque, BODY_ACTIVE};
+use crate::dem::types::{Body, ForceTorque, Sphere, BODY_ACTIVE};
 use crate::fluid::cpu::CpuFluid;
-use crate::fluid::grid::{fill_velocity_on, Grid};
+use crate::fluid::grid::{fill_velocity_on, Grid, Side};
 use crate::scene::Scene;
 
 /// The rigid motion of one body as the water sees it.
@@ -539,6 +539,63 @@ pub fn hydro_force(bodies: &[Body], moments: &[BodyMoments], dt: f64, gravity: [
         .collect()
 }
 
+/// Whether [`switch_momentum`] books face `t` of component `c`: the faces the fluid step
+/// updates and the boundary faces of the inflow and outflow sides (next to an open cell), which
+/// carry flow through the side. There a cell's change must be booked on both its faces, as
+/// everywhere else, or a body entering the side's cells is booked half its relabelled mass
+/// and gains speed (a wall's boundary face carries no normal flow, so booking it adds 0).
+pub fn switch_face(g: &Grid, c: usize, t: [isize; 3]) -> bool {
+    if g.face_updated(c, t) {
+        return true;
+    }
+    let n = g.n[c] as isize;
+    let side = match t[c] {
+        0 => 0,
+        x if x == n => 1,
+        _ => return false,
+    };
+    let mut tc = t;
+    if side == 1 {
+        tc[c] = n - 1;
+    }
+    open_side(g, c, side) && !g.blocked(tc)
+}
+
+/// Whether side `s` (0 low, 1 high) of axis `a` is open: an inflow or an outflow side, where
+/// flow, and bodies, may cross the grid's boundary.
+pub fn open_side(g: &Grid, a: usize, s: usize) -> bool {
+    matches!(g.sides[a][s], Side::Inflow { .. } | Side::Outflow)
+}
+
+/// Value of a face in the GPU's coupling `face_mask`: updated by the fluid step (every coupling
+/// kernel visits it).
+pub const FACE_UPDATED: u32 = 1;
+/// Value of a face in the GPU's coupling `face_mask`: an open side's boundary face, which only
+/// `switch_momentum` books ([`switch_face`]).
+pub const FACE_OPEN: u32 = 2;
+
+/// The GPU's coupling `face_mask` of component `c` (compact, x fastest, at least one entry):
+/// [`FACE_UPDATED`] where [`Grid::face_updated`], [`FACE_OPEN`] where [`switch_face`] alone, else 0.
+pub fn coupling_mask(g: &Grid, c: usize) -> Vec<u32> {
+    let d = g.face_dims(c);
+    let mut mask = vec![0u32; (d[0] * d[1] * d[2]).max(1)];
+    for k in 0..d[2] {
+        for j in 0..d[1] {
+            for i in 0..d[0] {
+                let t = [i as isize, j as isize, k as isize];
+                mask[(k * d[1] + j) * d[0] + i] = if g.face_updated(c, t) {
+                    FACE_UPDATED
+                } else if switch_face(g, c, t) {
+                    FACE_OPEN
+                } else {
+                    0
+                };
+            }
+        }
+    }
+    mask
+}
+
 /// The field momentum the change of the fractions makes, per body (kg m/s; index = body):
 /// Σ over updated faces of Δe_f u_c h³ with e = α_p (ρ_p − ρ_w) per cell, the body's mass in
 /// excess of the water it displaces, Δe its change from the fractions `old` to `new`; each
@@ -579,7 +636,7 @@ pub fn switch_momentum(fl: &CpuFluid, new: &Fraction, old: &Fraction, bodies: us
     for c in 0..3 {
         let skip = |l: usize, r: usize| de[l] == 0.0 && de[r] == 0.0;
         let booked = scan_faces(g, c, threads, skip, |t, v: &mut Vec<(usize, f64)>| {
-            if !g.face_updated(c, t) {
+            if !switch_face(g, c, t) {
                 return;
             }
             let mut tl = t;
@@ -604,6 +661,69 @@ pub fn switch_momentum(fl: &CpuFluid, new: &Fraction, old: &Fraction, bodies: us
         }
     }
     out
+}
+
+/// Volume of the part of a sphere of radius `r` (m) beyond a plane at signed distance `d` (m)
+/// from its centre (d > 0: the centre on the near side), m³: the cap π c² (3r − c)/3 of
+/// height c = clamp(r − d, 0, 2r).
+pub fn cap_volume(r: f64, d: f64) -> f64 {
+    let c = (r - d).clamp(0.0, 2.0 * r);
+    std::f64::consts::PI * c * c * (3.0 * r - c) / 3.0
+}
+
+/// Per body and axis a, its mass in excess of water beyond the grid's open sides on a
+/// ([`open_side`]: inflow, outflow; walls and periodic sides count nothing), kg
+/// (docs/COUPLING.md, "A body crossing an open side"):
+/// (M − ρ_w V) Σ caps_a / Σ (4/3)π r³ over the body's member spheres, the members' caps
+/// ([`cap_volume`], full radii) scaled to the union volume V (`Body::ang_mom[3]`): exact for
+/// one sphere, a clump's overlap taken as spread evenly. Inactive bodies: 0. `rho_w` kg/m³;
+/// `spheres` carry their body in `ids[0]`; sums in sphere order (the GPU's `prepare` sums
+/// each body's members, which are contiguous, in the same order).
+pub fn outside_excess(grid: &Grid, bodies: &[Body], spheres: &[Sphere], rho_w: f64) -> Vec<[f64; 3]> {
+    let mut caps = vec![[0.0; 3]; bodies.len()];
+    let mut vols = vec![0.0; bodies.len()];
+    for s in spheres {
+        let b = s.ids[0] as usize;
+        if b >= bodies.len() || bodies[b].members[2] != BODY_ACTIVE {
+            continue;
+        }
+        let r = s.pos_r[3] as f64;
+        vols[b] += 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
+        for (a, cap) in caps[b].iter_mut().enumerate() {
+            let x = s.pos_r[a] as f64 + s.pos_lo[a] as f64;
+            let lo = grid.origin[a];
+            let hi = lo + grid.n[a] as f64 * grid.h;
+            let low = if open_side(grid, a, 0) { cap_volume(r, x - lo) } else { 0.0 };
+            let high = if open_side(grid, a, 1) { cap_volume(r, hi - x) } else { 0.0 };
+            *cap += low + high;
+        }
+    }
+    bodies
+        .iter()
+        .zip(caps.iter().zip(&vols))
+        .map(|(body, (cap, &v))| {
+            if v <= 0.0 {
+                return [0.0; 3];
+            }
+            let excess = body.pos_mass[3] as f64 - rho_w * body.ang_mom[3] as f64;
+            cap.map(|c| excess * c / v)
+        })
+        .collect()
+}
+
+/// The field momentum [`switch_momentum`] books for the mass that crossed the grid's open
+/// sides between two steps, kg m/s: (E_now − E_last)_c v_c per component (E: [`outside_excess`],
+/// v: the body's field velocity, the DEM's free velocity). A cell next to an open side loses
+/// (or gains) that mass with no cell in the grid to take (or give) it, so its booking, on its
+/// inner face and on the side's boundary face ([`switch_face`]), is a momentum that left (or
+/// came) with the body, not one a relabelling made; [`CpuCoupled::exchange`] takes it back
+/// out. Without it, and without the boundary faces' booking, a sphere riding a stream out
+/// through an outflow side left at 1.22× the stream's speed (docs/COUPLING.md, "A body
+/// crossing an open side").
+///
+/// [`CpuCoupled::exchange`]: crate::coupling::CpuCoupled::exchange
+pub fn crossed_momentum(last: [f64; 3], now: [f64; 3], v: [f32; 3]) -> [f64; 3] {
+    [0, 1, 2].map(|c| (now[c] - last[c]) * v[c] as f64)
 }
 
 /// The velocity a DEM body reaches after `n_sub` steps of `dt` (s) under the held load `load`
@@ -674,6 +794,102 @@ pub fn field_momentum(fl: &CpuFluid) -> [f64; 3] {
 mod tests {
     use super::*;
     use crate::fluid::grid::Side;
+
+    /// A body's sphere at `x` (m) of radius `r`, body `b`.
+    fn sphere_at(x: [f64; 3], r: f64, b: u32) -> Sphere {
+        Sphere {
+            pos_r: [x[0] as f32, x[1] as f32, x[2] as f32, r as f32],
+            ids: [b, 0, 1, 0],
+            ..Default::default()
+        }
+    }
+
+    fn body_of(mass: f64, volume: f64, first: u32, count: u32) -> Body {
+        Body { pos_mass: [0.0, 0.0, 0.0, mass as f32], ang_mom: [0.0, 0.0, 0.0, volume as f32], members: [first, count, BODY_ACTIVE, 0], ..Default::default() }
+    }
+
+    /// `cap_volume` against the closed forms: nothing beyond a plane a radius or more ahead,
+    /// half the sphere at the plane, all of it a radius or more behind, and the cap formula
+    /// against a midpoint sum of the slices π (r² − s²) beyond the plane.
+    #[test]
+    fn cap_volume_is_the_part_beyond_the_plane() {
+        let r: f64 = 0.005;
+        let v = 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+        assert_eq!(cap_volume(r, r), 0.0);
+        assert_eq!(cap_volume(r, 2.0 * r), 0.0);
+        assert!((cap_volume(r, 0.0) - 0.5 * v).abs() < 1e-15 * v);
+        assert!((cap_volume(r, -r) - v).abs() < 1e-15 * v);
+        assert!((cap_volume(r, -3.0 * r) - v).abs() < 1e-15 * v);
+        for d in [-0.7 * r, -0.2 * r, 0.3 * r, 0.9 * r] {
+            let n = 200_000;
+            let ds = (r - d) / n as f64;
+            let slices: f64 = (0..n).map(|k| {
+                let s = d + (k as f64 + 0.5) * ds;
+                std::f64::consts::PI * (r * r - s * s)
+            }).sum::<f64>() * ds;
+            assert!((cap_volume(r, d) - slices).abs() < 1e-8 * v, "d = {d}: {} vs {slices}", cap_volume(r, d));
+        }
+    }
+
+    /// `outside_excess` on a 10 × 4 × 4 grid of 1 cm cells, outflow sides in x, periodic in y,
+    /// walls in z: a sphere half beyond x = 0.1 books half its excess mass on x; one cut by the
+    /// periodic y side books nothing; one in a corner beyond both x = 0 and the z = 0 wall
+    /// books on x only; an inactive body books nothing; a two-sphere clump books its caps
+    /// scaled to its union volume.
+    #[test]
+    fn outside_excess_counts_the_mass_beyond_the_non_periodic_sides() {
+        let sides = [[Side::Outflow; 2], [Side::Periodic; 2], [Side::NoSlip; 2]];
+        let g = Grid { n: [10, 4, 4], h: 0.01, origin: [0.0; 3], sides, solid: vec![0.0; 160] };
+        let (r, rho_w) = (0.005, 1000.0);
+        let v = 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
+        let (m, vu) = (2650.0 * v, v);
+        let spheres = vec![
+            sphere_at([0.1, 0.02, 0.02], r, 0),
+            sphere_at([0.05, 0.0, 0.02], r, 1),
+            sphere_at([0.002, 0.02, 0.003], r, 2),
+            sphere_at([0.1, 0.02, 0.02], r, 3),
+            sphere_at([0.099, 0.02, 0.02], r, 4),
+            sphere_at([0.103, 0.02, 0.02], r, 4),
+        ];
+        let mut inactive = body_of(m, vu, 3, 1);
+        inactive.members[2] = crate::dem::types::BODY_REMOVED;
+        // The clump: union volume of two spheres 4 mm apart (lens 2 π (r − 2)² (4r + 4) / 12 with
+        // the half distance 2 mm) and its mass at 2650 kg/m³.
+        let lens = std::f64::consts::PI * (2.0 * r - 0.004).powi(2) * (0.004 * 0.004 + 4.0 * 0.004 * r) / (12.0 * 0.004);
+        let vc = 2.0 * v - lens;
+        let bodies = vec![body_of(m, vu, 0, 1), body_of(m, vu, 1, 1), body_of(m, vu, 2, 1), inactive, body_of(2650.0 * vc, vc, 4, 2)];
+        let e = outside_excess(&g, &bodies, &spheres, rho_w);
+        let excess = 1650.0 * v;
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-5 * excess.max(b.abs());
+        assert!(close(e[0][0], 0.5 * excess) && e[0][1] == 0.0 && e[0][2] == 0.0, "half out: {:?}", e[0]);
+        assert_eq!(e[1], [0.0; 3], "a periodic side keeps the mass in the grid");
+        assert!(close(e[2][0], excess * cap_volume(r, 0.002) / v) && e[2][2] == 0.0, "corner: {:?}", e[2]);
+        assert_eq!(e[3], [0.0; 3], "an inactive body");
+        let caps = cap_volume(r, 0.001) + cap_volume(r, -0.003);
+        assert!(close(e[4][0], 1650.0 * vc * caps / (2.0 * v)), "clump: {:?}", e[4]);
+    }
+
+    /// `switch_face` books the open sides' boundary faces (not next to a blocked cell) besides
+    /// the updated faces, and no wall or periodic boundary face.
+    #[test]
+    fn switch_face_books_the_open_sides_boundary_faces() {
+        let inflow = Side::Inflow { velocity: [1.0, 0.0, 0.0], depth: 1.0 };
+        let sides = [[inflow, Side::Outflow], [Side::Periodic; 2], [Side::NoSlip, Side::FreeSlip]];
+        let mut solid = vec![0.0f32; 4 * 3 * 3];
+        solid[(2 * 3 + 1) * 4 + 3] = 1.0; // cell (3, 1, 2), next to the outflow side
+        let g = Grid { n: [4, 3, 3], h: 1.0, origin: [0.0; 3], sides, solid };
+        assert!(switch_face(&g, 0, [0, 1, 1]) && switch_face(&g, 0, [4, 1, 1]), "inflow and outflow faces");
+        assert!(!switch_face(&g, 0, [4, 1, 2]), "an outflow face next to a blocked cell");
+        assert!(switch_face(&g, 0, [2, 1, 1]) && g.face_updated(0, [2, 1, 1]), "an inner face");
+        assert!(!switch_face(&g, 2, [1, 1, 0]) && !switch_face(&g, 2, [1, 1, 3]), "wall faces");
+        let mask = |c: usize, t: [usize; 3]| {
+            let d = g.face_dims(c);
+            coupling_mask(&g, c)[(t[2] * d[1] + t[1]) * d[0] + t[0]]
+        };
+        assert_eq!(mask(0, [4, 1, 1]), FACE_OPEN);
+        assert_eq!(mask(0, [2, 1, 1]), FACE_UPDATED);
+        assert_eq!(mask(2, [1, 1, 0]), 0);
+    }
 
     /// `dilate` against the box it stands for: one set cell, radius 2, on a 9 × 7 × 6 grid
     /// periodic in x only (the cell at x = 1 reaches x = 8 by wrapping, and z is cut by the

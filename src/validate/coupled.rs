@@ -3,10 +3,12 @@
 //! | benchmark | case | full | `--quick` |
 //! |---|---|---|---|
 //! | `stokes_array` | one held sphere, d = 4 mm, in a 16 mm periodic box (c = 0.0082), Re = 0.004, d/h = 4 | K against Hasimoto (1959) at d/h = 4, 6, 8 and the order 6 → 8, both partial-face updates | d/h = 4, 6 and the order 4 → 6 |
+//! | `outflow_crossing` | a sphere (d/h = 4) carried by a uniform 1 m/s stream out through an outflow side | the largest departure of its speed from the stream's until removed, both partial-face updates, CPU and GPU | the same |
 //!
-//! The drive is a host loop over the CPU field ([`held_array_drag`]), so the benchmark runs
+//! `stokes_array`'s drive is a host loop over the CPU field ([`held_array_drag`]), so it runs
 //! on the CPU path only ([`OnGpu::Never`]); the GPU's coupled step is compared with the CPU's
-//! in tests/coupling_gpu.rs.
+//! in tests/coupling_gpu.rs. `outflow_crossing` steps the coupled run of either backend
+//! ([`outflow_crossing`]).
 
 use crate::coupling::case::PartialFaces;
 use crate::coupling::rigid::RigidMotion;
@@ -19,14 +21,115 @@ use super::{Benchmark, Ctx, Metric, OnGpu, Target, Tolerance};
 
 /// The coupled benchmarks, in table order.
 pub fn benchmarks() -> Vec<Benchmark> {
-    vec![Benchmark {
-        name: "stokes_array",
-        title: "Stokes drag of a periodic simple cubic array of held spheres against Hasimoto (1959), under refinement",
-        case: "stokes_array.json",
-        in_quick: true,
-        gpu: OnGpu::Never,
-        run: stokes_array,
-    }]
+    vec![
+        Benchmark {
+            name: "stokes_array",
+            title: "Stokes drag of a periodic simple cubic array of held spheres against Hasimoto (1959), under refinement",
+            case: "stokes_array.json",
+            in_quick: true,
+            gpu: OnGpu::Never,
+            run: stokes_array,
+        },
+        Benchmark {
+            name: "outflow_crossing",
+            title: "A sphere riding a uniform stream out through an outflow side keeps the stream's speed (exact solution)",
+            case: "coupled_outflow.json",
+            in_quick: true,
+            gpu: OnGpu::Always,
+            run: outflow_run,
+        },
+    ]
+}
+
+/// What [`outflow_crossing`] measured of body 0.
+#[derive(Clone, Copy, Debug)]
+pub struct Crossing {
+    /// The stream's speed U (the case's `fluid.initial_velocity` x, which its inflow keeps), m/s.
+    pub stream: f64,
+    /// The largest |u_x/U − 1| of the body at the end of a step while it was active.
+    pub departure: f64,
+    /// The largest (|u_y| + |u_z|)/U over the same steps.
+    pub transverse: f64,
+    /// The body's centre x at its last active step, m.
+    pub last_x: f64,
+    /// Whether the outflow removed it before the end time.
+    pub removed: bool,
+    /// Coupled steps run.
+    pub steps: u64,
+}
+
+/// Body 0 of `scene` (a stream along +x of speed U = `fluid.initial_velocity[0]` with an
+/// outflow side, the body released at U) stepped on the GPU of `gpu` when given, else on the
+/// CPU with `threads`, until the outflow removes it or the end time: uniform flow with the body
+/// at U is an exact solution of the coupled equations, so any departure is the step's error
+/// where the body enters the last cells and crosses the side (docs/COUPLING.md, "A body
+/// crossing an open side"). Before that was fixed the sphere of `coupled_outflow.json` left at
+/// 1.21 U.
+pub fn outflow_crossing(scene: &Scene, gpu: Option<&crate::gpu::GpuContext>, threads: usize) -> Result<Crossing> {
+    use crate::dem::types::BODY_ACTIVE;
+    let f = scene.fluid.as_ref().ok_or_else(|| Error::case(&scene.source, "fluid", "the crossing benchmark needs a `fluid` section"))?;
+    let stream = f.initial_velocity[0];
+    if !(stream > 0.0) || scene.bodies.is_empty() {
+        return Err(Error::case(&scene.source, "fluid.initial_velocity", "the crossing benchmark needs a stream along +x and a body"));
+    }
+    let mut sim = crate::sim::coupled::CoupledSim::new(scene, gpu, threads)?;
+    let end = f.time.end;
+    let mut m = Crossing { stream, departure: 0.0, transverse: 0.0, last_x: f64::NAN, removed: false, steps: 0 };
+    while sim.time() < end - 1e-12 {
+        sim.step()?;
+        let b = sim.snapshot()?.bodies[0];
+        if b.members[2] != BODY_ACTIVE {
+            m.removed = true;
+            break;
+        }
+        let v = b.vel.map(|x| x as f64);
+        m.departure = m.departure.max((v[0] / stream - 1.0).abs());
+        m.transverse = m.transverse.max((v[1].abs() + v[2].abs()) / stream);
+        m.last_x = b.position()[0];
+    }
+    m.steps = sim.steps();
+    Ok(m)
+}
+
+/// The bound on [`Crossing::departure`] (measured: see docs/COUPLING.md, "A body crossing an
+/// open side"; 0.216 before the fix).
+pub const CROSSING_BOUND: f64 = 5e-3;
+/// The bound on [`Crossing::transverse`] (the sphere is released off the box's axes, so a
+/// one-sided step shows here).
+pub const CROSSING_TRANSVERSE_BOUND: f64 = 1e-3;
+
+fn outflow_run(ctx: &Ctx) -> Result<Vec<Metric>> {
+    let base = crate::case::load(&ctx.case)?;
+    let (gpu, threads) = match ctx.target {
+        Target::Cpu { threads } => (None, threads),
+        Target::Gpu(g) => (Some(g), 1),
+    };
+    let mut out = Vec::new();
+    for mode in [PartialFaces::Blend, PartialFaces::FluidPart] {
+        let mut sc = base.clone();
+        sc.coupling
+            .as_mut()
+            .ok_or_else(|| Error::case(&ctx.case, "coupling", "the crossing benchmark needs a `coupling` section"))?
+            .partial_faces = mode;
+        let c = outflow_crossing(&sc, gpu, threads)?;
+        if !c.removed {
+            return Err(Error::Other(format!(
+                "{}: body 0 was not removed by the outflow before t = {} s (last at x = {} m)",
+                ctx.case.display(),
+                sc.fluid.as_ref().map_or(0.0, |f| f.time.end),
+                c.last_x
+            )));
+        }
+        let name = mode_name(mode);
+        out.push(Metric::new(format!("max |u_x/U − 1| until removed, {name} [-]"), c.departure, CROSSING_BOUND, Tolerance::AtMost));
+        out.push(Metric::new(
+            format!("max (|u_y| + |u_z|)/U, {name} [-]"),
+            c.transverse,
+            CROSSING_TRANSVERSE_BOUND,
+            Tolerance::AtMost,
+        ));
+    }
+    Ok(out)
 }
 
 /// The steady drag of [`held_array_drag`].

@@ -37,13 +37,19 @@ use crate::scene::Scene;
 pub fn prelude() -> String {
     let mut s = crate::gpu::shaders::u32_constants(
         "cdema::coupling::gpu::prelude() from src/coupling/fraction.rs, src/coupling/refill.rs and src/coupling/gpu/mod.rs",
-        &[("NO_OWNER", NO_OWNER), ("NO_PART", NO_PART), ("REFILL_AIR_REACH", crate::coupling::refill::AIR_REACH as u32)],
+        &[
+            ("NO_OWNER", NO_OWNER),
+            ("NO_PART", NO_PART),
+            ("REFILL_AIR_REACH", crate::coupling::refill::AIR_REACH as u32),
+            ("FACE_UPDATED", crate::coupling::rigid::FACE_UPDATED),
+            ("FACE_OPEN", crate::coupling::rigid::FACE_OPEN),
+        ],
     );
     s.push_str(&format!("const REFILL_AIR_PHI: f32 = {:e};\n", crate::coupling::refill::AIR_PHI as f32));
     s
 }
 
-/// Fluid grid and coupling constants (uniform, 80 bytes; WGSL twin in
+/// Fluid grid and coupling constants (uniform, 112 bytes; WGSL twin in
 /// `shaders/coupling/types.wgsl`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
@@ -74,8 +80,11 @@ pub struct CouplingParams {
     pub fluid_part: u32,
     /// Skin-friction rate of the fluid parts, k ν_w / h² (`coupling.skin_friction` k), 1/s.
     pub skin_rate: f32,
+    /// Per axis (xyz) the grid's open sides (inflow or outflow, `rigid::open_side`): bit 0
+    /// the low side, bit 1 the high side; w = 0.
+    pub open: [u32; 4],
 }
-const _: () = assert!(std::mem::size_of::<CouplingParams>() == 96);
+const _: () = assert!(std::mem::size_of::<CouplingParams>() == 112);
 
 impl CouplingParams {
     /// Cells of the fluid's padded cell layout, (n + 2G) per axis.
@@ -102,6 +111,12 @@ impl CouplingParams {
                 (Some(f), Some(c)) => (c.skin_friction * f.water.viscosity / f.water.density / (grid.h * grid.h)) as f32,
                 _ => 0.0,
             },
+            open: [0, 1, 2, 3].map(|a| {
+                if a == 3 {
+                    return 0;
+                }
+                (0..2).filter(|&s| crate::coupling::rigid::open_side(grid, a, s)).map(|s| 1u32 << s).sum()
+            }),
         }
     }
 }
@@ -166,8 +181,13 @@ pub struct BodyExchange {
     pub field_omega: [f32; 4],
     /// Field momentum the change of the fractions made, booked to this body (xyz), kg m/s.
     pub switched: [f32; 4],
+    /// The body's excess mass over water beyond the grid's open sides per axis at this step's
+    /// `prepare` (xyz; `coupling::rigid::outside_excess`), kg.
+    pub outside: [f32; 4],
+    /// The same at the last step's `prepare` (xyz), kg.
+    pub outside_last: [f32; 4],
 }
-const _: () = assert!(std::mem::size_of::<BodyExchange>() == 48);
+const _: () = assert!(std::mem::size_of::<BodyExchange>() == 80);
 
 /// Per-body sums of the refill of the φ hole (8 bytes; WGSL twin in
 /// `shaders/coupling/types.wgsl`; `coupling::refill`), in cell volumes.
@@ -205,8 +225,10 @@ pub struct CouplingBuffers {
     pub rho_p_old: wgpu::Buffer,
     /// u32 pair per fluid cell: the body its density change is booked to, the change (f32 bits).
     pub cell_sw: wgpu::Buffer,
-    /// u32 0/1 per face of each component (compact, x fastest, components in order): the
-    /// faces the fluid step updates ([`Grid::updated_mask`]).
+    /// u32 per face of each component (compact, x fastest, components in order):
+    /// `FACE_UPDATED` on the faces the fluid step updates, `FACE_OPEN` on the open sides'
+    /// boundary faces that only `switch_momentum` books, else 0
+    /// ([`crate::coupling::rigid::coupling_mask`]).
     pub face_mask: wgpu::Buffer,
     /// With `params.fluid_part` (else 16 bytes each, never read), per face in `face_mask`'s
     /// layout: `u_part` the fluid part as its slip from the face value, u_f − u (f32, m/s;
@@ -276,7 +298,7 @@ impl CouplingBuffers {
             face_mask: util::buffer_init(
                 device,
                 "face_mask",
-                bytemuck::cast_slice(&(0..3).flat_map(|c| grid.updated_mask(c)).collect::<Vec<u32>>()),
+                bytemuck::cast_slice(&(0..3).flat_map(|c| crate::coupling::rigid::coupling_mask(grid, c)).collect::<Vec<u32>>()),
                 STORAGE,
             ),
             u_part: util::buffer_init(device, "u_part", bytemuck::cast_slice(&vec![NO_PART; faces as usize]), STORAGE),
