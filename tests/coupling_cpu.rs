@@ -452,7 +452,7 @@ fn refill_keeps_the_water_and_fills_the_hole_under_water_only() {
     c.fluid.set_phi_cells(&before);
     let st = c.refill();
     let after = c.fluid.phi.interior();
-    let reach = refill::reach(&g, &frac.owner);
+    let reach = refill::reach(&g, &frac.owner, 1);
     let shut = refill::shut(&g, &reach, &before);
     let (mut hidden, mut air, mut shut_air, mut shut_gains, mut outside_changes) = (0.0, 0.0, 0.0, 0, 0);
     for ci in 0..g.cells() {

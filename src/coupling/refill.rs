@@ -25,8 +25,9 @@
 //!   gains (free − φ) T_b/D_b. Σ φ is kept (to rounding), φ stays in [0, free] where it moves.
 //!
 //! A case without a free surface (`FluidSpec::free_surface` false) runs no refill: there φ
-//! changes no property and is not advected. Serial over cells in scan order, f64 sums: no
-//! atomics. The GPU twin is `shaders/coupling/refill.wgsl`.
+//! changes no property and is not advected. The reach runs in z-slabs on the step's threads
+//! (each cell on its own), the sums and moves serially over cells in scan order (f64): the same
+//! bits for any thread count, no atomics. The GPU twin is `shaders/coupling/refill.wgsl`.
 
 use super::fraction::{Fraction, NO_OWNER};
 use crate::fluid::grid::Grid;
@@ -49,17 +50,18 @@ pub struct RefillStats {
     pub hidden_left: f64,
 }
 
-/// Per cell the body whose reach it is in (module doc), [`NO_OWNER`] where none.
-pub fn reach(g: &Grid, owner: &[u32]) -> Vec<u32> {
+/// Per cell the body whose reach it is in (module doc), [`NO_OWNER`] where none; z-slabs of
+/// cells on `threads` threads of the CPU pool (each cell on its own: the same for any count).
+pub fn reach(g: &Grid, owner: &[u32], threads: usize) -> Vec<u32> {
     let mut out = vec![NO_OWNER; g.cells()];
-    for k in 0..g.n[2] as isize {
-        for j in 0..g.n[1] as isize {
-            for i in 0..g.n[0] as isize {
-                let c = g.cell_index(i as usize, j as usize, k as usize);
-                out[c] = if owner[c] != NO_OWNER { owner[c] } else { first_owner(g, owner, [i, j, k]) };
-            }
+    let plane = g.n[0] * g.n[1];
+    crate::fluid::par::for_units(&mut out, plane, threads, |k0, piece| {
+        for (q, v) in piece.iter_mut().enumerate() {
+            let c = k0 * plane + q;
+            let t = [c % g.n[0], (c / g.n[0]) % g.n[1], c / plane].map(|x| x as isize);
+            *v = if owner[c] != NO_OWNER { owner[c] } else { first_owner(g, owner, t) };
         }
-    }
+    });
     out
 }
 
@@ -95,7 +97,7 @@ pub fn refill(fl: &mut CpuFluid, frac: &Fraction, bodies: usize) -> RefillStats 
     }
     let g = &fl.grid;
     let mut phi = fl.phi.interior();
-    let reach = reach(g, &frac.owner);
+    let reach = reach(g, &frac.owner, fl.threads());
     let shut = shut(g, &reach, &phi);
     let open = |c: usize| reach[c] != NO_OWNER && g.solid[c] < 0.5;
     let (mut hidden, mut air) = (vec![0.0; bodies], vec![0.0; bodies]);
