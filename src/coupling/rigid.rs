@@ -577,23 +577,15 @@ pub const FACE_OPEN: u32 = 2;
 /// The GPU's coupling `face_mask` of component `c` (compact, x fastest, at least one entry):
 /// [`FACE_UPDATED`] where [`Grid::face_updated`], [`FACE_OPEN`] where [`switch_face`] alone, else 0.
 pub fn coupling_mask(g: &Grid, c: usize) -> Vec<u32> {
-    let d = g.face_dims(c);
-    let mut mask = vec![0u32; (d[0] * d[1] * d[2]).max(1)];
-    for k in 0..d[2] {
-        for j in 0..d[1] {
-            for i in 0..d[0] {
-                let t = [i as isize, j as isize, k as isize];
-                mask[(k * d[1] + j) * d[0] + i] = if g.face_updated(c, t) {
-                    FACE_UPDATED
-                } else if switch_face(g, c, t) {
-                    FACE_OPEN
-                } else {
-                    0
-                };
-            }
+    g.face_values(c, |t| {
+        if g.face_updated(c, t) {
+            FACE_UPDATED
+        } else if switch_face(g, c, t) {
+            FACE_OPEN
+        } else {
+            0
         }
-    }
-    mask
+    })
 }
 
 /// The field momentum the change of the fractions makes, per body (kg m/s; index = body):

@@ -262,13 +262,18 @@ impl Grid {
     /// [`Grid::face_updated`] of every face of component `c`, compact x fastest, as 0/1 (the
     /// mask the GPU kernels read; at least one entry).
     pub fn updated_mask(&self, c: usize) -> Vec<u32> {
+        self.face_values(c, |t| u32::from(self.face_updated(c, t)))
+    }
+
+    /// `value(t)` of every face triple t of component `c`, compact x fastest (at least one
+    /// entry): the layout of the GPU's per-face masks.
+    pub fn face_values(&self, c: usize, value: impl Fn([isize; 3]) -> u32) -> Vec<u32> {
         let d = self.face_dims(c);
         let mut mask = vec![0u32; (d[0] * d[1] * d[2]).max(1)];
         for k in 0..d[2] {
             for j in 0..d[1] {
                 for i in 0..d[0] {
-                    let t = [i as isize, j as isize, k as isize];
-                    mask[(k * d[1] + j) * d[0] + i] = u32::from(self.face_updated(c, t));
+                    mask[(k * d[1] + j) * d[0] + i] = value([i as isize, j as isize, k as isize]);
                 }
             }
         }
