@@ -95,6 +95,8 @@ impl CouplingParams {
     /// Constants for `grid` and the DEM part of `scene`, `subsamples` sub-points per cell edge.
     pub fn new(grid: &Grid, scene: &Scene, subsamples: u32) -> CouplingParams {
         let n = grid.n.map(|x| x as u32);
+        // bit s of axis a: side s (0 low, 1 high) is open
+        let open = |a: usize| (0..2).filter(|&s| crate::coupling::rigid::open_side(grid, a, s)).map(|s| 1u32 << s).sum();
         CouplingParams {
             origin_h: [grid.origin[0] as f32, grid.origin[1] as f32, grid.origin[2] as f32, grid.h as f32],
             cells: [n[0], n[1], n[2], n[0] * n[1] * n[2]],
@@ -111,12 +113,7 @@ impl CouplingParams {
                 (Some(f), Some(c)) => (c.skin_friction * f.water.viscosity / f.water.density / (grid.h * grid.h)) as f32,
                 _ => 0.0,
             },
-            open: [0, 1, 2, 3].map(|a| {
-                if a == 3 {
-                    return 0;
-                }
-                (0..2).filter(|&s| crate::coupling::rigid::open_side(grid, a, s)).map(|s| 1u32 << s).sum()
-            }),
+            open: [open(0), open(1), open(2), 0],
         }
     }
 }
