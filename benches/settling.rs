@@ -11,7 +11,9 @@
 //! exists and `CDEMA_BENCH_GPU` is not 0. Rows with `dt/2` halve the fluid step
 //! (`fluid.time.max_dt` = half the automatic one): the coupled method's time error.
 //!
-//! Knobs: `CDEMA_SETTLING_DH` (default "4,6,8"; 12 and 16 take hours on a 2-core machine),
+//! Knobs: `CDEMA_SETTLING_RUN` (default "E1"; "E3": ten Cate's run E3, 962 kg/m³ and
+//! 0.113 Pa s, u_∞ = 0.091 m/s, Re = 11.6), `CDEMA_SETTLING_FACES` ("blend" or "fluid_part";
+//! default: the case's), `CDEMA_SETTLING_DH` (default "4,6,8"; 12 and 16 take hours on a 2-core machine),
 //! `CDEMA_SETTLING_HALF_DT` (default "4": the d/h values that also run at half the step),
 //! `CDEMA_SETTLING_GPU_DH` (default "4": GPU rows; lavapipe is slow), `CDEMA_SETTLING_THREADS`
 //! ("1,all" by default).
@@ -32,13 +34,29 @@ fn env_list(name: &str, default: &str) -> Vec<String> {
     std::env::var(name).unwrap_or_else(|_| default.into()).split(',').map(|s| s.trim().to_string()).filter(|s| !s.is_empty()).collect()
 }
 
-/// The E1 case at `dh` cells per diameter, to `end` s, the fluid step capped at `max_dt` s.
+/// The case file (E1) with the fluid of ten Cate's run `run` (density and viscosity from the
+/// reference table; the sphere and the box are the same in every run) and the partial-face
+/// mode `faces` (`None`: the case's default).
+fn with_run(base: &Value, run: &cdema::reference::TenCateRun, faces: Option<&str>) -> Value {
+    let mut d = base.clone();
+    d["name"] = json!(format!("settling_sphere_{}", run.case));
+    for phase in ["water", "air"] {
+        d["fluid"][phase]["density"] = json!(run.rho_f);
+        d["fluid"][phase]["viscosity"] = json!(run.mu_f);
+    }
+    if let Some(f) = faces {
+        d["coupling"]["partial_faces"] = json!(f);
+    }
+    d
+}
+
+/// The case `base` at `dh` cells per diameter, to `end` s, the fluid step capped at `max_dt` s.
 fn scene(base: &Value, dh: usize, end: f64, max_dt: Option<f64>) -> Scene {
     let mut d = base.clone();
     let h = D / dh as f64;
     let n = [(0.1 / h).round(), (0.1 / h).round(), (0.16 / h).round()];
     let l = n.map(|x| x * h);
-    d["name"] = json!(format!("settling_sphere_dh{dh}"));
+    d["name"] = json!(format!("{}_dh{dh}", base["name"].as_str().unwrap_or("settling_sphere")));
     d["domain"] = json!({ "min": [0.0, 0.0, 0.0], "max": l });
     d["time"]["end"] = json!(end);
     let f = &mut d["fluid"];
@@ -62,9 +80,10 @@ fn scene(base: &Value, dh: usize, end: f64, max_dt: Option<f64>) -> Scene {
         .unwrap_or_else(|e| panic!("d/h = {dh}: {e}"))
 }
 
-/// (u_max m/s, coupled steps, wall s, first Δt s) of one run.
+/// (u_max m/s and its time s, coupled steps, wall s, first Δt s) of one run.
 struct Run {
     u_max: f64,
+    t_max: f64,
     steps: u64,
     wall: f64,
     dt: f64,
@@ -78,23 +97,26 @@ fn run_cpu(sc: &Scene, threads: usize) -> Run {
     let t0 = Instant::now();
     let mut c = CpuCoupled::new(sc, threads).unwrap();
     let end = sc.fluid.as_ref().unwrap().time.end;
-    let (mut u_max, mut dt) = (0.0f64, 0.0);
+    let (mut u_max, mut t_max, mut dt) = (0.0f64, 0.0, 0.0);
     while c.time() < end - 1e-9 {
         let s = c.step().unwrap();
         if dt == 0.0 {
             dt = s.dt;
         }
         let snap = c.snapshot().unwrap();
-        u_max = u_max.max(settle_speed(snap.bodies[0].vel));
+        let u = settle_speed(snap.bodies[0].vel);
+        if u > u_max {
+            (u_max, t_max) = (u, c.time());
+        }
     }
-    Run { u_max, steps: c.steps(), wall: t0.elapsed().as_secs_f64(), dt }
+    Run { u_max, t_max, steps: c.steps(), wall: t0.elapsed().as_secs_f64(), dt }
 }
 
 fn run_gpu(ctx: &GpuContext, sc: &Scene) -> Run {
     let t0 = Instant::now();
     let mut g = GpuCoupled::new(ctx.clone(), sc).unwrap();
     let end = sc.fluid.as_ref().unwrap().time.end;
-    let (mut u_max, mut dt, mut steps) = (0.0f64, 0.0, 0u64);
+    let (mut u_max, mut t_max, mut dt, mut steps) = (0.0f64, 0.0, 0.0, 0u64);
     while g.time() < end - 1e-9 {
         let s = g.step().unwrap();
         if dt == 0.0 {
@@ -102,15 +124,25 @@ fn run_gpu(ctx: &GpuContext, sc: &Scene) -> Run {
         }
         steps += 1;
         let snap = g.snapshot().unwrap();
-        u_max = u_max.max(settle_speed(snap.bodies[0].vel));
+        let u = settle_speed(snap.bodies[0].vel);
+        if u > u_max {
+            (u_max, t_max) = (u, g.time());
+        }
     }
-    Run { u_max, steps, wall: t0.elapsed().as_secs_f64(), dt }
+    Run { u_max, t_max, steps, wall: t0.elapsed().as_secs_f64(), dt }
 }
 
 fn main() {
-    let base: Value =
+    let file: Value =
         serde_json::from_str(&std::fs::read_to_string("cases/settling_sphere.json").expect("run from the repository root"))
             .unwrap();
+    let run_name = std::env::var("CDEMA_SETTLING_RUN").unwrap_or_else(|_| "E1".into());
+    let faces = std::env::var("CDEMA_SETTLING_FACES").ok();
+    let run = cdema::reference::ten_cate()
+        .into_iter()
+        .find(|r| r.case == run_name)
+        .unwrap_or_else(|| panic!("CDEMA_SETTLING_RUN={run_name}: not a run of the ten Cate table (E1, E3)"));
+    let base = with_run(&file, &run, faces.as_deref());
     let end: f64 = std::env::var("CDEMA_SETTLING_END").ok().and_then(|v| v.parse().ok()).unwrap_or(1.0);
     let dhs: Vec<usize> = env_list("CDEMA_SETTLING_DH", "4,6,8").iter().filter_map(|s| s.parse().ok()).collect();
     let half: Vec<usize> = env_list("CDEMA_SETTLING_HALF_DT", "4").iter().filter_map(|s| s.parse().ok()).collect();
@@ -125,12 +157,18 @@ fn main() {
     } else {
         GpuContext::new().ok()
     };
-    let u_inf = cdema::reference::ten_cate().into_iter().find(|r| r.case == "E1").unwrap().u_inf;
-    println!("Settling sphere (ten Cate E1, u_inf = {u_inf} m/s) to t = {end} s; CPU threads {threads:?}; GPU: {}",
-        ctx.as_ref().map_or("none".to_string(), |c| c.adapter_info()));
+    let u_inf = run.u_inf;
+    println!(
+        "Settling sphere (ten Cate {}: rho_f = {} kg/m3, mu_f = {} Pa s, u_inf = {u_inf} m/s; partial faces: {}) to t = {end} s; CPU threads {threads:?}; GPU: {}",
+        run.case,
+        run.rho_f,
+        run.mu_f,
+        faces.as_deref().unwrap_or("the case's default"),
+        ctx.as_ref().map_or("none".to_string(), |c| c.adapter_info())
+    );
     println!();
-    println!("| d/h | cells | fluid Δt | backend | coupled steps | u_max m/s | error vs u_inf | wall s |");
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("| d/h | cells | fluid Δt | backend | coupled steps | u_max m/s | at t s | error vs u_inf | wall s |");
+    println!("|---|---|---|---|---|---|---|---|---|");
     for &dh in &dhs {
         let mut variants = vec![(None, "auto")];
         if half.contains(&dh) {
@@ -151,10 +189,11 @@ fn main() {
             let cells: usize = sc.fluid.as_ref().unwrap().cells.iter().product();
             let row = |backend: String, r: &Run| {
                 println!(
-                    "| {dh} | {cells} | {label} ({:.2e} s) | {backend} | {} | {:.5} | {:+.2} % | {:.1} |",
+                    "| {dh} | {cells} | {label} ({:.2e} s) | {backend} | {} | {:.5} | {:.3} | {:+.2} % | {:.1} |",
                     r.dt,
                     r.steps,
                     r.u_max,
+                    r.t_max,
                     100.0 * (r.u_max / u_inf - 1.0),
                     r.wall
                 )

@@ -22,7 +22,8 @@
 //! **Steps.** DEM-only: the case's step count. Water and coupled: end time / Δt with Δt the
 //! fluid's own rule (CFL, viscosity, gravity) for the face speeds s_c = k (U_c + √(2 |g| H))
 //! per axis c, U_c the largest initial or inflow speed along c, H the grid's height (the fall
-//! speed of water over it), k = [`SPEED_FACTOR`] (calibrated on `cases/channel_short.json`;
+//! speed of water over it; 0 in a case without a free surface, whose box is full of one
+//! phase), k = [`SPEED_FACTOR`] (calibrated on `cases/channel_short.json`;
 //! `gravel_in_water` would give 0.44, i.e. 40 % fewer steps than it took: expect ±50 % on
 //! the step count). A coupled step also
 //! runs n_sub = ⌊Δt / dt_DEM⌋ DEM sub-steps over all spheres.
@@ -145,8 +146,10 @@ fn fluid_steps(scene: &Scene) -> Option<(f64, f64)> {
                     }
                 }
             }
+            // Water falls over the grid only where it has a free surface; a closed box full of
+            // water (one phase) has no such speed.
             let g = f.gravity.iter().map(|x| x * x).sum::<f64>().sqrt();
-            let fall = (2.0 * g * f.cells[2] as f64 * f.cell_size).sqrt();
+            let fall = if f.free_surface() { (2.0 * g * f.cells[2] as f64 * f.cell_size).sqrt() } else { 0.0 };
             f.adaptive_dt(s.map(|x| SPEED_FACTOR * (x + fall)))
         }
     };
@@ -216,5 +219,22 @@ mod tests {
         let k = LAVAPIPE_COPY_BANDWIDTH / H100_PCIE_BANDWIDTH;
         assert!((e[2].seconds - k * e[1].seconds).abs() <= 1e-12 * e[1].seconds);
         assert_eq!((e[2].steps, e[2].n_sub), (e[1].steps, e[1].n_sub));
+    }
+
+    /// A box full of one phase has no falling water: its steps come from the viscous and
+    /// gravity bounds alone. The bundled ten Cate case (d/h = 16, end 1.5 s) took 2935 coupled
+    /// steps to t = 1 s (README, Validation); the estimate counted the fall speed over the box,
+    /// √(2 g 0.16 m) = 1.77 m/s, as if it had a free surface, and gave 1.24e4 steps, 2.8× too
+    /// many.
+    #[test]
+    fn a_closed_box_of_one_phase_counts_no_fall_speed() {
+        let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/settling_sphere.json");
+        let sc = crate::case::load(&p).unwrap();
+        let f = sc.fluid.as_ref().unwrap();
+        assert!(!f.free_surface());
+        let (n, dt) = fluid_steps(&sc).unwrap();
+        assert_eq!(dt, f.adaptive_dt([0.0; 3]));
+        let measured = 2935.0 * f.time.end; // 2935 steps per simulated second
+        assert!((n / measured - 1.0).abs() < 0.05, "{n} steps estimated, {measured} taken");
     }
 }

@@ -389,6 +389,48 @@ both_modes!(
     ten_cate_e1_reduced_terminal_velocity_fluid_part
 );
 
+/// Reduced ten Cate et al. (2002) E3: the reduced E1 (d/h = 4) with E3's fluid from the table
+/// (962 kg/m³, 0.113 Pa s: the same sphere at Re ≈ 11.6, u_∞ = 0.091 m/s), to t = 1.3 s. Its
+/// sphere speeds up for longer than E1's (u = 0.080 m/s at 0.5 s, 0.085 at 1 s with the blend)
+/// and peaks 2 d above the floor. Measured u_max: −6.05 % (blend, at t = 1.17 s) and +7.70 %
+/// (fluid part, 1.06 s), close to E1's −5.7 and +8.3 % at this d/h: the coarse grid's error
+/// does not grow with Re over 1.5 to 11.6. Finer grids (`cargo bench --bench settling` with
+/// `CDEMA_SETTLING_RUN=E3`, docs/COUPLING.md): −1.1 / −3.1 % (blend) at d/h = 6 / 8, and
+/// +3.2 / +0.8 / −0.04 / −1.0 % (fluid part) at d/h = 6 / 8 / 12 / 16. Bounds 8 % and 10 %: the
+/// measured errors and a margin for rounding
+/// differences across machines; no coupling or no force scaling misses them by far.
+fn ten_cate_e3_reduced_terminal_velocity_in(mode: PartialFaces) {
+    let mut sc = load_in("validation/settling_sphere_reduced.json", mode);
+    let e3 = cdema::reference::ten_cate().into_iter().find(|r| r.case == "E3").unwrap();
+    let fl = sc.fluid.as_mut().unwrap();
+    for phase in [&mut fl.water, &mut fl.air] {
+        (phase.density, phase.viscosity) = (e3.rho_f, e3.mu_f);
+    }
+    fl.time.end = 1.3;
+    let mut c = CpuCoupled::new(&sc, 0).unwrap();
+    let (mut u_max, mut t_max) = (0.0f64, 0.0);
+    while c.time() < 1.3 - 1e-9 {
+        c.step().unwrap();
+        let u = -body0(&mut c).1[2];
+        if u > u_max {
+            (u_max, t_max) = (u, c.time());
+        }
+    }
+    let err = u_max / e3.u_inf - 1.0;
+    eprintln!(
+        "ten Cate E3 reduced ({mode:?}): u_max = {u_max:.5} m/s at t = {t_max:.3} s vs u_inf = {} m/s: error {err:+.3e} ({} steps)",
+        e3.u_inf,
+        c.steps()
+    );
+    let bound = if mode == PartialFaces::FluidPart { 0.10 } else { 0.08 };
+    assert!(err.abs() < bound, "terminal velocity error {err:e}");
+}
+both_modes!(
+    ten_cate_e3_reduced_terminal_velocity_in,
+    ten_cate_e3_reduced_terminal_velocity,
+    ten_cate_e3_reduced_terminal_velocity_fluid_part
+);
+
 /// The reduced E1 with a real air (1.2 kg/m³, 1.8e-5 Pa s) in a box still full of water
 /// settles as the single-phase case does: with no air in the box, the air's properties cannot
 /// matter. Here the VOF moves the sphere's φ hole (single-phase cases do not advect φ), and

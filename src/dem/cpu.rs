@@ -748,7 +748,6 @@ impl CpuBackend {
         let (start, nbr, inc_pos) = (&self.nbr_start, &self.nbr, &self.inc_pos);
         let cp = &self.cp;
         let bonded = Bonded { cp, bonds: &self.bonds, inc: &self.bond_inc, n };
-        let ctx = &PairCtx { p: &p, su, bonded, spheres, olds, prime };
         let t_wall = (self.step as f32) * p.dt;
         let case = &self.order.sphere_case;
         let rs = ranges_by_list(start, n, self.threads, 1);
@@ -760,6 +759,7 @@ impl CpuBackend {
         }
         let stamp = self.pass;
         let to = &Scatter::new(&mut self.pair_in);
+        let ctx = &PairCtx { p: &p, su, bonded, spheres, olds, prime, inc_pos, to };
         let mut hist = Pieces::new(&mut self.hist, 1);
         let mut wh = Pieces::new(&mut self.wall_hist, nw);
         let mut live = Pieces::new(&mut self.wall_live, 1);
@@ -1314,6 +1314,10 @@ struct PairCtx<'a> {
     spheres: &'a [Sphere],
     olds: &'a [SphereOld],
     prime: bool,
+    /// Where each slot's partner half goes in `to` (only prefetched here; written by
+    /// `BlockOut::scatter`).
+    inc_pos: &'a [u32],
+    to: &'a Scatter,
 }
 
 /// The own pairs of spheres `a..a + len` (slots `start[a]..start[a + len]`, at 0 in `hist`),
@@ -1469,9 +1473,14 @@ impl BlockOut {
         self.flags.resize(slots, 0.0);
         self.end.clear();
         let mut n = 0;
+        let k_end = start[a + len] as usize;
         for i in a..a + len {
             let si = &c.spheres[i];
             for k in start[i] as usize..start[i + 1] as usize {
+                if k + PREFETCH_AHEAD < k_end {
+                    prefetch_sphere(c.spheres, c.olds, nbr[k + PREFETCH_AHEAD] as usize);
+                }
+                c.to.prefetch(c.inc_pos[k] as usize);
                 let j = nbr[k] as usize;
                 let sj = &c.spheres[j];
                 let flags = abrasion_flags(&c.bonded, i, si, j, sj);
@@ -1511,6 +1520,29 @@ impl BlockOut {
     }
 }
 
+/// How many listed pairs ahead `BlockOut::select` prefetches the partner sphere (issue 11: on
+/// the 100k bed, 30 % of the pair pass's samples were the first read of a partner's `Sphere`,
+/// a cache miss once the spheres outgrow the caches; 16 and 32 gave the same gain, 8 less).
+const PREFETCH_AHEAD: usize = 16;
+
+/// Ask for the two cache lines of `spheres[j]` (80 bytes, so it may straddle them) and the line
+/// of `olds[j]`, which the pair code reads next. A hint: no result depends on it.
+#[inline(always)]
+fn prefetch_sphere(spheres: &[Sphere], olds: &[SphereOld], j: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if j < spheres.len() && j < olds.len() {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        let p = (&spheres[j] as *const Sphere).cast::<i8>();
+        let q = (&olds[j] as *const SphereOld).cast::<i8>();
+        // SAFETY: prefetches are hints and never fault; the addresses are in bounds.
+        unsafe {
+            _mm_prefetch(p, _MM_HINT_T0);
+            _mm_prefetch(p.wrapping_add(64), _MM_HINT_T0);
+            _mm_prefetch(q, _MM_HINT_T0);
+        }
+    }
+}
+
 /// Stamps are below this (the tag's top 29 bits); the pass count starts over at 1 there.
 const PASS_END: u32 = 1 << 29;
 
@@ -1546,6 +1578,18 @@ unsafe impl Sync for Scatter {}
 impl Scatter {
     fn new(v: &mut [PartnerOut]) -> Scatter {
         Scatter { ptr: v.as_mut_ptr(), len: v.len() }
+    }
+
+    /// Ask for the cache line of place `at`, which `put` will write later in the block. A
+    /// hint: reads and writes nothing.
+    #[inline(always)]
+    fn prefetch(&self, at: usize) {
+        #[cfg(target_arch = "x86_64")]
+        if at < self.len {
+            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+            // SAFETY: in bounds (checked); a prefetch never faults and changes no memory.
+            unsafe { _mm_prefetch(self.ptr.add(at).cast::<i8>(), _MM_HINT_T0) };
+        }
     }
 
     /// # Safety
@@ -2020,6 +2064,9 @@ mod lane_tests {
             for l in 0..4 {
                 spheres[2 * l + 1].ids[1] = if round % 2 == 0 { 0 } else { ((l + round) % 4) as u32 };
             }
+            // Incoming places of the four slots (prefetched by `select`, written by no one here).
+            let inc_pos: Vec<u32> = (0..4).collect();
+            let mut scatter_to = vec![PartnerOut::default(); 4];
             let c = PairCtx {
                 p: &p,
                 su: &su,
@@ -2027,6 +2074,8 @@ mod lane_tests {
                 spheres: &spheres,
                 olds: &olds,
                 prime,
+                inc_pos: &inc_pos,
+                to: &Scatter::new(&mut scatter_to),
             };
             let flags = [0.0, 2.0, 4.0, 6.0];
             let (mut h1, mut o1) = (hist.clone(), vec![PairOut::default(); 4]);
