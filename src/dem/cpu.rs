@@ -1525,21 +1525,28 @@ impl BlockOut {
 /// a cache miss once the spheres outgrow the caches; 16 and 32 gave the same gain, 8 less).
 const PREFETCH_AHEAD: usize = 16;
 
+/// Ask for the cache line holding `p` (x86-64; nothing elsewhere). A hint: it reads and writes
+/// nothing, so no result depends on it.
+#[inline(always)]
+fn prefetch_line<T>(p: *const T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch never faults and changes no memory, whatever the address.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch(p.cast::<i8>(), std::arch::x86_64::_MM_HINT_T0)
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = p;
+}
+
 /// Ask for the two cache lines of `spheres[j]` (80 bytes, so it may straddle them) and the line
-/// of `olds[j]`, which the pair code reads next. A hint: no result depends on it.
+/// of `olds[j]`, which the pair code reads next.
 #[inline(always)]
 fn prefetch_sphere(spheres: &[Sphere], olds: &[SphereOld], j: usize) {
-    #[cfg(target_arch = "x86_64")]
-    if j < spheres.len() && j < olds.len() {
-        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
-        let p = (&spheres[j] as *const Sphere).cast::<i8>();
-        let q = (&olds[j] as *const SphereOld).cast::<i8>();
-        // SAFETY: prefetches are hints and never fault; the addresses are in bounds.
-        unsafe {
-            _mm_prefetch(p, _MM_HINT_T0);
-            _mm_prefetch(p.wrapping_add(64), _MM_HINT_T0);
-            _mm_prefetch(q, _MM_HINT_T0);
-        }
+    if let (Some(s), Some(o)) = (spheres.get(j), olds.get(j)) {
+        let p: *const Sphere = s;
+        prefetch_line(p);
+        prefetch_line(p.cast::<u8>().wrapping_add(64));
+        prefetch_line(o as *const SphereOld);
     }
 }
 
@@ -1580,15 +1587,12 @@ impl Scatter {
         Scatter { ptr: v.as_mut_ptr(), len: v.len() }
     }
 
-    /// Ask for the cache line of place `at`, which `put` will write later in the block. A
-    /// hint: reads and writes nothing.
+    /// Ask for the cache line of place `at`, which `put` will write later in the block (a hint,
+    /// [`prefetch_line`]).
     #[inline(always)]
     fn prefetch(&self, at: usize) {
-        #[cfg(target_arch = "x86_64")]
         if at < self.len {
-            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
-            // SAFETY: in bounds (checked); a prefetch never faults and changes no memory.
-            unsafe { _mm_prefetch(self.ptr.add(at).cast::<i8>(), _MM_HINT_T0) };
+            prefetch_line(self.ptr.wrapping_add(at));
         }
     }
 
