@@ -85,8 +85,13 @@
 //! force and the normal but keep ξ, the accounts get the springs' initial energy, and
 //! `gather_kick` only stores `body_ft` (no kick). Step 1 then rebuilds only if a sphere moved.
 //! The CPU path fuses passes 1–3 into one loop over bodies.
-//! 1. `integrate.kick_drift` (bodies; r `body_ft`, `body_ext`, rw `bodies`, `passage`, w `sphere_old`):
-//!    a pending body whose insertion step has come becomes active (and flags a rebuild);
+//! 0. `integrate.admit` (scenes with feed bodies only; bodies; r `spheres`, `offsets`,
+//!    `cell_start`, `sorted`, rw `bodies`, `status`): a pending body whose insertion step has
+//!    come becomes active (and flags a rebuild) if no member overlaps an active sphere or one
+//!    of a body due before it, in `spheres` as the previous step left them ([`dem::entry`]; the
+//!    GPU takes the candidates from the last rebuild's grid, the CPU tests every sphere); else
+//!    it waits for the next step.
+//! 1. `integrate.kick_drift` (active bodies; r `body_ft`, `body_ext`, rw `bodies`, `passage`, w `sphere_old`):
 //!    v += (F/m + g)·Δt/2, L += T·Δt/2, (x_hi, x_lo) += v·Δt by an exact two-sum; rotation by
 //!    the free-body splitting of [`dem::clump::rotate_free`] (exact q ← exp(ωΔt) q, ω = L/I,
 //!    for isotropic bodies); members' old velocity and ω into `sphere_old`; passage-plane
@@ -127,7 +132,8 @@
 //!    external work (F_ext·v + T_ext·ω)·Δt at the half-step v, ω into `ext_work`; both half
 //!    kicks use F + F_ext, T + T_ext; v += (F/m + g)·Δt/2,
 //!    L += T·Δt/2, ω = R I⁻¹ Rᵀ L; a body whose centre passed an outflow plane is removed
-//!    (frozen, flags a rebuild); non-finite state flags a blow-up.
+//!    (frozen, its members' `ids.z` cleared (w `spheres`), flags a rebuild); non-finite state
+//!    flags a blow-up.
 //!
 //! Inactive bodies (pending feed bodies, removed ones) have `ids.z = 0` spheres: no lists, no
 //! wall contacts, no forces. On the GPU all kernels of a chunk of steps go into one compute

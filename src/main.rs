@@ -730,6 +730,19 @@ fn print_summary(s: &Summary, out_dir: &std::path::Path) {
             d.counts.contacts_final, d.counts.contacts_max, d.counts.rebuilds
         );
     }
+    if let Some(g) = s.dem.as_ref().and_then(|d| d.gravel.as_ref()).filter(|g| g.bodies_inserted + g.bodies_pending > 0) {
+        println!(
+            "gravel     {} fed ({:.4e} m³), {} still to come, {} removed ({:.4e} m³)",
+            g.bodies_inserted, g.inserted_m3, g.bodies_pending, g.bodies_removed, g.removed_m3
+        );
+        if g.bodies_held > 0 {
+            println!(
+                "warning: {} fed bodies wait at entry, their spot taken by a grain (the longest for {:.3e} s): \
+                 a count that keeps growing means the feed region is blocked (see README, Known limits)",
+                g.bodies_held, g.held_longest_s
+            );
+        }
+    }
     if let Some(c) = &s.coupling {
         println!(
             "coupling   {} coupled steps, {:.1} DEM sub-steps each on average ({} to {}), Δt {:.3e} to {:.3e} s",

@@ -47,7 +47,17 @@ pub const MODULES: &[ModuleSpec] = &[
     ModuleSpec { main: "common/scan.wgsl", preludes: SCAN, includes: &[] },
     // The copy-bandwidth probe of the benches: no physics constants.
     ModuleSpec { main: "common/copy.wgsl", preludes: COPY, includes: &[] },
-    ModuleSpec { main: "dem/integrate.wgsl", preludes: DEM, includes: DEM_BASE },
+    ModuleSpec {
+        main: "dem/integrate.wgsl",
+        preludes: DEM,
+        includes: &[
+            "common/types.wgsl",
+            "common/math.wgsl",
+            "common/kahan.wgsl",
+            "common/status.wgsl",
+            "common/grid.wgsl",
+        ],
+    },
     ModuleSpec {
         main: "dem/bin.wgsl",
         preludes: DEM,

@@ -23,6 +23,7 @@ fn counts() -> LiveCounts {
         bonds: 700,
         bond_slots: 1300,
         scan_blocks: 5,
+        fed: true,
     }
 }
 

@@ -1,15 +1,21 @@
 //! Rigid-body integration (KDK leapfrog), the twin of `CpuBackend::{kick_drift,
 //! update_members, gather_kick}` with the same operations in the same order.
 //!
-//! * `kick_drift` (one thread per body; r `body_ft`, `body_ext`, rw `bodies`): v += (F/m + g) dt/2,
+//! * `admit` (one thread per body, scenes with feed bodies only; r `spheres`, `offsets`,
+//!   `cell_start`, `sorted`, rw `bodies`, `status`): a pending body due at this step enters if
+//!   its spot is free (`spot_free`, the twin of `dem::entry`, on the spheres the previous step
+//!   left, the candidates from the last rebuild's grid) and flags a rebuild.
+//! * `kick_drift` (one thread per active body; r `body_ft`, `body_ext`, rw `bodies`): v += (F/m + g) dt/2,
 //!   w += I_w^-1 T dt/2, (x_hi, x_lo) += v dt (two-sum), q <- normalize(quat_exp(w dt) * q).
 //! * `update_members` (one thread per sphere; r `bodies`, `offsets`, rw `spheres`): world centre
-//!   (X_hi, X_lo) + R o as a split position, velocity V + w x (R o), w, vel_m.w = body mass (radius and ids kept).
+//!   (X_hi, X_lo) + R o as a split position, velocity V + w x (R o), w, vel_m.w = body mass,
+//!   ids.z = active, ids.w = insertion step while pending (radius, body and material kept).
 //! * `gather_kick` (one thread per body; r `sphere_ft`, `spheres`, w `body_ft`, rw `bodies`,
 //!   `status`): F = sum of member forces, T = sum (tau + (x_s - X) x F_s) in member order,
 //!   stored into `body_ft`; unless priming, the external work of the step booked into
 //!   `ext_work`, the second half kick and the finiteness check (ERR_NONFINITE, flagged with the
-//!   body's first sphere).
+//!   body's first sphere); a body that leaves through an outflow plane clears its members'
+//!   `ids.z` at once (w `spheres`).
 //! External loads (`body_ext`, `ExternalForces::set_external`; zero unless set): both half kicks
 //! use F = body_ft + body_ext (`body_ft` keeps the contact and bond sums only, as on the CPU);
 //! their work (F·v + T·ω) dt at the half-step v, ω goes into a compensated account per body.
@@ -29,6 +35,9 @@
 @group(0) @binding(10) var<storage, read> body_ext: array<ForceTorque>;
 /// Work of `body_ext` per body since t = 0: compensated sum (s, c), J; value s − c.
 @group(0) @binding(11) var<storage, read_write> ext_work: array<vec2<f32>>;
+/// The contact grid of the last rebuild (`bin.wgsl`), for `admit`'s candidates.
+@group(0) @binding(12) var<storage, read> cell_start: array<u32>;
+@group(0) @binding(13) var<storage, read> sorted: array<u32>;
 
 /// q v q^-1 for a unit quaternion, in glam's operation order.
 fn quat_rotate(q: vec4<f32>, v: vec3<f32>) -> vec3<f32> {
@@ -147,6 +156,89 @@ fn rotate_free(q: ptr<function, vec4<f32>>, l_world: vec3<f32>, inertia: vec3<f3
     return rot_f32(qq, l / inertia);
 }
 
+/// `entry::holds_back`: sphere j may hold back a body due at step `entry` (its own members,
+/// pending with ids.w = entry, never do).
+fn holds_back(j: Sphere, entry: u32) -> bool {
+    return j.ids.z != 0u || (j.ids.w != 0u && j.ids.w < entry);
+}
+
+/// `entry::dist2`: squared separation of two split positions.
+fn dist2(a_hi: vec3<f32>, a_lo: vec3<f32>, b_hi: vec3<f32>, b_lo: vec3<f32>) -> f32 {
+    let d = (a_hi - b_hi) + (a_lo - b_lo);
+    return d.x * d.x + d.y * d.y + d.z * d.z;
+}
+
+/// Whether sphere j overlaps a member of body b (bounding sphere of radius `reach` about the
+/// centre first, with 1 % to spare).
+fn overlaps_members(sj: Sphere, b: Body, reach: f32) -> bool {
+    let near = 1.01 * (reach + sj.pos_r.w);
+    if (dist2(b.pos_mass.xyz, b.pos_lo.xyz, sj.pos_r.xyz, sj.pos_lo.xyz) >= near * near) {
+        return false;
+    }
+    for (var i = b.members.x; i < b.members.x + b.members.y; i = i + 1u) {
+        let si = spheres[i];
+        let rr = si.pos_r.w + sj.pos_r.w;
+        if (dist2(si.pos_r.xyz, si.pos_lo.xyz, sj.pos_r.xyz, sj.pos_lo.xyz) < rr * rr) {
+            return true;
+        }
+    }
+    return false;
+}
+
+/// `entry::spot_free`: no member of pending body b overlaps a sphere that holds it back, in
+/// the `spheres` array as the previous step left it. The candidates come from the contact
+/// grid of the last rebuild: every sphere is within skin/2 of where it was binned, so one that
+/// reaches a member (within reach + r_max of the centre) lies in the cells within
+/// 1.01 reach + cell edge (≥ reach + r_max + skin) of it; the exact test decides, as on the CPU.
+fn spot_free(b: Body) -> bool {
+    var reach = 0.0;
+    for (var i = b.members.x; i < b.members.x + b.members.y; i = i + 1u) {
+        let o = offsets[i].xyz;
+        reach = max(reach, sqrt(o.x * o.x + o.y * o.y + o.z * o.z) + spheres[i].pos_r.w);
+    }
+    let rho = 1.01 * reach + params.grid_origin.w;
+    let c0 = cell_coords(b.pos_mass.xyz - vec3<f32>(rho));
+    let c1 = cell_coords(b.pos_mass.xyz + vec3<f32>(rho));
+    for (var z = c0.z; z <= c1.z; z = z + 1) {
+        for (var y = c0.y; y <= c1.y; y = y + 1) {
+            for (var x = c0.x; x <= c1.x; x = x + 1) {
+                let c = cell_index(vec3<i32>(x, y, z));
+                for (var t = cell_start[c]; t < cell_start[c + 1u]; t = t + 1u) {
+                    let sj = spheres[sorted[t]];
+                    if (holds_back(sj, b.members.w) && overlaps_members(sj, b, reach)) {
+                        return false;
+                    }
+                }
+            }
+        }
+    }
+    return true;
+}
+
+/// Feed entry (`dem::entry`), before `kick_drift`: a pending body due at this step enters if
+/// its spot is free (and flags a rebuild); else it waits, its state untouched. Each thread
+/// writes only its own body's state word; the tests read `spheres`, which no thread writes.
+@compute @workgroup_size(WG)
+fn admit(
+    @builtin(global_invocation_id) gid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+) {
+    let k = linear_index(gid, nwg);
+    if (k >= params.n_bodies) {
+        return;
+    }
+    let m = bodies[k].members;
+    // `status.step` counts completed steps; this is step + 1, as on the CPU path.
+    if (m.z != BODY_PENDING || atomicLoad(&status.step) + 1u < m.w) {
+        return;
+    }
+    if (spot_free(bodies[k])) {
+        // Enters now with its initial state; the lists take it in at this step's rebuild.
+        bodies[k].members.z = BODY_ACTIVE;
+        atomicStore(&status.rebuild_flag, 1u);
+    }
+}
+
 @compute @workgroup_size(WG)
 fn kick_drift(
     @builtin(global_invocation_id) gid: vec3<u32>,
@@ -157,15 +249,7 @@ fn kick_drift(
         return;
     }
     var b = bodies[k];
-    if (b.members.z == BODY_PENDING) {
-        // `status.step` counts completed steps; this is step + 1, as on the CPU path.
-        if (atomicLoad(&status.step) + 1u < b.members.w) {
-            return;
-        }
-        // Enters now with its initial state; the lists take it in at this step's rebuild.
-        b.members.z = BODY_ACTIVE;
-        atomicStore(&status.rebuild_flag, 1u);
-    }
+    // Pending bodies enter in `admit`, before this pass.
     if (b.members.z != BODY_ACTIVE) {
         return;
     }
@@ -260,6 +344,7 @@ fn update_members(
     }
     sp.omega = vec4<f32>(w, sp.omega.w);
     sp.ids.z = select(0u, 1u, b.members.z == BODY_ACTIVE);
+    sp.ids.w = select(0u, b.members.w, b.members.z == BODY_PENDING);
     spheres[s] = sp;
 }
 
@@ -303,6 +388,10 @@ fn gather_kick(
         if (dot((x - pl.point.xyz) + xl, pl.normal.xyz) > 0.0) {
             b.members.z = BODY_REMOVED;
             atomicStore(&status.rebuild_flag, 1u);
+            // Out of the next step's entry tests at once, as on the CPU (`dem::entry`).
+            for (var s = first; s < first + b.members.y; s = s + 1u) {
+                spheres[s].ids.z = 0u;
+            }
             break;
         }
     }

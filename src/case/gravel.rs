@@ -21,7 +21,9 @@
 //!   flight is dropped from the check for good. With v = 0 and g = 0 no two bodies of a feed
 //!   may overlap at all. (Checking only against the entry positions of the bodies that entered
 //!   within L/|v|, L the region's extent along v, ignores that those bodies have moved on: new
-//!   bodies then land on them, which blew up `cases/gravel_box.json` at insertion.)
+//!   bodies then land on them, which blew up `cases/gravel_box.json` at insertion.) Where a
+//!   run breaks the assumption (water or a collision holds a body back), the body due finds its
+//!   spot taken: it waits for it at entry ([`crate::dem::entry`]), so the feed runs late.
 
 use std::cell::OnceCell;
 use std::collections::HashMap;

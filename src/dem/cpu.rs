@@ -244,6 +244,8 @@ pub struct CpuBackend {
     passage: Vec<u32>,
     /// A body entered or left: rebuild the lists at the next step.
     force_rebuild: bool,
+    /// The earliest step a pending feed body is due at (`u64::MAX`: none; [`super::entry`]).
+    next_due: u64,
     cell_start: Vec<u32>,
     sorted: Vec<u32>,
     rebuilds: u64,
@@ -311,6 +313,7 @@ impl CpuBackend {
             pos_at_build: vec![[0.0; 4]; n],
             passage: vec![0; init.bodies.len() * 2 * init.scene_uniform.n_passage as usize],
             force_rebuild: false,
+            next_due: super::entry::next_due(&init.bodies),
             cell_start: vec![0; init.grid.n_cells() as usize + 1],
             sorted: vec![0; n],
             bodies: init.bodies,
@@ -409,6 +412,9 @@ impl CpuBackend {
     /// One KDK step.
     fn step_once(&mut self) -> Result<()> {
         self.step += 1;
+        if self.step >= self.next_due {
+            self.time_pass(0, |s| s.admit_due());
+        }
         let need = self.time_pass(0, |s| s.kick_drift_members());
         if need || std::mem::take(&mut self.force_rebuild) {
             self.time_pass(1, |s| s.rebuild())?;
@@ -426,6 +432,40 @@ impl CpuBackend {
         Ok(())
     }
 
+    /// Feed entry ([`super::entry`]): every pending body due at this step whose spot is free
+    /// becomes active (its members join the lists at this step's rebuild); the others wait
+    /// for the next step. All are decided on the state step − 1 left before any enters, as the
+    /// GPU's `integrate.admit` threads decide. (Timed with pass 0, the fused kick–drift.)
+    fn admit_due(&mut self) {
+        let step = self.step;
+        let mut next = u64::MAX;
+        let mut enter = Vec::new();
+        for (k, bd) in self.bodies.iter().enumerate() {
+            if bd.members[2] != BODY_PENDING {
+                continue;
+            }
+            let w = bd.members[3] as u64;
+            if step < w {
+                next = next.min(w);
+            } else if super::entry::spot_free(bd, &self.spheres, &self.offsets) {
+                enter.push(k);
+            } else {
+                next = next.min(step + 1);
+            }
+        }
+        for k in enter {
+            let bd = &mut self.bodies[k];
+            bd.members[2] = BODY_ACTIVE;
+            let f0 = bd.members[0] as usize;
+            for s in &mut self.spheres[f0..f0 + bd.members[1] as usize] {
+                s.ids[2] = 1;
+                s.ids[3] = 0;
+            }
+            self.force_rebuild = true;
+        }
+        self.next_due = next;
+    }
+
     /// Passes 1–3 fused: kick–drift each body, refresh its member spheres, and report whether
     /// some sphere moved more than skin/2 since the last rebuild. Body ranges map to contiguous
     /// sphere ranges (members of a body are contiguous, bodies in order).
@@ -435,7 +475,6 @@ impl CpuBackend {
         let half = 0.5 * dt;
         let g = v3(p.gravity);
         let half_skin2 = (0.5 * p.skin) * (0.5 * p.skin);
-        let step = self.step;
         let su = &self.scene_uniform;
         let np = su.n_passage as usize;
         let body_ft = &self.body_ft;
@@ -464,17 +503,9 @@ impl CpuBackend {
                     for (k, bd) in bs.iter_mut().enumerate() {
                         let f0 = bd.members[0] as usize;
                         let members = f0..f0 + bd.members[1] as usize;
-                        match bd.members[2] {
-                            BODY_ACTIVE => {}
-                            BODY_PENDING if step >= bd.members[3] as u64 => {
-                                // Enters now, with its initial state; the lists take it in.
-                                bd.members[2] = BODY_ACTIVE;
-                                moved = true;
-                                for i in members.clone() {
-                                    ss[i - sa].ids[2] = 1;
-                                }
-                            }
-                            _ => continue,
+                        // Pending bodies enter in `admit_due`, before this loop.
+                        if bd.members[2] != BODY_ACTIVE {
+                            continue;
                         }
                         let (force, torque) = with_external(&body_ft[a + k], ext.get(a + k));
                         let m = bd.pos_mass[3];
@@ -1993,6 +2024,9 @@ impl CpuBackend {
         self.wall_near = self.pos_at_build.iter().map(|&x| near_walls(p, su, x)).collect();
         d.pods_into(&mut self.passage, "passage")?;
         self.force_rebuild = d.bool()?;
+        // Checkpoints before feed entry tests kept ids.w = 0 (`super::entry`).
+        super::entry::mark_pending(&self.bodies, &mut self.spheres);
+        self.next_due = super::entry::next_due(&self.bodies);
         d.pods_into(&mut self.cell_start, "cell_start")?;
         d.pods_into(&mut self.sorted, "sorted")?;
         self.rebuilds = d.u64()?;

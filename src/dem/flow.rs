@@ -1,7 +1,8 @@
-//! Gravel flow bookkeeping from a [`Snapshot`]: bodies the feed inserted, bodies that left
-//! through outflow planes, and the volume that crossed each passage plane in each direction
-//! (also × β, MODEL.md §2). Computed on the host from per-body integer counters, so the sums
-//! are exact and independent of the backend's thread order.
+//! Gravel flow bookkeeping from a [`Snapshot`]: bodies the feed inserted (and those it holds
+//! back at entry, [`crate::dem::entry`]), bodies that left through outflow planes, and the
+//! volume that crossed each passage plane in each direction (also × β, MODEL.md §2). Computed
+//! on the host from per-body integer counters, so the sums are exact and independent of the
+//! backend's thread order.
 
 use crate::backend::Snapshot;
 use crate::dem::types::{BODY_ACTIVE, BODY_PENDING, BODY_REMOVED};
@@ -30,6 +31,11 @@ pub struct Flow {
     pub bodies_active: u64,
     /// Bodies not yet inserted by a feed.
     pub bodies_pending: u64,
+    /// Pending bodies whose insertion step has passed: held back while a sphere is on their
+    /// spot ([`crate::dem::entry`]). A count that keeps growing means the feed is blocked.
+    pub bodies_held: u64,
+    /// How long the body held back longest has waited so far, s (0 when none is held).
+    pub held_longest_s: f64,
     /// Bodies the feed inserted so far (inserted after t = 0).
     pub bodies_inserted: u64,
     pub inserted_m3: f64,
@@ -59,7 +65,14 @@ pub fn flow(scene: &Scene, snap: &Snapshot) -> Flow {
         let vol = scene.bodies.get(k).map_or(b.ang_mom[3] as f64, |i| i.volume);
         match b.members[2] {
             BODY_ACTIVE => f.bodies_active += 1,
-            BODY_PENDING => f.bodies_pending += 1,
+            BODY_PENDING => {
+                f.bodies_pending += 1;
+                let due = b.members[3] as u64;
+                if due <= snap.step {
+                    f.bodies_held += 1;
+                    f.held_longest_s = f.held_longest_s.max((snap.step + 1 - due) as f64 * scene.time.dt);
+                }
+            }
             BODY_REMOVED => {
                 f.bodies_removed += 1;
                 f.removed_m3 += vol;
@@ -91,7 +104,7 @@ pub fn columns(scene: &Scene) -> Vec<String> {
         return Vec::new();
     }
     let mut c: Vec<String> =
-        ["bodies_active", "bodies_inserted", "inserted_m3", "bodies_removed", "removed_m3"]
+        ["bodies_active", "bodies_inserted", "inserted_m3", "bodies_removed", "removed_m3", "bodies_held"]
             .iter()
             .map(|s| s.to_string())
             .collect();
@@ -111,6 +124,7 @@ pub fn values(f: &Flow) -> Vec<f64> {
         f.inserted_m3,
         f.bodies_removed as f64,
         f.removed_m3,
+        f.bodies_held as f64,
     ];
     for p in &f.passages {
         v.extend([p.forward_m3, p.backward_m3, p.net_m3, p.net_beta_m3]);

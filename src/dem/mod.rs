@@ -11,6 +11,7 @@
 //! | `cpu` | the CPU reference backend (std threads, deterministic for any thread count) |
 //! | `gpu` | the wgpu backend: one kernel struct per `shaders/dem/*.wgsl` file |
 //! | `energy` | energies of a snapshot, in f64 |
+//! | `entry` | a due feed body enters only onto a free spot (the test both backends run) |
 //! | `flow` | gravel inserted, removed and through passage planes (exact, from per-body counters) |
 //! | `clump` | union mass properties, templates, free rigid rotation |
 //! | `grading` | grading curves and the size sampler |
@@ -19,6 +20,7 @@
 pub mod clump;
 pub mod cpu;
 pub mod energy;
+pub mod entry;
 pub mod flow;
 pub mod gpu;
 pub mod grading;

@@ -268,7 +268,13 @@ pub fn initial_state(scene: &Scene) -> InitialState {
                 pos_lo: lo,
                 vel_m: [v.x, v.y, v.z, b.pos_mass[3]],
                 omega: b.omega,
-                ids: [s.body as u32, s.material as u32, (b.members[2] == BODY_ACTIVE) as u32, 0],
+                // ids.w: the insertion step while pending (`dem::entry`).
+                ids: [
+                    s.body as u32,
+                    s.material as u32,
+                    (b.members[2] == BODY_ACTIVE) as u32,
+                    if b.members[2] == BODY_PENDING { b.members[3] } else { 0 },
+                ],
             }
         })
         .collect();

@@ -191,7 +191,8 @@ pub struct Sphere {
     pub vel_m: [f32; 4],
     /// Angular velocity of the owning body (xyz), rad/s.
     pub omega: [f32; 4],
-    /// [body, material, 1 while the body is active (else 0), 0].
+    /// [body, material, 1 while the body is active (else 0), the body's insertion step while
+    /// it is pending (else 0; `dem::entry`)].
     pub ids: [u32; 4],
 }
 const _: () = assert!(std::mem::size_of::<Sphere>() == 80);

@@ -92,6 +92,8 @@ pub struct SimBuffers {
     pub home: wgpu::Buffer,
     pub concrete: wgpu::Buffer,
     pub n_bonds: u32,
+    /// Whether the scene has feed bodies (pending at t = 0): the feed-entry pass runs.
+    pub fed: bool,
     pub pos_at_build: wgpu::Buffer,
     pub cell_count: wgpu::Buffer,
     pub cell_start: wgpu::Buffer,
@@ -189,6 +191,7 @@ impl SimBuffers {
                 wgpu::BufferUsages::UNIFORM,
             ),
             n_bonds: init.bonds.len() as u32,
+            fed: init.bodies.iter().any(|b| b.members[2] == BODY_PENDING),
             pos_at_build: b("pos_at_build", n * 16),
             cell_count: b("cell_count", cells as u64 * 4),
             cell_start: b("cell_start", (cells as u64 + 1) * 4),

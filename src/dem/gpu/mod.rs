@@ -177,7 +177,7 @@ impl GpuPipelines {
 }
 
 /// Compute passes per step (one per kernel launch), for timestamp budgeting.
-const PASSES_PER_STEP: u32 = 20;
+const PASSES_PER_STEP: u32 = 21;
 
 /// Where the kernels of a step are recorded: `Timed` gives every kernel launch its own
 /// labelled compute pass with timestamps (per-pass timings); `One` records them all into one
@@ -253,6 +253,9 @@ fn record_contacts(rec: &mut Rec<'_>, k: &GpuPipelines, n_bonds: u32) {
 /// One KDK step, in the order of the crate docs.
 fn record_step(rec: &mut Rec<'_>, k: &GpuPipelines, b: &SimBuffers) {
     let i = &k.integrate;
+    if b.fed {
+        pass(rec, &i.admit.label, |p| i.dispatch(p, IntegratePass::Admit));
+    }
     pass(rec, &i.kick_drift.label, |p| i.dispatch(p, IntegratePass::KickDrift));
     pass(rec, &i.update_members.label, |p| i.dispatch(p, IntegratePass::UpdateMembers));
     let n = &k.neighbors;
@@ -441,6 +444,7 @@ impl GpuBackend {
             bonds: b.n_bonds as u64,
             bond_slots: sum(&r[2]),
             scan_blocks: scan::n_blocks(b.n_cells) as u64,
+            fed: b.fed,
         })
     }
 

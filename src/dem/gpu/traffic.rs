@@ -38,6 +38,8 @@ pub struct LiveCounts {
     pub bond_slots: u64,
     /// Blocks of the cell scan (`gpu::scan::n_blocks(cells)`).
     pub scan_blocks: u64,
+    /// Whether the scene has feed bodies (the feed-entry pass then runs every step).
+    pub fed: bool,
 }
 
 /// Elements of one binding a pass reads and writes.
@@ -124,6 +126,8 @@ pub enum Phase {
     Rebuild,
     /// Runs every step when the scene has bonds.
     Bonds,
+    /// Runs every step when the scene has feed bodies (`integrate.admit`).
+    Feed,
 }
 
 /// One pass of the step: kernel module, entry point, phase and its accesses.
@@ -145,6 +149,7 @@ pub fn passes(c: &LiveCounts) -> Vec<PassSpec> {
     let k = |w| ContactKernel::traffic(w, c);
     let bd = |w| BondsKernel::traffic(w, c);
     vec![
+        p("dem/integrate.wgsl", "admit", Feed, i(IntegratePass::Admit)),
         p("dem/integrate.wgsl", "kick_drift", Every, i(IntegratePass::KickDrift)),
         p("dem/integrate.wgsl", "update_members", Every, i(IntegratePass::UpdateMembers)),
         p("dem/neighbors.wgsl", "check", Every, n(NeighborsPass::Check)),
@@ -185,6 +190,8 @@ impl StepTraffic {
                 Phase::Every => t.every.push(pt),
                 Phase::Bonds if c.bonds > 0 => t.every.push(pt),
                 Phase::Bonds => {}
+                Phase::Feed if c.fed => t.every.push(pt),
+                Phase::Feed => {}
                 Phase::Rebuild => t.rebuild.push(pt),
             }
         }
