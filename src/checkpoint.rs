@@ -47,8 +47,9 @@ use crate::error::{Error, Result};
 /// run counted them from zero again. 4: the coupled step's fluid parts of the partial faces
 /// (`coupling.partial_faces = "fluid_part"`; CPU: after its exchange state, GPU: `u_part` among
 /// the coupling buffers). 5: the bodies' excess mass beyond the grid's open sides (CPU: `outside`
-/// after the last fractions; GPU: `BodyExchange` 48 → 80 bytes).
-pub const FORMAT_VERSION: u32 = 5;
+/// after the last fractions; GPU: `BodyExchange` 48 → 80 bytes). 6: the DEM record's largest
+/// dissipated energy and its step (`blowup.dissipation_drop`), after the energy scale.
+pub const FORMAT_VERSION: u32 = 6;
 /// First bytes of every checkpoint file.
 pub const MAGIC: &[u8; 8] = b"CDEMACKP";
 /// Folder of the checkpoints inside a run's output directory.

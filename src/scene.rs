@@ -155,6 +155,12 @@ pub struct BlowupSpec {
     /// Stop when total energy (mechanical + dissipated) exceeds the initial by this fraction of
     /// the energy scale (default 0.05).
     pub energy_growth: f64,
+    /// Stop when the contacts' dissipated energy (contact work − elastic energy) falls below its
+    /// largest value so far by this fraction of the energy scale (default 0.02). Dashpots and
+    /// friction only ever add to it; a fall is energy made at a contact: a body placed, fed or
+    /// moved onto another, a wall driven into spheres, or a step too large for the stiffness.
+    /// The energy balance cannot see it (the account books it).
+    pub dissipation_drop: f64,
     /// Steps between status checks on the GPU path (default 100; the CPU path checks every step).
     pub check_every: u64,
 }
@@ -308,7 +314,7 @@ impl Scene {
             walls: Vec::new(),
             output: OutputSpec { frame_every: 0, series_every: 1, figures: FiguresWhen::End, checkpoint_every: None, tracks: None },
             neighbor: NeighborSpec { skin: 0.0, capacity: 24 },
-            blowup: BlowupSpec { max_overlap_ratio: 0.5, energy_growth: 0.05, check_every: 100 },
+            blowup: BlowupSpec { max_overlap_ratio: 0.5, energy_growth: 0.05, dissipation_drop: 0.02, check_every: 100 },
             outflows: Vec::new(),
             passages: Vec::new(),
             feeds: Vec::new(),

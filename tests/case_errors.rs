@@ -121,12 +121,31 @@ fn base_case_is_valid() {
     assert!((s.neighbor.skin - 0.002).abs() < 1e-15);
     assert_eq!(s.neighbor.capacity, 24);
     assert_eq!(s.blowup.check_every, 100);
+    assert_eq!(s.blowup.dissipation_drop, 0.02);
     let p = s.pair(0, 1);
     assert_eq!(p.model, MODEL_LINEAR);
     assert_eq!(p.damping, DAMP_RESTITUTION);
     assert_eq!(p.clip, 1);
     assert!((p.kt as f64 - 1e5 * 2.0 / 7.0).abs() < 0.1);
     assert!((p.damp as f64 - timestep::zeta_from_restitution(0.5)).abs() < 1e-6);
+}
+
+#[test]
+fn blowup_limits_are_checked() {
+    for (field, bad, says) in [
+        ("max_overlap_ratio", json!(1.5), "expected 0 < ratio ≤ 1"),
+        ("energy_growth", json!(0), "expected > 0"),
+        ("dissipation_drop", json!(-0.1), "expected > 0"),
+        ("check_every", json!(0), "expected ≥ 1"),
+    ] {
+        let mut v = base();
+        set(&mut v, "/blowup", json!({ field: bad }));
+        let msg = err_at(&v, &format!("blowup.{field}"));
+        assert!(msg.contains(says), "{msg}");
+    }
+    let mut v = base();
+    set(&mut v, "/blowup", json!({"dissipation_drop": 0.1}));
+    assert_eq!(ok(&v).blowup.dissipation_drop, 0.1);
 }
 
 #[test]

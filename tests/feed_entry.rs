@@ -1,7 +1,8 @@
 //! Feed entry (`cdema::dem::entry`) on both backends: a fed body whose spot is taken waits,
-//! with its initial state, until the sphere on it has moved off, and a body due later waits
-//! behind it. The entry steps are worked out here from the free-flight geometry; without the
-//! test at entry the first body would appear inside a sphere (a full overlap) and blow up.
+//! with its initial state, until the sphere on it has moved off; a body due later waits behind
+//! it; of two due at one step on one spot the first in the case enters first. The entry steps
+//! are worked out here from the free-flight geometry; without the test at entry the bodies
+//! would appear inside one another (overlaps past `max_overlap_ratio`) and blow up.
 
 mod common;
 
@@ -106,5 +107,41 @@ fn a_fed_body_waits_for_its_spot_and_the_next_waits_behind_it() {
             assert_eq!(bd.vel[0], V as f32, "{kind}");
         }
         eprintln!("{kind}: B at step {n_b}, C at step {n_c}, no contact");
+    }
+}
+
+/// Two bodies due at one step on overlapping spots (two feeds whose regions meet): the one of
+/// lower index enters, moving away at V; the other waits until it is 2R off.
+#[test]
+fn of_two_bodies_due_at_one_step_on_one_spot_the_first_enters() {
+    const X_E: f64 = 0.00513;
+    const W: u64 = 5;
+    let mut sc = Scene::empty("feed_tie", [-0.1, -0.1, -0.1], [0.1, 0.1, 0.1]);
+    let m = sc.add_material(
+        Material { name: "gravel".into(), density: 2650.0, youngs_modulus: 0.0, poisson: 0.0 },
+        law(),
+    );
+    let d = sc.add_sphere([0.0; 3], R, m, [-V, 0.0, 0.0], [0.0; 3]);
+    let e = sc.add_sphere([X_E, 0.0, 0.0], R, m, [-V, 0.0, 0.0], [0.0; 3]);
+    sc.bodies[d].insert_step = W;
+    sc.bodies[e].insert_step = W;
+    sc.time.dt = DT;
+    sc.neighbor.skin = 1e-3;
+    // D enters at W and has moved s − (W − 1) steps after step s.
+    let n_e = entry_step(W, 2.0 * R, |s| X_E + V * s.saturating_sub(W - 1) as f64 * DT);
+    assert!(n_e > W + 10);
+    for mut be in common::backends(&sc) {
+        let kind = be.kind();
+        be.advance(W).unwrap();
+        let s = be.snapshot().unwrap();
+        assert_eq!((s.bodies[d].members[2], s.bodies[e].members[2]), (BODY_ACTIVE, BODY_PENDING), "{kind}: step {W}");
+        be.advance(n_e - 1 - W).unwrap();
+        assert_eq!(be.snapshot().unwrap().bodies[e].members[2], BODY_PENDING, "{kind}: E waits at step {}", n_e - 1);
+        be.advance(1).unwrap();
+        let s = be.snapshot().unwrap();
+        assert_eq!(s.bodies[e].members[2], BODY_ACTIVE, "{kind}: E enters at step {n_e}");
+        let en = totals(&sc, &s);
+        assert_eq!((en.contacts, en.elastic, en.dissipated), (0, 0.0, 0.0), "{kind}");
+        eprintln!("{kind}: D at step {W}, E at step {n_e}");
     }
 }

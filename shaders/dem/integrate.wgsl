@@ -156,10 +156,11 @@ fn rotate_free(q: ptr<function, vec4<f32>>, l_world: vec3<f32>, inertia: vec3<f3
     return rot_f32(qq, l / inertia);
 }
 
-/// `entry::holds_back`: sphere j may hold back a body due at step `entry` (its own members,
-/// pending with ids.w = entry, never do).
-fn holds_back(j: Sphere, entry: u32) -> bool {
-    return j.ids.z != 0u || (j.ids.w != 0u && j.ids.w < entry);
+/// `entry::holds_back`: sphere j may hold back body `body` (its label `ids.x`), due at step
+/// `entry`: j is active, or pending and due before it (an earlier step, or the same step and a
+/// lower body index).
+fn holds_back(j: Sphere, body: u32, entry: u32) -> bool {
+    return j.ids.z != 0u || (j.ids.w != 0u && (j.ids.w < entry || (j.ids.w == entry && j.ids.x < body)));
 }
 
 /// `entry::dist2`: squared separation of two split positions.
@@ -196,6 +197,7 @@ fn spot_free(b: Body) -> bool {
         let o = offsets[i].xyz;
         reach = max(reach, sqrt(o.x * o.x + o.y * o.y + o.z * o.z) + spheres[i].pos_r.w);
     }
+    let label = spheres[b.members.x].ids.x;
     let rho = 1.01 * reach + params.grid_origin.w;
     let c0 = cell_coords(b.pos_mass.xyz - vec3<f32>(rho));
     let c1 = cell_coords(b.pos_mass.xyz + vec3<f32>(rho));
@@ -205,7 +207,7 @@ fn spot_free(b: Body) -> bool {
                 let c = cell_index(vec3<i32>(x, y, z));
                 for (var t = cell_start[c]; t < cell_start[c + 1u]; t = t + 1u) {
                     let sj = spheres[sorted[t]];
-                    if (holds_back(sj, b.members.w) && overlaps_members(sj, b, reach)) {
+                    if (holds_back(sj, label, b.members.w) && overlaps_members(sj, b, reach)) {
                         return false;
                     }
                 }

@@ -998,6 +998,8 @@ impl<'a> Resolver<'a> {
         }
         let energy_growth = b.energy_growth.unwrap_or(0.05);
         self.positive("blowup.energy_growth", "energy_growth", energy_growth, "")?;
+        let dissipation_drop = b.dissipation_drop.unwrap_or(0.02);
+        self.positive("blowup.dissipation_drop", "dissipation_drop", dissipation_drop, "")?;
         let check_every = b.check_every.unwrap_or(100);
         if check_every == 0 {
             return Err(self.err("blowup.check_every", "check_every 0 (expected ≥ 1)"));
@@ -1129,6 +1131,7 @@ impl<'a> Resolver<'a> {
             blowup: BlowupSpec {
                 max_overlap_ratio,
                 energy_growth,
+                dissipation_drop,
                 check_every,
             },
             outflows,

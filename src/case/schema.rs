@@ -611,6 +611,9 @@ pub struct BlowupIn {
     pub max_overlap_ratio: Option<f64>,
     /// Allowed growth of total energy as a fraction of the energy scale, > 0. Default 0.05.
     pub energy_growth: Option<f64>,
+    /// Allowed fall of the contacts' dissipated energy below its largest value so far, as a
+    /// fraction of the energy scale, > 0. Default 0.02.
+    pub dissipation_drop: Option<f64>,
     /// Steps between status checks on the GPU path, ≥ 1. Default 100.
     pub check_every: Option<u64>,
 }

@@ -9,16 +9,17 @@
 //! w_B ≤ n is tested, and enters only if none of its member spheres i overlaps a sphere j of
 //! another body that is
 //! * active at the end of step n − 1 (`ids.z = 1`), or
-//! * pending and due before it (`ids.w` = its insertion step, 0 < ids.w < w_B: the earlier
-//!   entry keeps its place, so the first of a queue is held only by active spheres and no two
-//!   bodies wait on each other),
+//! * pending and due before it: `ids.w` = its insertion step, 0 < ids.w < w_B, or ids.w = w_B
+//!   and a lower body index (`ids.x`, the case's order on both backends). The earlier entry
+//!   keeps its place, so the first of a queue is held only by active spheres and no two bodies
+//!   wait on each other; two bodies due at one step (two feeds whose regions meet) cannot
+//!   both enter onto each other,
 //!
 //! overlap being |(hi_i − hi_j) + (lo_i − lo_j)|² < (r_i + r_j)² on the split positions of the
 //! `spheres` array as step n − 1 left them. A body held back keeps its initial state (position,
 //! velocity, orientation) and is tested again at the next step; its kinetic and potential
 //! energy enter the energy account when it enters ([`crate::dem::energy`] books the initial
-//! state, unchanged by the wait). Bodies due at the same step do not hold each other back: the
-//! schedule placed them apart.
+//! state, unchanged by the wait).
 //!
 //! The same test runs on both backends from the same data: the CPU before
 //! `kick_drift_members`, deciding for every due body before any enters, against every sphere;
@@ -37,12 +38,13 @@
 
 use super::types::{Body, Sphere, BODY_PENDING};
 
-/// Whether sphere `j` may hold back a body due at step `entry` (module doc). The body's own
-/// members never do (pending, `ids.w` = `entry`), so no body index is compared: the CPU's
-/// `ids.x` names the body in case order, not where the cell sort has put it.
+/// Whether sphere `j` may hold back body `body` (its `ids.x`), due at step `entry` (module
+/// doc). The body's own members never do. `ids.x` is the body's index in the case's order on
+/// both backends (the CPU's cell sort moves bodies but keeps the label), so the body is named
+/// by its members' label, not by where it sits now.
 #[inline]
-pub fn holds_back(j: &Sphere, entry: u32) -> bool {
-    j.ids[2] != 0 || (j.ids[3] != 0 && j.ids[3] < entry)
+pub fn holds_back(j: &Sphere, body: u32, entry: u32) -> bool {
+    j.ids[2] != 0 || (j.ids[3] != 0 && (j.ids[3] < entry || (j.ids[3] == entry && j.ids[0] < body)))
 }
 
 /// Squared separation of two split positions, in the shader's operation order.
@@ -64,7 +66,7 @@ pub fn spot_free(bd: &Body, spheres: &[Sphere], offsets: &[[f32; 4]]) -> bool {
         .fold(0.0f32, f32::max);
     let centre = Sphere { pos_r: bd.pos_mass, pos_lo: bd.pos_lo, ..Sphere::default() };
     spheres.iter().all(|j| {
-        if !holds_back(j, bd.members[3]) {
+        if !holds_back(j, members[0].ids[0], bd.members[3]) {
             return true;
         }
         let near = 1.01 * (reach + j.pos_r[3]);

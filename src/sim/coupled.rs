@@ -22,7 +22,8 @@
 //!   `water` and `coupling`.
 //!
 //! The checks at each stop: non-finite DEM state, the DEM energy balance net of the
-//! hydrodynamic work (`blowup.energy_growth`), and the fluid step's own bounds inside the step.
+//! hydrodynamic work (`blowup.energy_growth`), the contacts' dissipated energy against its
+//! largest value (`blowup.dissipation_drop`), and the fluid step's own bounds inside the step.
 //!
 //! On a GPU context the run steps [`GpuCoupled`] (the DEM, the coupling and the fluid with
 //! particles on the device; the host reads back the bodies and the fluid's max speeds per step

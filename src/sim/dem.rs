@@ -4,8 +4,9 @@
 //! At each stop: one snapshot and its sums (energies, gravel flow, concrete wear); rows of
 //! series.csv; `.vtp` frames in `frames/` listed in frames.pvd; breaks.csv and the
 //! abrasion-depth map (concrete); the checks: non-finite state (on the snapshot, before the
-//! outputs) and the energy balance E_total(t) − E_total(0) ≤ `blowup.energy_growth` × scale
-//! (see [`energy_scale`]; after the outputs).
+//! outputs), the energy balance E_total(t) − E_total(0) ≤ `blowup.energy_growth` × scale
+//! (see [`energy_scale`]) and the contacts' dissipated energy no more than
+//! `blowup.dissipation_drop` × scale below its largest value so far (after the outputs).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -238,6 +239,8 @@ pub struct DemRecord {
     started: bool,
     e0: Energies,
     scale: f64,
+    /// The largest dissipated energy of a stop so far, J, and its step (`blowup.dissipation_drop`).
+    dissipated_peak: (f64, u64),
     /// The initial bed, for the abrasion-depth map (scenes with concrete).
     snap0: Option<Snapshot>,
     /// The stop observed last: its step, snapshot, energies, balance and wear.
@@ -332,8 +335,12 @@ impl DemRecord {
             self.e0 = totals(scene, &snap);
             self.scale = energy_scale(scene, &snap);
             self.snap0 = scene.concrete.as_ref().map(|_| snap.clone());
+            self.dissipated_peak = (self.e0.dissipated, step);
         }
         let e = totals(scene, &snap);
+        if e.dissipated > self.dissipated_peak.0 {
+            self.dissipated_peak = (e.dissipated, step);
+        }
         self.balance = e.total() - self.e0.total() - work;
         self.work = self.external.then_some(work);
         self.step = step;
@@ -432,6 +439,8 @@ impl DemRecord {
         ]);
         e.u64(z.contacts);
         e.f64(self.scale);
+        e.f64(self.dissipated_peak.0);
+        e.u64(self.dissipated_peak.1);
         e.bool(self.snap0.is_some());
         if let Some(s0) = &self.snap0 {
             s0.save(e);
@@ -478,6 +487,7 @@ impl DemRecord {
             outflow,
         };
         self.scale = d.f64()?;
+        self.dissipated_peak = (d.f64()?, d.u64()?);
         self.snap0 = if d.bool()? { Some(Snapshot::load(d)?) } else { None };
         self.contacts_max = d.u64()?;
         self.wear = if d.bool()? {
@@ -537,6 +547,22 @@ impl DemRecord {
                     self.balance / scale,
                     scale,
                     scene.blowup.energy_growth
+                ),
+            });
+        }
+        let (peak, at) = self.dissipated_peak;
+        let fall = peak - self.e.dissipated;
+        if fall > scene.blowup.dissipation_drop * scale {
+            return Err(Error::BlowUp {
+                step: self.step,
+                sphere: fastest_sphere(&self.snap),
+                what: format!(
+                    "the contacts' dissipated energy fell by {fall:.3e} J since step {at}, {:.3} of the \
+                     energy scale {scale:.3e} J (limit blowup.dissipation_drop = {}): energy was made at a \
+                     contact, by a body placed or moved onto another, a wall driven into spheres, or a \
+                     time step too large for the contact stiffness (use time.dt = \"auto\")",
+                    fall / scale,
+                    scene.blowup.dissipation_drop
                 ),
             });
         }
@@ -778,6 +804,37 @@ pub(crate) mod tests {
         let mut s = s0.clone();
         s.spheres[0].vel_m[0] = f32::MAX;
         assert!(!any_nonfinite(&s), "large but finite");
+    }
+
+    /// `blowup.dissipation_drop`: energy made at a contact (spring energy with no work done for
+    /// it, as a contact listed already overlapping books it; here added to one sphere's
+    /// account) lowers the dissipated energy while the balance stays closed. Half the limit
+    /// passes, twice the limit stops the run naming the field.
+    #[test]
+    fn a_fall_of_the_dissipated_energy_past_the_limit_stops_the_run() {
+        let scene = scene();
+        let mut b = CpuBackend::new(&scene, 1).unwrap();
+        let mut rec = DemRecord::new(&scene);
+        rec.observe(&scene, b.snapshot().unwrap(), 0).unwrap();
+        b.advance(300).unwrap();
+        let s = b.snapshot().unwrap();
+        rec.observe(&scene, s.clone(), 300).unwrap();
+        rec.check(&scene).unwrap();
+        assert!(totals(&scene, &s).dissipated > 0.0, "the spheres' bounces dissipate");
+        let limit = scene.blowup.dissipation_drop * rec.scale;
+        for (made, stops) in [(0.5 * limit, false), (2.0 * limit, true)] {
+            let mut s2 = s.clone();
+            s2.energy[0].elastic += made as f32;
+            rec.observe(&scene, s2, 301).unwrap();
+            assert!(rec.balance.abs() < 0.01 * made, "the balance cannot see it: {} J", rec.balance);
+            match (rec.check(&scene), stops) {
+                (Ok(()), false) => {}
+                (Err(Error::BlowUp { step: 301, what, .. }), true) => {
+                    assert!(what.contains("since step 300") && what.contains("blowup.dissipation_drop"), "{what}")
+                }
+                (other, _) => panic!("{made:e} J made: {other:?}"),
+            }
+        }
     }
 
     #[test]
