@@ -2024,7 +2024,7 @@ impl CpuBackend {
         self.wall_near = self.pos_at_build.iter().map(|&x| near_walls(p, su, x)).collect();
         d.pods_into(&mut self.passage, "passage")?;
         self.force_rebuild = d.bool()?;
-        // Checkpoints before feed entry tests kept ids.w = 0 (`super::entry`).
+        // ids.w follows the bodies' states (`super::entry`), whatever the spheres array held.
         super::entry::mark_pending(&self.bodies, &mut self.spheres);
         self.next_due = super::entry::next_due(&self.bodies);
         d.pods_into(&mut self.cell_start, "cell_start")?;
