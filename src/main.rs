@@ -1005,7 +1005,6 @@ fn cmd_validate(a: ValidateArgs) -> Result<ExitCode> {
             let gpu = match b.gpu {
                 validate::OnGpu::Always => "cpu+gpu",
                 validate::OnGpu::FullOnly => "cpu+gpu (gpu full only)",
-                validate::OnGpu::Never => "cpu only",
             };
             println!("{:<28} {:<10} {:<23} {}  ({})", b.name, quick, gpu, b.title, b.case);
         }

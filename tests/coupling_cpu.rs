@@ -884,10 +884,10 @@ both_modes!(
 /// fluid part's steady state balances the face force against R u_f/(1 + R Δt/A): its
 /// backward-Euler skin friction saturates at large R Δt, so a smaller step gives more drag,
 /// with ever smaller gains (docs/COUPLING.md, "The array's drag against Δt"). Measured:
-/// K = 1.1884, 1.2546, 1.2996 (−22.4, −18.0, −15.1 % against Hasimoto's 1.5304), differences
+/// K = 1.1805, 1.2470, 1.2922 (−22.9, −18.5, −15.6 % against Hasimoto's 1.5304), differences
 /// 0.066 and 0.045, ratio 0.68. Bounds: K rises with each halving, the second gain is under
 /// 0.8 of the first (a step that does not converge, like the blend's, gains as much or more:
-/// −12.3, −3.0, +6.7 %), and K stays under Hasimoto's value (its Δt → 0 limit is about −9.5 %).
+/// −12.3, −3.0, +6.7 %), and K stays under Hasimoto's value (its Δt → 0 limit is about −9 %).
 #[test]
 fn periodic_array_drag_of_the_fluid_part_converges_as_the_step_falls() {
     use cdema::validate::coupled::held_array_drag;
@@ -897,7 +897,7 @@ fn periodic_array_drag_of_the_fluid_part_converges_as_the_step_falls() {
         .map(|&dt| {
             let mut sc = base.clone();
             sc.fluid.as_mut().unwrap().time.max_dt = Some(dt);
-            let d = held_array_drag(&sc, 2).unwrap();
+            let d = held_array_drag(&sc, None, 2).unwrap();
             eprintln!("stokes array, fluid part, max_dt = {dt:e} s: K = {:.4} vs Hasimoto {:.4} ({} steps)", d.k, d.k_ref, d.steps);
             (d.k, d.k_ref)
         })
@@ -914,7 +914,7 @@ fn periodic_array_drag_of_the_fluid_part_converges_as_the_step_falls() {
 /// [`cdema::validate::coupled::held_array_drag`]) against Hasimoto's (1959) closed form, at
 /// d/h = 4 and 6. The partial faces leave the water slipping through the body's rim, so the
 /// drag is low, and the error falls at least at first order in h (measured: blend −22.7 % and
-/// −13.1 %, order 1.36; fluid part −29.0 % and −17.8 %, order 1.20). Bounds: the measured errors with a
+/// −13.1 %, order 1.36; fluid part −29.5 % and −18.1 %, order 1.21). Bounds: the measured errors with a
 /// margin ([`cdema::validate::coupled::drag_bound`]) and an order of at least 1
 /// ([`cdema::validate::coupled::DRAG_ORDER`]); a broken drive or drag (no sphere: K = 0; the
 /// sphere not held: K = 0) fails both.
@@ -924,7 +924,7 @@ fn periodic_array_drag_converges_to_hasimoto_in(mode: PartialFaces) {
     let mut errors = Vec::new();
     for f in [1.0, 1.5] {
         let sc = refined(&base, f).unwrap();
-        let d = held_array_drag(&sc, 2).unwrap();
+        let d = held_array_drag(&sc, None, 2).unwrap();
         eprintln!(
             "stokes array {mode:?}: d/h = {:.0}, c = {:.4}, Re = {:.1e}, K = {:.4} vs Hasimoto {:.4}: {:+.2} % ({} steps)",
             d.d_over_h,
@@ -957,14 +957,14 @@ fn periodic_array_drag_names_a_bad_set_up() {
     let mut g = base.clone();
     g.gravity = [0.0, 0.0, -9.81];
     g.fluid.as_mut().unwrap().gravity = g.gravity;
-    let e = held_array_drag(&g, 1).unwrap_err().to_string();
+    let e = held_array_drag(&g, None, 1).unwrap_err().to_string();
     assert!(e.contains("gravity") && e.contains("[0, 0, 0]"), "{e}");
     let mut two = base.clone();
     two.fluid.as_mut().unwrap().initial_velocity = [1e-3, 0.0, 1e-3];
-    let e = held_array_drag(&two, 1).unwrap_err().to_string();
+    let e = held_array_drag(&two, None, 1).unwrap_err().to_string();
     assert!(e.contains("fluid.initial_velocity") && e.contains("one axis"), "{e}");
     let mut wall = base;
     wall.fluid.as_mut().unwrap().boundaries.z_min = cdema::fluid::grid::Side::NoSlip;
-    let e = held_array_drag(&wall, 1).unwrap_err().to_string();
+    let e = held_array_drag(&wall, None, 1).unwrap_err().to_string();
     assert!(e.contains("fluid.boundaries") && e.contains("periodic"), "{e}");
 }

@@ -1093,3 +1093,33 @@ fn gpu_fluid_part_matches_cpu_coupled() {
     println!("fluid part, stream, 30 coupled steps: |v| = {vs:.4} m/s, GPU vs CPU |Δv| {dv:.2e} of |v|, |Δx| {dx:.2e} d, water volume {dvol:.2e}");
     assert!(vs > 1.0 && dv < 2e-5 && dx < 1e-5 && dvol < 1e-6, "stream: |v| {vs}, |Δv| {dv:e}, |Δx| {dx:e} d, volume {dvol:e}");
 }
+
+/// The held array of `cdema validate --only stokes_array` (cases/validation/stokes_array.json:
+/// one sphere d = 4 mm held in a 16 mm periodic box, the mean flux driven; d/h = 4) on the GPU
+/// (`GpuCoupled::held_step`, the drive through a read-back of u_z) against the CPU, both
+/// partial-face updates: the drive's mean force over the first 2 windows of 30 steps within
+/// 1e-4 of the CPU's in each (f32 fields against f64). The steady state takes 515 steps
+/// (about 4 min on lavapipe): `cdema validate --backend gpu --only stokes_array` runs it.
+/// A held sphere that the GPU let move, a drive that missed the device's field or a fluid
+/// part the drive did not carry (the CPU's parts before `shift_fluid_parts`: 9.2e-3 apart in
+/// the first window, 7.4e-3 in the steady K) is far off. Measured on lavapipe: within 1.5e-6
+/// (blend) and 5e-6 (fluid part).
+#[test]
+fn gpu_held_array_drive_matches_cpu() {
+    use cdema::validate::coupled::HeldArray;
+    let Some(ctx) = common::gpu::context() else { return };
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cases/validation/stokes_array.json");
+    let base = cdema::case::load(&path).unwrap();
+    for mode in [PartialFaces::Blend, PartialFaces::FluidPart] {
+        let mut sc = base.clone();
+        sc.coupling.as_mut().unwrap().partial_faces = mode;
+        let mut cpu = HeldArray::new(&sc, None, 1).unwrap();
+        let mut gpu = HeldArray::new(&sc, Some(&ctx), 1).unwrap();
+        for w in 0..2 {
+            let (fc, fg) = (cpu.mean_force(30).unwrap(), gpu.mean_force(30).unwrap());
+            let rel = fg / fc - 1.0;
+            println!("held array {mode:?}, window {w} (30 steps): mean force GPU {fg:.6e} N, CPU {fc:.6e} N, GPU/CPU − 1 = {rel:+.2e}");
+            assert!(fc > 0.0 && rel.abs() < 1e-4, "{mode:?}, window {w}: GPU {fg:e} N against the CPU's {fc:e} N");
+        }
+    }
+}

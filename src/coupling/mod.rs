@@ -340,6 +340,18 @@ impl CpuCoupled {
         Ok(st)
     }
 
+    /// `du` (m/s) added to the fluid part of every listed face of component `c`, what a
+    /// uniform body force that adds `du` to every face value does to the water in the partly
+    /// covered faces (nothing without fluid parts). The GPU keeps a part as its excess over
+    /// the face value, which such a change carries along.
+    pub fn shift_fluid_parts(&mut self, c: usize, du: f64) {
+        for (f, uf) in self.faces.0.iter().zip(self.uf.iter_mut()) {
+            if f.c == c {
+                *uf += du;
+            }
+        }
+    }
+
     /// Steps 1b and 3b: the refill of the bodies' φ hole against this step's fractions
     /// ([`refill::refill`]; nothing without a free surface), after `fraction` (the bodies
     /// moved) and after the VOF (φ moved), so that every properties pass of the step sees

@@ -2,19 +2,23 @@
 //!
 //! | benchmark | case | full | `--quick` |
 //! |---|---|---|---|
-//! | `stokes_array` | one held sphere, d = 4 mm, in a 16 mm periodic box (c = 0.0082), Re = 0.004, d/h = 4 | K against Hasimoto (1959) at d/h = 4, 6, 8 and the order 6 → 8, both partial-face updates | d/h = 4, 6 and the order 4 → 6 |
+//! | `stokes_array` | one held sphere, d = 4 mm, in a 16 mm periodic box (c = 0.0082), Re = 0.004, d/h = 4 | K against Hasimoto (1959) at d/h = 4, 6, 8 and the order 6 → 8, both partial-face updates (GPU: d/h = 4, 6 and the order 4 → 6) | d/h = 4, 6 and the order 4 → 6 (CPU only) |
 //! | `outflow_crossing` | a sphere (d/h = 4) carried by a uniform 1 m/s stream out through an outflow side | the largest departure of its speed from the stream's until removed, both partial-face updates, CPU and GPU | the same |
 //!
-//! `stokes_array`'s drive is a host loop over the CPU field ([`held_array_drag`]), so it runs
-//! on the CPU path only ([`OnGpu::Never`]); the GPU's coupled step is compared with the CPU's
-//! in tests/coupling_gpu.rs. `outflow_crossing` steps the coupled run of either backend
-//! ([`outflow_crossing`]).
+//! `stokes_array` holds the sphere and drives the flux from the host after every fluid step
+//! ([`held_array_drag`]; on the GPU through `GpuCoupled::held_step` and a read-back of one
+//! velocity component), on either backend; its GPU form runs in the full suite only
+//! ([`OnGpu::FullOnly`]: thousands of steps to the steady state are minutes on lavapipe).
+//! `outflow_crossing` steps the coupled run of either backend ([`outflow_crossing`]).
 
 use crate::coupling::case::PartialFaces;
 use crate::coupling::rigid::RigidMotion;
+use crate::coupling::gpu::GpuCoupled;
 use crate::coupling::CpuCoupled;
 use crate::error::{Error, Result};
 use crate::fluid::grid::Side;
+use crate::fluid::CpuFluid;
+use crate::gpu::{util, GpuContext};
 use crate::scene::Scene;
 
 use super::{Benchmark, Ctx, Metric, OnGpu, Target, Tolerance};
@@ -27,7 +31,7 @@ pub fn benchmarks() -> Vec<Benchmark> {
             title: "Stokes drag of a periodic simple cubic array of held spheres against Hasimoto (1959), under refinement",
             case: "stokes_array.json",
             in_quick: true,
-            gpu: OnGpu::Never,
+            gpu: OnGpu::FullOnly,
             run: stokes_array,
         },
         Benchmark {
@@ -176,40 +180,15 @@ const MAX_WINDOWS: u64 = 60;
 /// on Δt, docs/COUPLING.md "The array's drag against Δt") in windows of max(100, 0.4 n²) steps
 /// (n the largest cell count: the slowest viscous mode decays as (L/h)² steps) until the
 /// window-mean drag changes by under [`STEADY`] of itself.
-pub fn held_array_drag(scene: &Scene, threads: usize) -> Result<ArrayDrag> {
-    let (axis, u0) = check_array(scene)?;
-    let spec = scene.fluid.as_ref().expect("checked");
-    let mut c = CpuCoupled::new(scene, threads)?;
-    let (rho, mu, h, n) = (spec.water.density, spec.water.viscosity, spec.cell_size, spec.cells);
-    let r = scene.spheres[0].radius;
-    let v_s = 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
-    let v_box = (n[0] * n[1] * n[2]) as f64 * h.powi(3);
-    let snap = c.snapshot()?;
-    let held: Vec<RigidMotion> = snap.bodies.iter().map(RigidMotion::of).collect();
-    c.fraction(&snap);
+pub fn held_array_drag(scene: &Scene, gpu: Option<&GpuContext>, threads: usize) -> Result<ArrayDrag> {
+    let mut c = HeldArray::new(scene, gpu, threads)?;
+    let n = scene.fluid.as_ref().expect("checked").cells;
     let window = (0.4 * (*n.iter().max().unwrap() as f64).powi(2)).ceil().max(100.0) as u64;
     let mut last: Option<f64> = None;
     for w in 1..=MAX_WINDOWS {
-        let (mut impulse, mut time) = (0.0, 0.0);
-        for _ in 0..window {
-            let (dt, _, speed) = c.time_step(&snap);
-            c.fluid_step(&held, dt, speed)?;
-            let du = u0 - plane_flux(&c, axis);
-            add_uniform(&mut c, axis, du);
-            impulse += rho * v_box * du;
-            time += dt;
-        }
-        let f = impulse / time;
+        let f = c.mean_force(window)?;
         if last.is_some_and(|l| (f - l).abs() <= STEADY * f.abs()) {
-            let concentration = v_s / v_box;
-            return Ok(ArrayDrag {
-                d_over_h: 2.0 * r / h,
-                concentration,
-                k: f / (6.0 * std::f64::consts::PI * mu * r * u0),
-                k_ref: crate::reference::hasimoto_drag_factor(concentration),
-                reynolds: u0.abs() * 2.0 * r * rho / mu,
-                steps: w * window,
-            });
+            return Ok(c.drag(f, w * window));
         }
         last = Some(f);
     }
@@ -218,6 +197,129 @@ pub fn held_array_drag(scene: &Scene, threads: usize) -> Result<ArrayDrag> {
         scene.source.display(),
         MAX_WINDOWS * window
     )))
+}
+
+/// The held array's coupled run ([`held_array_drag`]) on either backend: the body held at its
+/// DEM motion (at rest) over the fractions of t = 0, the flux driven after every fluid step.
+pub struct HeldArray {
+    run: Held,
+    /// Drive axis and mean velocity U along it, m/s.
+    axis: usize,
+    u0: f64,
+    rho: f64,
+    mu: f64,
+    h: f64,
+    radius: f64,
+    v_box: f64,
+}
+
+enum Held {
+    Cpu { c: Box<CpuCoupled>, held: Vec<RigidMotion>, snap: Box<crate::backend::Snapshot> },
+    Gpu(Box<GpuCoupled>),
+}
+
+impl HeldArray {
+    /// The run of `scene` (checked as [`held_array_drag`] says) on the GPU of `gpu` when
+    /// given, else on the CPU with `threads`.
+    pub fn new(scene: &Scene, gpu: Option<&GpuContext>, threads: usize) -> Result<HeldArray> {
+        let (axis, u0) = check_array(scene)?;
+        let spec = scene.fluid.as_ref().expect("checked");
+        let (h, n) = (spec.cell_size, spec.cells);
+        let run = match gpu {
+            Some(ctx) => {
+                let c = GpuCoupled::new(ctx.clone(), scene)?;
+                c.fraction();
+                Held::Gpu(Box::new(c))
+            }
+            None => {
+                let mut c = CpuCoupled::new(scene, threads)?;
+                let snap = c.snapshot()?;
+                let held = snap.bodies.iter().map(RigidMotion::of).collect();
+                c.fraction(&snap);
+                Held::Cpu { c: Box::new(c), held, snap: Box::new(snap) }
+            }
+        };
+        Ok(HeldArray {
+            run,
+            axis,
+            u0,
+            rho: spec.water.density,
+            mu: spec.water.viscosity,
+            h,
+            radius: scene.spheres[0].radius,
+            v_box: (n[0] * n[1] * n[2]) as f64 * h.powi(3),
+        })
+    }
+
+    /// The mean force of the drive over the next `steps` fluid steps, ρ V_box Σδ / ΣΔt (N).
+    pub fn mean_force(&mut self, steps: u64) -> Result<f64> {
+        let (mut impulse, mut time) = (0.0, 0.0);
+        for _ in 0..steps {
+            time += self.run.step()?;
+            impulse += self.rho * self.v_box * self.run.drive(self.axis, self.u0)?;
+        }
+        Ok(impulse / time)
+    }
+
+    /// The drag factor of a steady mean force `f` (N) reached after `steps` steps.
+    pub fn drag(&self, f: f64, steps: u64) -> ArrayDrag {
+        let v_s = 4.0 / 3.0 * std::f64::consts::PI * self.radius.powi(3);
+        let concentration = v_s / self.v_box;
+        ArrayDrag {
+            d_over_h: 2.0 * self.radius / self.h,
+            concentration,
+            k: f / (6.0 * std::f64::consts::PI * self.mu * self.radius * self.u0),
+            k_ref: crate::reference::hasimoto_drag_factor(concentration),
+            reynolds: self.u0.abs() * 2.0 * self.radius * self.rho / self.mu,
+            steps,
+        }
+    }
+}
+
+impl Held {
+    /// One fluid step with the bodies held; its Δt (s).
+    fn step(&mut self) -> Result<f64> {
+        match self {
+            Held::Cpu { c, held, snap } => {
+                let (dt, _, speed) = c.time_step(snap);
+                c.refill();
+                c.fluid_step(held, dt, speed)?;
+                Ok(dt)
+            }
+            Held::Gpu(g) => g.held_step(),
+        }
+    }
+
+    /// The drive after a step: δ = U − (the flux per unit area through the plane at index 0
+    /// of `axis`) added to every updated face of that component and to the fluid parts of
+    /// those faces (a uniform body force acts on all the water); returns δ (m/s). The GPU's
+    /// component goes through the host mirror and back (f32 both ways, exact; its fluid parts
+    /// are excesses over the face value and move with it).
+    fn drive(&mut self, axis: usize, u0: f64) -> Result<f64> {
+        match self {
+            Held::Cpu { c, .. } => {
+                let du = u0 - plane_flux(&c.fluid, axis);
+                add_uniform(&mut c.fluid, axis, du);
+                c.shift_fluid_parts(axis, du);
+                Ok(du)
+            }
+            Held::Gpu(g) => {
+                let g = &mut **g;
+                let (d, q) = (&g.ctx.device, &g.ctx.queue);
+                let buf = &g.fluid.buffers.u[axis];
+                let field = &mut g.fluid.host.u[axis];
+                let read = util::read_pod::<f32>(d, q, buf, field.data.len())?;
+                for (o, x) in field.data.iter_mut().zip(read) {
+                    *o = x as f64;
+                }
+                let du = u0 - plane_flux(&g.fluid.host, axis);
+                add_uniform(&mut g.fluid.host, axis, du);
+                let back: Vec<f32> = g.fluid.host.u[axis].data.iter().map(|&x| x as f32).collect();
+                q.write_buffer(buf, 0, bytemuck::cast_slice(&back));
+                Ok(du)
+            }
+        }
+    }
 }
 
 /// The set-up [`held_array_drag`] needs; (axis, U) of the drive.
@@ -258,8 +360,8 @@ fn plane_face(axis: usize, p: isize, q: isize) -> [isize; 3] {
 
 /// Mean velocity through the plane at index 0 of `axis` (m/s): the flux per unit area, the
 /// same through every plane of a divergence-free periodic field.
-fn plane_flux(c: &CpuCoupled, axis: usize) -> f64 {
-    let n = c.fluid.grid.n;
+fn plane_flux(fl: &CpuFluid, axis: usize) -> f64 {
+    let n = fl.grid.n;
     let (np, nq) = match axis {
         0 => (n[1], n[2]),
         1 => (n[0], n[2]),
@@ -269,15 +371,14 @@ fn plane_flux(c: &CpuCoupled, axis: usize) -> f64 {
     for q in 0..nq as isize {
         for p in 0..np as isize {
             let t = plane_face(axis, p, q);
-            sum += c.fluid.u[axis].at(t[0], t[1], t[2]);
+            sum += fl.u[axis].at(t[0], t[1], t[2]);
         }
     }
     sum / (np * nq) as f64
 }
 
 /// `du` added to every updated face of component `axis`.
-fn add_uniform(c: &mut CpuCoupled, axis: usize, du: f64) {
-    let fl = &mut c.fluid;
+fn add_uniform(fl: &mut CpuFluid, axis: usize, du: f64) {
     let d = fl.grid.face_dims(axis);
     for k in 0..d[2] as isize {
         for j in 0..d[1] as isize {
@@ -303,7 +404,7 @@ pub fn refined(scene: &Scene, factor: f64) -> Result<Scene> {
 /// The bound on |K/K_H − 1| at `d_over_h` for `mode`: the measured error and a margin
 /// (measured on the CPU path at the automatic Δt, docs/COUPLING.md "Stokes drag of a periodic
 /// array"):
-/// blend −22.7 / −13.1 / −7.8 % at d/h = 4 / 6 / 8, fluid part −29.0 / −17.8 / −12.1 %.
+/// blend −22.7 / −13.1 / −7.8 % at d/h = 4 / 6 / 8, fluid part −29.5 / −18.1 / −12.2 %.
 pub fn drag_bound(mode: PartialFaces, d_over_h: f64) -> f64 {
     let blend = mode == PartialFaces::Blend;
     match d_over_h.round() as u32 {
@@ -313,8 +414,8 @@ pub fn drag_bound(mode: PartialFaces, d_over_h: f64) -> f64 {
     }
 }
 
-/// Least order of |K/K_H − 1| between two grids (measured 1.36 and 1.78 for the blend, 1.20 and
-/// 1.35 for the fluid part, d/h 4 → 6 → 8: the partial faces' error is at least first order
+/// Least order of |K/K_H − 1| between two grids (measured 1.36 and 1.78 for the blend, 1.21 and
+/// 1.36 for the fluid part, d/h 4 → 6 → 8: the partial faces' error is at least first order
 /// in h).
 pub const DRAG_ORDER: f64 = 1.0;
 
@@ -326,11 +427,14 @@ fn mode_name(mode: PartialFaces) -> &'static str {
 }
 
 fn stokes_array(ctx: &Ctx) -> Result<Vec<Metric>> {
-    let Target::Cpu { threads } = ctx.target else {
-        return Err(Error::Other("stokes_array runs on the CPU path only".into()));
+    let (gpu, threads) = match ctx.target {
+        Target::Cpu { threads } => (None, threads),
+        Target::Gpu(g) => (Some(g), 1),
     };
     let base = crate::case::load(&ctx.case)?;
-    let factors: &[f64] = if ctx.quick { &[1.0, 1.5] } else { &[1.0, 1.5, 2.0] };
+    // The GPU runs the quick grids in the full form too: d/h = 8 takes thousands of held steps
+    // of ~1 s each on lavapipe.
+    let factors: &[f64] = if ctx.quick || gpu.is_some() { &[1.0, 1.5] } else { &[1.0, 1.5, 2.0] };
     let mut out = Vec::new();
     for mode in [PartialFaces::Blend, PartialFaces::FluidPart] {
         let mut runs = Vec::new();
@@ -340,7 +444,7 @@ fn stokes_array(ctx: &Ctx) -> Result<Vec<Metric>> {
                 .as_mut()
                 .ok_or_else(|| Error::case(&ctx.case, "coupling", "the array benchmark needs a `coupling` section"))?
                 .partial_faces = mode;
-            let d = held_array_drag(&sc, threads)?;
+            let d = held_array_drag(&sc, gpu, threads)?;
             out.push(Metric::new(
                 format!("K, d/h = {}, {} [-]", d.d_over_h.round(), mode_name(mode)),
                 d.k,

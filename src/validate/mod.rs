@@ -16,7 +16,7 @@
 //! |---|---|
 //! | [`dem`] | Chung & Ooi (2011) tests 1–4, impacts with spin and with Hertz damping, Ishibashi's energy–volume relation on a bonded block |
 //! | [`fluid`] | lid-driven cavity (Ghia 1982), Taylor–Green order, hydrostatic tank, Poiseuille, Torricelli, Martin & Moyce front and column height |
-//! | [`coupled`] | Stokes drag of a periodic array of held spheres (Hasimoto 1959) under refinement, both partial-face updates (CPU only) |
+//! | [`coupled`] | Stokes drag of a periodic array of held spheres (Hasimoto 1959) under refinement, both partial-face updates (GPU: the full form) |
 
 pub mod coupled;
 pub mod dem;
@@ -152,9 +152,6 @@ pub enum OnGpu {
     /// The full form only: the GPU's reduced form does not fit `--quick`'s time on a software
     /// adapter (lavapipe), e.g. a steady state reached over thousands of steps.
     FullOnly,
-    /// Neither: the benchmark's drive is a host loop over the CPU field (e.g. the held flux of
-    /// [`coupled::held_array_drag`]).
-    Never,
 }
 
 impl Benchmark {
@@ -163,7 +160,6 @@ impl Benchmark {
         match self.gpu {
             OnGpu::Always => true,
             OnGpu::FullOnly => !quick,
-            OnGpu::Never => false,
         }
     }
 }

@@ -458,18 +458,31 @@ impl GpuCoupling {
         self.record_rigid(pass, &[SwitchCells, Switch, Exchange, Impose]);
     }
 
-    /// Step 4: with fluid parts, the free-surface test and the parts' update first
-    /// (`advance_parts`); `reduce` of the fluid's u* and `hydro_force` into the DEM's `body_ext`
-    /// (Δt from [`CouplingBuffers::set_dt`]).
-    pub fn record_after_fluid(&self, pass: &mut wgpu::ComputePass<'_>) {
-        if self.fluid_part() {
-            if self.refills() {
-                for s in SurfacePass::ALL {
-                    self.record_rigid(pass, &[RigidPass::Surface(s)]);
-                }
-            }
-            self.record_rigid(pass, &[RigidPass::AdvanceParts]);
+    /// Step 2 with every body held at the motion `prepare` left (its DEM motion): `impose`
+    /// alone, no moments and no exchange ([`super::GpuCoupled::held_step`]).
+    pub fn record_impose_held(&self, pass: &mut wgpu::ComputePass<'_>) {
+        self.record_rigid(pass, &[RigidPass::Impose]);
+    }
+
+    /// Step 4's first part, with fluid parts only: the free-surface test (with a free surface)
+    /// and the parts' update (`advance_parts`) after the fluid step.
+    pub fn record_advance_parts(&self, pass: &mut wgpu::ComputePass<'_>) {
+        if !self.fluid_part() {
+            return;
         }
+        if self.refills() {
+            for s in SurfacePass::ALL {
+                self.record_rigid(pass, &[RigidPass::Surface(s)]);
+            }
+        }
+        self.record_rigid(pass, &[RigidPass::AdvanceParts]);
+    }
+
+    /// Step 4: with fluid parts, the free-surface test and the parts' update first
+    /// ([`GpuCoupling::record_advance_parts`]); `reduce` of the fluid's u* and `hydro_force`
+    /// into the DEM's `body_ext` (Δt from [`CouplingBuffers::set_dt`]).
+    pub fn record_after_fluid(&self, pass: &mut wgpu::ComputePass<'_>) {
+        self.record_advance_parts(pass);
         self.record_reduce(pass);
         self.record_rigid(pass, &[RigidPass::HydroForce]);
     }

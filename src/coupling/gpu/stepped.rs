@@ -146,14 +146,7 @@ impl GpuCoupled {
 
     /// One coupled step (module doc, steps 0–5).
     pub fn step(&mut self) -> Result<&CoupledStats> {
-        // `time_step` needs the bodies' speeds only: read back the bodies, not the whole DEM
-        // state (the DEM checks its own status in `advance`).
-        let nb = self.scene.bodies.len();
-        let bodies = util::read_pod::<Body>(&self.ctx.device, &self.ctx.queue, &self.dem.buffers.bodies, nb)?;
-        let snap = Snapshot { bodies, ..Default::default() };
-        let (dt, n_sub, speed) =
-            crate::coupling::time_step(&self.scene, &self.fluid.host, self.fluid.max_speed, self.fluid.t, &snap);
-        self.coupling.buffers.set_dt(&self.ctx.queue, dt);
+        let (dt, n_sub, speed) = self.set_time_step()?;
         self.record_before_fluid();
         let fst = self.fluid_step(dt, speed)?;
         self.record(|c, pass| c.coupling.record_after_fluid(pass));
@@ -168,18 +161,60 @@ impl GpuCoupled {
     /// φ's ghost fill; a free surface only), the fluid's properties of the new fractions,
     /// `reduce`, `switch_momentum`, `exchange`, `impose` (a second).
     pub fn record_before_fluid(&self) {
-        self.record_after(
-            |c, enc| c.coupling.record_keep(enc),
-            |c, pass| c.coupling.record_fraction(pass),
-        );
+        self.fraction();
+        self.record_motion(false);
+    }
+
+    /// Step 0: Δt, n_sub and the face speeds of [`crate::coupling::time_step`], Δt set in the
+    /// coupling's uniform. `time_step` needs the bodies' speeds only: the bodies are read
+    /// back, not the whole DEM state (the DEM checks its own status in `advance`).
+    fn set_time_step(&mut self) -> Result<(f64, u64, [f64; 3])> {
+        let nb = self.scene.bodies.len();
+        let bodies = util::read_pod::<Body>(&self.ctx.device, &self.ctx.queue, &self.dem.buffers.bodies, nb)?;
+        let snap = Snapshot { bodies, ..Default::default() };
+        let step = crate::coupling::time_step(&self.scene, &self.fluid.host, self.fluid.max_speed, self.fluid.t, &snap);
+        self.coupling.buffers.set_dt(&self.ctx.queue, step.0);
+        Ok(step)
+    }
+
+    /// Step 2 (one submit): `prepare` and the refill of the φ hole (with φ's ghost fill; a free
+    /// surface only), the fluid's properties of the new fractions, then `impose` of the
+    /// momentum-keeping motions (moments, `switch_momentum`, `exchange`) or, `held`, of the
+    /// bodies' DEM motion.
+    fn record_motion(&self, held: bool) {
         self.record(|c, pass| {
             c.coupling.record_prepare(pass);
             if c.coupling.refills() {
                 c.fluid.record_fill_phi(pass);
             }
             c.fluid.record_refresh_properties(pass);
-            c.coupling.record_impose(pass);
+            if held {
+                c.coupling.record_impose_held(pass);
+            } else {
+                c.coupling.record_impose(pass);
+            }
         });
+    }
+
+    /// Step 1 alone: keep `owner` and the fluid's ρ, `fraction` from the DEM state and the
+    /// padded copy into the fluid's particle cells (one submit).
+    pub fn fraction(&self) {
+        self.record_after(|c, enc| c.coupling.record_keep(enc), |c, pass| c.coupling.record_fraction(pass));
+    }
+
+    /// One step of the water with every body held at its DEM motion, over the fractions the
+    /// last [`GpuCoupled::fraction`] left: `prepare`, the refill (a free surface only), the
+    /// fluid's properties, `impose` of that motion, the fluid step and, with fluid parts,
+    /// their update. No moments, exchange, loads or DEM sub-steps: the GPU twin of
+    /// [`crate::coupling::CpuCoupled::fluid_step`] with the bodies' own motions, the drive of
+    /// [`crate::validate::coupled::held_array_drag`]. Returns Δt (s).
+    pub fn held_step(&mut self) -> Result<f64> {
+        let (dt, _, speed) = self.set_time_step()?;
+        self.record_motion(true);
+        self.fluid_step(dt, speed)?;
+        self.record(|c, pass| c.coupling.record_advance_parts(pass));
+        self.steps += 1;
+        Ok(dt)
     }
 
     /// Steps 2b–3 (after [`GpuCoupled::record_before_fluid`]): [`GpuFluid::step_coupled`] with
