@@ -1099,7 +1099,7 @@ fn gpu_fluid_part_matches_cpu_coupled() {
 /// (`GpuCoupled::held_step`, the drive through a read-back of u_z) against the CPU, both
 /// partial-face updates: the drive's mean force over the first 2 windows of 30 steps within
 /// 1e-4 of the CPU's in each (f32 fields against f64). The steady state takes 515 steps
-/// (about 4 min on lavapipe): `cdema validate --backend gpu --only stokes_array` runs it.
+/// (fluid part, 104 s on lavapipe) and 927 (blend, 208 s): `cdema validate --backend gpu --only stokes_array` runs it.
 /// A held sphere that the GPU let move, a drive that missed the device's field or a fluid
 /// part the drive did not carry (the CPU's parts before `shift_fluid_parts`: 9.2e-3 apart in
 /// the first window, 7.4e-3 in the steady K) is far off. Measured on lavapipe: within 1.5e-6

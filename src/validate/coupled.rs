@@ -168,7 +168,7 @@ const MAX_WINDOWS: u64 = 60;
 /// Stokes drag of one sphere held at rest in a box periodic on all sides: the flow through the
 /// array of its images is driven at the mean velocity U of `fluid.initial_velocity` (one
 /// non-zero component, along axis a), held each step by a uniform velocity change δ of every
-/// face of that component (a uniform body force: it keeps the field divergence-free), δ the
+/// face of that component and of their fluid parts (a uniform body force: it keeps the field divergence-free), δ the
 /// difference between U and the flux per unit area through the plane at index 0 of axis a.
 /// In the steady state the held sphere takes all the drive gives, ρ V_box δ / Δt per unit
 /// time: the share on the water through the water (the sphere's force from the water's
